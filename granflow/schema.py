@@ -1,0 +1,69 @@
+"""The run-directory contract shared by every DEM writer and the coarse-graining reader.
+
+A run directory holds
+
+``run.json``
+    Parameters of the run. The averaging needs at least ``L_x``; granflow's simulator also writes
+    every parameter, ``N``, ``seed``, package version, git commit, steady-state time and
+    snapshot times.
+``particles.parquet``
+    One row per disk per snapshot, columns :data:`PARTICLE_COLUMNS`.
+``contacts.parquet``
+    One row per contact per snapshot, each contact once, columns :data:`CONTACT_COLUMNS`
+    (``fx, fy`` is the force ON ``p`` BY ``q``; ``lx, ly = x_q - x_p``, minimum image in x).
+``timeseries.parquet``
+    Scalar diagnostics every K steps, columns :data:`TIMESERIES_COLUMNS` (simulator output only).
+
+This module is pure data: the simulator imports it to write, :mod:`granflow.cg` to validate.
+"""
+
+KIND_FLOWING = 0
+KIND_BOTTOM_WALL = 1
+KIND_TOP_WALL = 2
+
+#: column -> numpy dtype string; units in the README (d = 1, m = 1, P0 = 1).
+PARTICLE_COLUMNS = {
+    "snapshot": "int32",
+    "t": "float64",
+    "id": "int32",
+    "kind": "int8",
+    "x": "float64",
+    "y": "float64",
+    "vx": "float64",
+    "vy": "float64",
+    "omega": "float64",
+    "radius": "float64",
+    "mass": "float64",
+}
+
+CONTACT_COLUMNS = {
+    "snapshot": "int32",
+    "p": "int32",
+    "q": "int32",
+    "fx": "float64",
+    "fy": "float64",
+    "lx": "float64",
+    "ly": "float64",
+    "fn": "float64",
+    "ft": "float64",
+    "overlap": "float64",
+}
+
+#: columns the averaging requires in contacts.parquet (others are optional)
+CONTACT_REQUIRED = ("snapshot", "p", "q", "fx", "fy", "lx", "ly")
+
+TIMESERIES_COLUMNS = {
+    "step": "int64",
+    "t": "float64",
+    "H": "float64",
+    "P_w": "float64",
+    "ke_trans": "float64",
+    "ke_rot": "float64",
+    "n_contacts": "int64",
+    "F_shear_top": "float64",
+}
+
+RUN_JSON = "run.json"
+PARTICLES = "particles.parquet"
+CONTACTS = "contacts.parquet"
+TIMESERIES = "timeseries.parquet"
