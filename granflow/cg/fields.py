@@ -1,0 +1,259 @@
+r"""Coarse-grained profiles of every field of Artoni & Richard (2015), with blocking errors.
+
+:func:`average` reads a run directory (:mod:`granflow.cg.rundir`) and returns one row per grid
+point :math:`y_k = k\,\Delta y`, window :math:`W`, kernel and method.
+
+Weights (:mod:`granflow.cg.weights`): :math:`w_p = \phi_W(y_p - y)/L_x`, :math:`w^F_{pq}` the
+exact mean of :math:`w` along the branch, :math:`w^S_{pq} = (w_p + w_q)/2`. Sums run over the
+flowing disks (``kind`` 0) for particle terms and over every contact that involves at least one
+flowing disk for contact terms, with its whole branch vector
+:math:`\vec l_{pq} = \vec x_q - \vec x_p` and :math:`\vec f_{pq}` the force on :math:`p` by
+:math:`q` (each contact once, the paper's :math:`\sum_p\sum_{q>p}`).
+
+**Time average.** Every sum :math:`A` below is computed per snapshot :math:`s` on the grid
+(:math:`A_s(y)`), then averaged, :math:`\bar A = \frac1S\sum_s A_s`. A field that is a function of
+several sums is that function of the time means (e.g. :math:`\bar v_x = \overline{\rho v_x} /
+\bar\rho`, a ratio of time means). Its standard error ``<name>_se`` is the blocking error
+(:mod:`granflow.cg.blocking`) of the *linearised* series
+:math:`F'_s = \sum_j \partial F/\partial \bar A_j\,(A_{j,s} - \bar A_j)`, computed exactly by a
+complex step, :math:`F'_s = \mathrm{Im}\,F(\bar A + i h (A_s - \bar A))/h`, :math:`h=10^{-30}`.
+The pass-1 profile used in pass 2 is treated as exact (its error is not propagated).
+
+**Pass 1** (method-independent):
+
+.. math::
+
+    \rho = \sum_p w_p m_p, \quad \nu = \sum_p w_p \pi r_p^2, \quad
+    \rho\bar{\vec v} = \sum_p w_p m_p \vec v_p, \quad
+    \rho X_y = \sum_p w_p m_p (y_p - y), \quad
+    \rho D_y^2 = \sum_p w_p m_p (y_p - y)^2
+
+(``rho``, ``nu``, ``vx``, ``vy``, ``Xy``, ``Dy``; appendix A, appendix B). ``dvx_dy`` is the
+central difference of the time-averaged ``vx`` profile, :math:`(\bar v_x(y_{k+1}) -
+\bar v_x(y_{k-1}))/(2\Delta y)`, one-sided at the grid ends. Contact stresses (Eq. tc and
+:math:`T^{c*}`), :math:`T_{ij} = \sum w\, l_i f_j`:
+``Tc_ij`` with :math:`w^F`, ``Tcs_ij`` with :math:`w^S`.
+
+**Pass 2** measures fluctuations against the pass-1 time-averaged profile
+:math:`\bar{\vec v}(y)` of the same window:
+``babic`` :math:`\tilde{\vec v}_p = \vec v_p - \bar{\vec v}(y)` (window centre);
+``artoni`` :math:`\tilde{\vec v}_p = \vec v_p - \bar{\vec v}(y_p)` (linear interpolation of the
+grid profile at the disk centre, constant beyond the grid ends). Grid points where
+:math:`\rho = 0` (no flowing disk ever in the window) take the nearest non-empty value for this
+purpose. **Wall disks** enter contact terms with their own (prescribed) velocity and the same rule:
+:math:`\tilde{\vec v}_q = \vec v_q - \bar{\vec v}(y)` or :math:`\vec v_q - \bar{\vec v}(y_q)`;
+so :math:`\gamma^k + \gamma^\gamma` splits the actual contact power of each contact.
+
+.. math::
+
+    T^k = -\sum_p w_p m_p \tilde{\vec v}_p\tilde{\vec v}_p \ \text{(Eq. tk)}, \quad
+    \rho\varepsilon_T = \tfrac12\sum_p w_p m_p |\tilde{\vec v}_p|^2 \ \text{(Eq. epsilonT)},
+
+    \vec q^k = -\tfrac12\sum_p w_p m_p |\tilde{\vec v}_p|^2 \tilde{\vec v}_p, \quad
+    \vec q^c = \tfrac12\sum w^F_{pq}\, \vec f_{pq}\cdot(\tilde{\vec v}_p + \tilde{\vec v}_q)\,
+    \vec l_{pq}, \quad
+    \gamma^k = -\sum w^S_{pq}\, \vec f_{pq}\cdot(\tilde{\vec v}_p - \tilde{\vec v}_q)
+
+(appendix A). With the fully developed flow of section III the velocity gradient is
+:math:`(\nabla\bar{\vec v})_{yx} = \partial_y\bar v_x` only (``dvx_dy``; :math:`\partial_y \bar v_y`
+is not used). With :math:`T^\dagger:\nabla\bar v = \sum_{ij} T_{ij}\,\partial_i \bar v_j`:
+
+.. math::
+
+    T^\gamma_{xx} = -\rho (D_y\partial_y\bar v_x)^2 \ \text{(Eq. Tgxx)}, \quad
+    \rho E^\gamma_T = \tfrac12 \rho (D_y\partial_y\bar v_x)^2, \quad
+    \rho E_T = \tfrac12\rho|\bar{\vec v}|^2,
+
+    \gamma^\gamma = T^{c*}_{yx}\partial_y\bar v_x \ \text{(Eq. ggg, identical to Eq. gg)}, \quad
+    P^c = T^c_{yx}\partial_y\bar v_x, \quad P^k = T^k_{xy}\partial_y\bar v_x,
+
+    \text{balance}_k = P^k + \partial_y(q^k_y + q^c_y) - \gamma^k \ \text{(residual of Eq.
+    fluc1D3b)}.
+
+Totals: ``T_xx = Tc_xx + Tk_xx + Tg_xx``, ``T_xy = Tc_xy + Tk_xy``, ``T_yy = Tc_yy + Tk_yy``.
+Stresses are Cauchy stresses, tension positive (a compressed contact has
+:math:`\vec l\vec f` negative-definite).
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from granflow.cg import kernels as K
+from granflow.cg.blocking import block_se
+from granflow.cg.rundir import Run, check_window, read_run
+from granflow.cg.weights import kernel_code
+
+#: the field columns of :func:`average`, in output order
+FIELDS = (
+    "rho", "nu", "vx", "vy", "dvx_dy", "Xy", "Dy",
+    "Tc_xx", "Tc_xy", "Tc_yx", "Tc_yy", "Tcs_xx", "Tcs_xy", "Tcs_yx", "Tcs_yy",
+    "Tk_xx", "Tk_xy", "Tk_yy", "Tg_xx", "T_xx", "T_xy", "T_yy",
+    "E_mean", "E_gamma", "eps", "qk_x", "qk_y", "qc_x", "qc_y",
+    "gamma_k", "gamma_gamma", "power_c", "power_k", "balance_k",
+)  # fmt: skip
+
+_H = 1e-30  # complex-step size
+
+
+def ddy(f: np.ndarray, dy: float) -> np.ndarray:
+    """Derivative along the last axis: central differences, one-sided at the ends."""
+    g = np.empty_like(f)
+    if f.shape[-1] < 2:
+        g[...] = np.nan
+        return g
+    g[..., 1:-1] = (f[..., 2:] - f[..., :-2]) / (2.0 * dy)
+    g[..., 0] = (f[..., 1] - f[..., 0]) / dy
+    g[..., -1] = (f[..., -1] - f[..., -2]) / dy
+    return g
+
+
+def derive(a: dict, dy: float) -> dict:
+    """All fields from the (time-averaged) sums ``a`` (real or complex arrays, last axis y)."""
+    m0, m2 = a["m0"], a["m2"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vx = a["px"] / m0
+        vy = a["py"] / m0
+        g = ddy(vx, dy)
+        f = {"rho": m0, "nu": a["area"], "vx": vx, "vy": vy, "dvx_dy": g}
+        f["Xy"] = a["m1"] / m0
+        f["Dy"] = np.sqrt(m2 / m0)
+        for name in K.C1:
+            f[name] = a[name]
+        f["Tk_xx"], f["Tk_xy"], f["Tk_yy"] = -a["Kxx"], -a["Kxy"], -a["Kyy"]
+        f["Tg_xx"] = -m2 * g * g
+        f["T_xx"] = f["Tc_xx"] + f["Tk_xx"] + f["Tg_xx"]
+        f["T_xy"] = f["Tc_xy"] + f["Tk_xy"]
+        f["T_yy"] = f["Tc_yy"] + f["Tk_yy"]
+        f["E_mean"] = 0.5 * (a["px"] * a["px"] + a["py"] * a["py"]) / m0
+        f["E_gamma"] = 0.5 * m2 * g * g
+        f["eps"] = 0.5 * (a["Kxx"] + a["Kyy"])
+        for name in ("qk_x", "qk_y", "qc_x", "qc_y", "gamma_k"):
+            f[name] = a[name]
+        f["gamma_gamma"] = f["Tcs_yx"] * g
+        f["power_c"] = f["Tc_yx"] * g
+        f["power_k"] = f["Tk_xy"] * g
+        f["balance_k"] = f["power_k"] + ddy(a["qk_y"] + a["qc_y"], dy) - a["gamma_k"]
+    return {name: f[name] for name in FIELDS}
+
+
+def grid(run: Run, dy: float) -> tuple[float, int]:
+    """Grid origin ``y0`` (a multiple of ``dy``) and size covering every disk centre."""
+    i0 = math.floor(float(run.y.min()) / dy)
+    i1 = math.ceil(float(run.y.max()) / dy)
+    return i0 * dy, int(i1 - i0) + 1
+
+
+def _fill_nearest(v: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(v)
+    if ok.all() or not ok.any():
+        return np.where(ok, v, 0.0)
+    idx = np.flatnonzero(ok)
+    pos = np.arange(len(v))
+    j = np.clip(np.searchsorted(idx, pos), 1, len(idx) - 1)
+    left, right = idx[j - 1], idx[j]
+    near = np.where(pos - left <= right - pos, left, right)
+    near = np.where(pos < idx[0], idx[0], np.where(pos > idx[-1], idx[-1], near))
+    return np.ascontiguousarray(v[near])
+
+
+def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
+    """Per-snapshot sums on the grid for one window: ``{method: {name: (S, ny) array}}``."""
+    code = kernel_code(kernel)
+    y0, ny = grid(run, dy)
+    S = run.n_snapshots
+    inv_lx = 1.0 / run.L_x
+    outp = K.zeros(S, ny, len(K.P1))
+    outc = K.zeros(S, ny, len(K.C1))
+    K._pass1(run.poff, run.kind, run.y, run.vx, run.vy, run.radius, run.mass,
+             run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
+             y0, dy, float(W), code, inv_lx, outp, outc)  # fmt: skip
+    base = {n: outp[:, :, j] for j, n in enumerate(K.P1)}
+    base.update({n: outc[:, :, j] for j, n in enumerate(K.C1)})
+    m0 = base["m0"].mean(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vbx = _fill_nearest(base["px"].mean(axis=0) / m0)
+        vby = _fill_nearest(base["py"].mean(axis=0) / m0)
+    result = {}
+    for method in methods:
+        mcode = K.METHODS[method]
+        out2 = K.zeros(S, ny, len(K.P2))
+        outc2 = K.zeros(S, ny, len(K.C2))
+        K._pass2(run.poff, run.kind, run.y, run.vx, run.vy, run.mass,
+                 run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
+                 y0, dy, float(W), code, inv_lx, vbx, vby, mcode, out2, outc2)  # fmt: skip
+        d = dict(base)
+        d.update({n: out2[:, :, j] for j, n in enumerate(K.P2)})
+        d.update({n: outc2[:, :, j] for j, n in enumerate(K.C2)})
+        result[method] = d
+    return result
+
+
+def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict]:
+    """Time-averaged fields and their blocking standard errors from per-snapshot sums."""
+    means = {k: v.mean(axis=0) for k, v in series.items()}
+    values = derive(means, dy)
+    pert = {k: means[k] + 1j * _H * (series[k] - means[k]) for k in series}
+    lin = derive(pert, dy)
+    se = {}
+    for name in FIELDS:
+        x = np.imag(lin[name]) / _H
+        se[name], _ = block_se(x)
+    return {k: np.real(v) for k, v in values.items()}, se
+
+
+def run_parameters(params: dict, reserved) -> dict:
+    """Scalar entries of run.json as columns (``run_`` prefix where a name is taken)."""
+    out = {}
+    for k, v in params.items():
+        if isinstance(v, bool | int | float | str) or v is None:
+            out[f"run_{k}" if k in reserved else k] = v
+    return out
+
+
+def _check_methods(methods) -> None:
+    for m in methods:
+        if m not in K.METHODS:
+            raise ValueError(f"unknown method {m!r}: expected one of {sorted(K.METHODS)}")
+
+
+def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
+            dy=0.1) -> pd.DataFrame:  # fmt: skip
+    """Coarse-grained profiles of a run directory (see the module doc for every field).
+
+    Parameters
+    ----------
+    run_dir : path or :class:`~granflow.cg.rundir.Run`
+        A run directory following :mod:`granflow.schema` (validated on reading).
+    windows : full widths W of the weighting function (units of d).
+    methods : ``"babic"`` and/or ``"artoni"`` (fluctuation decomposition of pass 2).
+    kernel : ``"heaviside"`` (default), ``"lucy"`` or ``"gaussian"``.
+    dy : grid spacing.
+
+    Returns a DataFrame with columns ``y, window, kernel, method, n_snapshots``, the
+    :data:`FIELDS`, their ``<name>_se`` and the scalar run parameters of run.json.
+    """
+    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
+    kernel_code(kernel)
+    _check_methods(methods)
+    dy = float(dy)
+    windows = [float(w) for w in windows]
+    for W in windows:
+        check_window(run, W, dy)
+    y0, ny = grid(run, dy)
+    y = np.round(y0 + np.arange(ny) * dy, 10)
+    frames = []
+    for W in windows:
+        for method, series in sums(run, W, kernel, dy, methods).items():
+            values, se = fields_with_errors(series, dy)
+            cols = {"y": y, "window": W, "kernel": kernel, "method": method,
+                    "n_snapshots": run.n_snapshots}  # fmt: skip
+            cols.update(values)
+            cols.update({f"{k}_se": se[k] for k in FIELDS})
+            frames.append(pd.DataFrame(cols))
+    df = pd.concat(frames, ignore_index=True)
+    params = run_parameters(run.params, set(df.columns))
+    for k, v in params.items():
+        df[k] = v
+    return df

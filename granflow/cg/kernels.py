@@ -1,0 +1,204 @@
+r"""Private numba kernels of the coarse graining (see :mod:`granflow.cg.fields` for the physics).
+
+Every kernel takes contiguous arrays of all snapshots concatenated (CSR offsets ``poff``/``coff``),
+loops in parallel over snapshots and writes per-snapshot sums into a preallocated output
+``out[s, k, j]`` (snapshot ``s``, grid point :math:`y_k = y_0 + k\,\Delta y`, quantity ``j``).
+Each disk or contact visits only the grid points inside its support
+(:math:`|y_k - y_p| \le W/2`, or the branch's y-range widened by :math:`W/2`), so the cost is
+linear in (particles + contacts) x snapshots x (W / dy).
+
+Only flowing disks (``kind`` 0) enter the particle sums; contacts enter the contact sums unless
+both disks are wall disks.
+"""
+
+import math
+
+import numpy as np
+from numba import prange
+
+from granflow._numba import jit, pjit
+from granflow.cg.weights import _branch, _phi
+
+# column layout of the per-snapshot sums
+P1 = ("m0", "area", "px", "py", "m1", "m2")  # particle sums, pass 1
+C1 = ("Tc_xx", "Tc_xy", "Tc_yx", "Tc_yy", "Tcs_xx", "Tcs_xy", "Tcs_yx", "Tcs_yy")
+P2 = ("Kxx", "Kxy", "Kyy", "qk_x", "qk_y")  # particle sums, pass 2
+C2 = ("qc_x", "qc_y", "gamma_k")  # contact sums, pass 2
+
+METHODS = {"babic": 0, "artoni": 1}
+
+
+@jit
+def _krange(lo, hi, y0, dy, ny):
+    """Inclusive grid-index range covering [lo, hi], one point of margin, clipped."""
+    k0 = int(math.floor((lo - y0) / dy)) - 1
+    k1 = int(math.ceil((hi - y0) / dy)) + 1
+    if k0 < 0:
+        k0 = 0
+    if k1 > ny - 1:
+        k1 = ny - 1
+    return k0, k1
+
+
+@jit
+def _interp(g, y0, dy, yp):
+    """Linear interpolation of the grid profile g at yp, constant beyond the ends."""
+    n = g.shape[0]
+    u = (yp - y0) / dy
+    if u <= 0.0:
+        return g[0]
+    if u >= n - 1:
+        return g[n - 1]
+    k = int(math.floor(u))
+    a = u - k
+    return (1.0 - a) * g[k] + a * g[k + 1]
+
+
+@pjit
+def _pass1(poff, kind, y, vx, vy, radius, mass, coff, cp, cq, fx, fy, lx, ly,
+           y0, dy, W, code, inv_lx, outp, outc):  # fmt: skip
+    """Pass 1: mass, area, momentum, first/second moments; contact stresses with w^F and w^S."""
+    S = poff.shape[0] - 1
+    ny = outp.shape[1]
+    h = 0.5 * W
+    for s in prange(S):
+        for i in range(poff[s], poff[s + 1]):
+            if kind[i] != 0:
+                continue
+            yp = y[i]
+            m = mass[i]
+            a = math.pi * radius[i] * radius[i]
+            k0, k1 = _krange(yp - h, yp + h, y0, dy, ny)
+            for k in range(k0, k1 + 1):
+                u = yp - (y0 + k * dy)
+                w = _phi(u, W, code) * inv_lx
+                if w == 0.0:
+                    continue
+                wm = w * m
+                outp[s, k, 0] += wm
+                outp[s, k, 1] += w * a
+                outp[s, k, 2] += wm * vx[i]
+                outp[s, k, 3] += wm * vy[i]
+                outp[s, k, 4] += wm * u
+                outp[s, k, 5] += wm * u * u
+        for c in range(coff[s], coff[s + 1]):
+            p = cp[c]
+            q = cq[c]
+            if kind[p] != 0 and kind[q] != 0:
+                continue
+            ya = y[p]
+            yb = ya + ly[c]
+            k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
+            for k in range(k0, k1 + 1):
+                yk = y0 + k * dy
+                wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
+                ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
+                if wf == 0.0 and ws == 0.0:
+                    continue
+                outc[s, k, 0] += wf * lx[c] * fx[c]
+                outc[s, k, 1] += wf * lx[c] * fy[c]
+                outc[s, k, 2] += wf * ly[c] * fx[c]
+                outc[s, k, 3] += wf * ly[c] * fy[c]
+                outc[s, k, 4] += ws * lx[c] * fx[c]
+                outc[s, k, 5] += ws * lx[c] * fy[c]
+                outc[s, k, 6] += ws * ly[c] * fx[c]
+                outc[s, k, 7] += ws * ly[c] * fy[c]
+
+
+@pjit
+def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
+           y0, dy, W, code, inv_lx, vbx, vby, method, outp, outc):  # fmt: skip
+    """Pass 2: fluctuation sums against the pass-1 profile (vbx, vby on the grid).
+
+    method 0 (babic): v~ = v - vbar(y_k); method 1 (artoni): v~ = v - vbar(y_p) (interpolated).
+    """
+    S = poff.shape[0] - 1
+    ny = outp.shape[1]
+    h = 0.5 * W
+    for s in prange(S):
+        for i in range(poff[s], poff[s + 1]):
+            if kind[i] != 0:
+                continue
+            yp = y[i]
+            m = mass[i]
+            ux = vx[i] - _interp(vbx, y0, dy, yp)
+            uy = vy[i] - _interp(vby, y0, dy, yp)
+            k0, k1 = _krange(yp - h, yp + h, y0, dy, ny)
+            for k in range(k0, k1 + 1):
+                u = yp - (y0 + k * dy)
+                w = _phi(u, W, code) * inv_lx
+                if w == 0.0:
+                    continue
+                if method == 0:
+                    ux = vx[i] - vbx[k]
+                    uy = vy[i] - vby[k]
+                wm = w * m
+                e = ux * ux + uy * uy
+                outp[s, k, 0] += wm * ux * ux
+                outp[s, k, 1] += wm * ux * uy
+                outp[s, k, 2] += wm * uy * uy
+                outp[s, k, 3] -= 0.5 * wm * e * ux
+                outp[s, k, 4] -= 0.5 * wm * e * uy
+        for c in range(coff[s], coff[s + 1]):
+            p = cp[c]
+            q = cq[c]
+            if kind[p] != 0 and kind[q] != 0:
+                continue
+            ya = y[p]
+            yb = ya + ly[c]
+            upx = vx[p] - _interp(vbx, y0, dy, y[p])
+            upy = vy[p] - _interp(vby, y0, dy, y[p])
+            uqx = vx[q] - _interp(vbx, y0, dy, y[q])
+            uqy = vy[q] - _interp(vby, y0, dy, y[q])
+            k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
+            for k in range(k0, k1 + 1):
+                yk = y0 + k * dy
+                wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
+                ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
+                if wf == 0.0 and ws == 0.0:
+                    continue
+                if method == 0:
+                    upx = vx[p] - vbx[k]
+                    upy = vy[p] - vby[k]
+                    uqx = vx[q] - vbx[k]
+                    uqy = vy[q] - vby[k]
+                fs = fx[c] * (upx + uqx) + fy[c] * (upy + uqy)
+                fd = fx[c] * (upx - uqx) + fy[c] * (upy - uqy)
+                outc[s, k, 0] += 0.5 * wf * fs * lx[c]
+                outc[s, k, 1] += 0.5 * wf * fs * ly[c]
+                outc[s, k, 2] -= ws * fd
+
+
+@pjit
+def _layering(poff, kind, y, radius, y0, dy, ny, half, out):
+    """Per snapshot: chord-length sum on lines (col 0), disk-slab area of width 2*half (col 1)."""
+    S = poff.shape[0] - 1
+    for s in prange(S):
+        for i in range(poff[s], poff[s + 1]):
+            if kind[i] != 0:
+                continue
+            r = radius[i]
+            yp = y[i]
+            k0, k1 = _krange(yp - r - half, yp + r + half, y0, dy, ny)
+            for k in range(k0, k1 + 1):
+                u = y0 + k * dy - yp
+                if abs(u) < r:
+                    out[s, k, 0] += 2.0 * math.sqrt(r * r - u * u)
+                a = _below(u + half, r) - _below(u - half, r)
+                if a > 0.0:
+                    out[s, k, 1] += a
+
+
+@jit
+def _below(u, r):
+    """Area of the part of a disk of radius r below the line at height u above its centre."""
+    if u <= -r:
+        return 0.0
+    if u >= r:
+        return math.pi * r * r
+    return r * r * math.acos(-u / r) + u * math.sqrt(r * r - u * u)
+
+
+def zeros(S: int, ny: int, ncol: int) -> np.ndarray:
+    """Preallocated, zeroed output array for a kernel."""
+    return np.zeros((S, ny, ncol), dtype=np.float64)
