@@ -1,0 +1,234 @@
+"""The paper's figures (Figs. 1-7 here; the paper numbers them 1, 2-5 with sub-panels) and a
+summary of the checks, as plain functions: DataFrames in, :class:`matplotlib.figure.Figure` out.
+
+Units: lengths in d, velocities in d sqrt(P0/m), stresses and energy densities in P0 (2D: force
+per length), fluxes in P0 d sqrt(P0/m), powers in P0 sqrt(P0/m) / d. Bands are +-1 standard
+error (the ``_se`` columns). Figures are made with the Agg backend and written atomically.
+"""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.collections import EllipseCollection  # noqa: E402
+
+from granflow._io import atomic_path  # noqa: E402
+from granflow.schema import KIND_FLOWING  # noqa: E402
+from granflow.study.dissipation import TOLERANCES  # noqa: E402
+from granflow.study.profiles import select  # noqa: E402
+
+Y_LABEL = r"$y$ / $d$"
+U_VEL = r"$d\sqrt{P_0/m}$"
+U_STRESS = r"$P_0$"
+U_FLUX = r"$P_0\,d\sqrt{P_0/m}$"
+U_POWER = r"$P_0\sqrt{P_0/m}/d$"
+LABELS = {
+    "vx": r"$\bar v_x$",
+    "nu": r"$\nu$",
+    "eps": r"$\varepsilon$",
+    "qk_x": r"$q^k_x$",
+    "qk_y": r"$q^k_y$",
+    "qc_x": r"$q^c_x$",
+    "qc_y": r"$q^c_y$",
+    "power_c": r"$\mathbf{T}^{c\dagger}:\nabla\bar v$",
+    "gamma_gamma": r"$\gamma^\gamma$",
+    "power_k": r"$\mathbf{T}^{k\dagger}:\nabla\bar v$",
+    "gamma_k": r"$\gamma^k$",
+    "div_q": r"$\partial_y(q^k_y+q^c_y)$",
+}
+for _part, _sym in (("Tc", "c"), ("Tcs", "c*"), ("Tk", "k"), ("T", ""), ("Tg", r"\gamma")):
+    for _ij in ("xx", "xy", "yx", "yy"):
+        LABELS[f"{_part}_{_ij}"] = rf"$T^{{{_sym}}}_{{{_ij}}}$" if _sym else rf"$T_{{{_ij}}}$"
+
+
+def save_figure(fig, paths) -> None:
+    """Write ``fig`` to every path (format from the suffix) atomically, then close it."""
+    for path in paths:
+        fmt = Path(path).suffix.lstrip(".")
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _band(ax, prof: pd.DataFrame, field: str, label=None, **kw):
+    y, v = prof["y"].to_numpy(), prof[field].to_numpy()
+    (line,) = ax.plot(y, v, label=LABELS.get(field, field) if label is None else label, **kw)
+    se_col = f"{field}_se"
+    if se_col in prof.columns:
+        se = prof[se_col].to_numpy()
+        ax.fill_between(y, v - se, v + se, color=line.get_color(), alpha=0.25, lw=0)
+    return line
+
+
+def _profiles_panel(ax, prof, fields, unit, title):
+    for f in fields:
+        _band(ax, prof, f)
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(f"{title} / {unit}")
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.legend(fontsize="small")
+
+
+def _title(fig, v_top, window, method="artoni"):
+    fig.suptitle(rf"$V_{{top}}$ = {v_top:g} $d\sqrt{{P_0/m}}$, W = {window:g} d, {method}")
+
+
+def fig_snapshot(particles: pd.DataFrame, L_x: float, v_top: float):
+    """Fig. 1: one snapshot of the cell, flowing disks coloured by v_x, wall disks grey."""
+    fig, ax = plt.subplots(figsize=(5, 5 * (particles["y"].max() + 1) / (L_x + 2)))
+    flow = particles[particles["kind"] == KIND_FLOWING]
+    walls = particles[particles["kind"] != KIND_FLOWING]
+    for part, colour in ((walls, "0.5"), (flow, None)):
+        d = 2 * part["radius"].to_numpy()
+        coll = EllipseCollection(
+            d,
+            d,
+            np.zeros_like(d),
+            units="xy",
+            offsets=part[["x", "y"]].to_numpy(),
+            offset_transform=ax.transData,
+        )
+        if colour is None:
+            coll.set_array(part["vx"].to_numpy())
+            coll.set_cmap("viridis")
+        else:
+            coll.set_facecolor(colour)
+        ax.add_collection(coll)
+    fig.colorbar(coll, ax=ax, label=rf"$v_x$ / {U_VEL}")
+    ax.set_xlim(0, L_x)
+    ax.set_ylim(particles["y"].min() - 1, particles["y"].max() + 1)
+    ax.set_aspect("equal")
+    ax.set_xlabel(r"$x$ / $d$")
+    ax.set_ylabel(Y_LABEL)
+    ax.set_title(rf"$V_{{top}}$ = {v_top:g} $d\sqrt{{P_0/m}}$, t = {particles['t'].iloc[0]:.1f}")
+    return fig
+
+
+def fig_velocity_density(profiles, v_top, window=2.0):
+    """Fig. 2: (a) v_x and (b) solid fraction profiles."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    _profiles_panel(axes[0], prof, ["vx"], U_VEL, r"$\bar v_x$")
+    _profiles_panel(axes[1], prof, ["nu"], "1", r"$\nu$")
+    _title(fig, v_top, window)
+    return fig
+
+
+def fig_energy_scale(profiles, scale, v_top, window=2.0):
+    """Fig. 3: (a) fluctuating energy, (b) k - 1 against artoni W = 1 d (eps)."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    _profiles_panel(axes[0], prof, ["eps"], U_STRESS, r"$\varepsilon$")
+    sd = scale[(scale["V_top"] == v_top) & (scale["field"] == "eps") & (scale["stat"] == "profile")]
+    windows = sorted(sd["window"].unique())
+    colours = plt.cm.viridis(np.linspace(0, 0.85, len(windows)))
+    ax = axes[1]
+    for (method, w), p in sd.groupby(["method", "window"]):
+        ls = "-" if method == "babic" else "--"
+        col = colours[windows.index(w)]
+        p = p.sort_values("y")
+        ax.plot(p["y"], p["k_minus_1_pct"], ls, color=col, label=f"{method}, W = {w:g} d")
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(r"$k-1$ of $\varepsilon$ / %")
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.legend(fontsize="small")
+    _title(fig, v_top, window)
+    return fig
+
+
+def fig_stress(profiles, v_top, window=2.0):
+    """Fig. 4: (a) contact, (b) kinetic and (c) total stress components."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni")
+    fig, axes = plt.subplots(3, 1, figsize=(6, 10), sharex=True)
+    _profiles_panel(axes[0], prof, ["Tc_xx", "Tc_xy", "Tc_yx", "Tc_yy"], U_STRESS, r"$T^c$")
+    _profiles_panel(axes[1], prof, ["Tk_xx", "Tk_xy", "Tk_yy"], U_STRESS, r"$T^k$")
+    _profiles_panel(axes[2], prof, ["T_xx", "T_xy", "T_yy", "Tg_xx"], U_STRESS, r"$T$")
+    _title(fig, v_top, window)
+    return fig
+
+
+def fig_fluxes(profiles, v_top, window=2.0):
+    """Fig. 5: (a) kinetic and (b) contact fluxes of fluctuating energy."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    _profiles_panel(axes[0], prof, ["qk_x", "qk_y"], U_FLUX, r"$q^k$")
+    _profiles_panel(axes[1], prof, ["qc_x", "qc_y"], U_FLUX, r"$q^c$")
+    _title(fig, v_top, window)
+    return fig
+
+
+def fig_powers(profiles, v_top, window=2.0):
+    """Fig. 6: stress powers and dissipation, (a) contact, (b) kinetic (with the flux term)."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni").copy()
+    prof["div_q"] = prof["balance_k"] - prof["power_k"] + prof["gamma_k"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    _profiles_panel(axes[0], prof, ["power_c", "gamma_gamma"], U_POWER, "contact")
+    _profiles_panel(axes[1], prof, ["power_k", "gamma_k"], U_POWER, "kinetic")
+    axes[1].plot(prof["y"], prof["div_q"], ":", color="k", label=LABELS["div_q"])
+    axes[1].legend(fontsize="small")
+    _title(fig, v_top, window)
+    return fig
+
+
+def fig_layering(layering, v_top, zone=10.0):
+    """Fig. 7: solid fraction on lines, on 1 d slices and by the window, near each wall."""
+    prof = layering[(layering["row"] == "profile") & (layering["V_top"] == v_top)].sort_values("y")
+    y_top = float(prof["y_top"].mean())
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, (lo, hi, name) in zip(
+        axes, ((0, zone, "bottom"), (y_top - zone, y_top, "top")), strict=True
+    ):
+        p = prof[(prof["y"] >= lo) & (prof["y"] <= hi)]
+        ax.plot(p["y"], p["nu_line"], lw=0.8, label="lines")
+        ax.step(p["y"], p["nu_slice"], where="mid", label="slices (1 d)")
+        ax.plot(p["y"], p["nu_window"], lw=2, label="window")
+        ax.set_xlabel(Y_LABEL)
+        ax.set_title(f"{name} wall")
+    axes[0].set_ylabel(r"solid fraction $\nu$")
+    axes[0].legend(fontsize="small")
+    fig.suptitle(rf"Layering, $V_{{top}}$ = {v_top:g} $d\sqrt{{P_0/m}}$")
+    return fig
+
+
+def fig_checks(checks, tolerances=None):
+    """Summary: every check against W for each V_top (ensemble rows), tolerance band shaded."""
+    tolerances = TOLERANCES if tolerances is None else tolerances
+    names = list(tolerances) + ["I", "mu_eff", "nu"]
+    ncol = 4
+    nrow = int(np.ceil(len(names) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.6 * nrow), squeeze=False)
+    ens = checks[checks["stat"] == "mean"] if (checks["stat"] == "mean").any() else checks
+    v_tops = sorted(ens["V_top"].unique())
+    colours = plt.cm.plasma(np.linspace(0, 0.8, len(v_tops)))
+    for ax, name in zip(axes.flat, names, strict=False):
+        for v_top, col in zip(v_tops, colours, strict=True):
+            for method, marker in (("artoni", "o"), ("babic", "s")):
+                p = ens[(ens["V_top"] == v_top) & (ens["method"] == method)].sort_values("window")
+                label = rf"$V_{{top}}$={v_top:g}, {method}"
+                fill = col if method == "artoni" else "none"
+                ax.plot(p["window"], p[name], marker=marker, color=col, mfc=fill, label=label)
+        if name in tolerances:
+            target, tol = tolerances[name]
+            ax.axhspan(target - tol, target + tol, color="g", alpha=0.12)
+        ax.set_title(name, fontsize="small")
+        ax.set_xlabel("W / d")
+    for ax in axes.flat[len(names) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize="x-small")
+    fig.suptitle("Checks (seed-ensemble means; green: tolerance of the quick case)")
+    fig.tight_layout()
+    return fig
+
+
+#: figure name -> (function, what it needs); the workflow's figure rule dispatches on this
+PROFILE_FIGURES = {
+    "fig2_velocity_density": fig_velocity_density,
+    "fig4_stress": fig_stress,
+    "fig5_fluxes": fig_fluxes,
+    "fig6_powers": fig_powers,
+}

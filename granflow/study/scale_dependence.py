@@ -1,0 +1,119 @@
+"""Scale dependence of the fluctuating energy and kinetic stress (paper Fig. 2b).
+
+For a field f (``eps``, ``Tk_xx``), ``k - 1 = f(y; method, W) / f(y; artoni, W = 1 d) - 1``,
+in percent, computed on the seed-ensemble mean profiles of each ``V_top``.
+
+Rows (column ``stat``):
+
+``profile``
+    one per y, field, method, window and V_top, with ``k_minus_1_pct`` and its standard error
+    ``k_minus_1_pct_se`` (the two profiles' errors combined as if independent: an upper bound,
+    since both come from the same snapshots).
+``bulk_mean``
+    the mean of the profile over the bulk (farther than ``bulk_margin`` from both walls);
+    ``y`` is missing, ``k_minus_1_pct_se`` is the mean of the point errors.
+``bulk_max_abs`` / ``max_abs``
+    the value of largest magnitude in the bulk / in the interior (at least ``edge`` from both
+    walls); ``y`` is where it occurs.
+"""
+
+import numpy as np
+import pandas as pd
+
+from granflow.study.profiles import select
+from granflow.study.regions import Regions, require_columns
+
+DEFAULT_FIELDS = ("eps", "Tk_xx")
+COLUMNS = [
+    "V_top",
+    "field",
+    "method",
+    "window",
+    "kernel",
+    "stat",
+    "y",
+    "y_top",
+    "k_minus_1_pct",
+    "k_minus_1_pct_se",
+    "ref_method",
+    "ref_window",
+]
+
+
+def _summaries(prof: pd.DataFrame, regions: Regions) -> list[dict]:
+    y, k, se, y_top = (
+        prof[c].to_numpy() for c in ("y", "k_minus_1_pct", "k_minus_1_pct_se", "y_top")
+    )
+    out = []
+    finite = np.isfinite(k)
+    bulk = regions.mask("bulk", y, y_top) & finite
+    interior = regions.mask("interior", y, y_top) & finite
+    out.append(
+        {
+            "stat": "bulk_mean",
+            "y": np.nan,
+            "k_minus_1_pct": k[bulk].mean(),
+            "k_minus_1_pct_se": se[bulk].mean(),
+        }
+    )
+    for stat, m in (("bulk_max_abs", bulk), ("max_abs", interior)):
+        i = np.flatnonzero(m)[np.argmax(np.abs(k[m]))]
+        out.append({"stat": stat, "y": y[i], "k_minus_1_pct": k[i], "k_minus_1_pct_se": se[i]})
+    return out
+
+
+def scale_dependence(
+    profiles: pd.DataFrame,
+    fields=DEFAULT_FIELDS,
+    regions: Regions | None = None,
+    ref_method: str = "artoni",
+    ref_window: float = 1.0,
+    stat: str = "mean",
+) -> pd.DataFrame:
+    """The scale-dependence table of the study profile table (rows with ``stat``)."""
+    regions = regions or Regions()
+    need = ["y", "y_top", "V_top", "window", "kernel", "method", "stat"]
+    require_columns(profiles, need + [c for f in fields for c in (f, f"{f}_se")], "profiles")
+    rows = []
+    base = profiles[profiles["stat"] == stat]
+    for (v_top, kernel), group in base.groupby(["V_top", "kernel"], sort=True):
+        ref = select(group, stat, method=ref_method, window=ref_window)
+        if ref.empty:
+            raise ValueError(
+                f"no reference profile (method {ref_method}, W = {ref_window}) for V_top={v_top}"
+            )
+        ref = ref.set_index(ref["y"].round(6))
+        for (method, window), prof in group.groupby(["method", "window"], sort=True):
+            prof = prof.sort_values("y")
+            yk = prof["y"].round(6)
+            for field in fields:
+                f_ref = ref[field].reindex(yk).to_numpy()
+                se_ref = ref[f"{field}_se"].reindex(yk).to_numpy()
+                f, se = prof[field].to_numpy(), prof[f"{field}_se"].to_numpy()
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratio = np.where(f_ref > 0, f / f_ref, np.nan)
+                    rel_se = np.abs(ratio) * np.hypot(se / np.abs(f), se_ref / np.abs(f_ref))
+                one = pd.DataFrame(
+                    {
+                        "y": prof["y"].to_numpy(),
+                        "y_top": prof["y_top"].to_numpy(),
+                        "k_minus_1_pct": 100.0 * (ratio - 1.0),
+                        "k_minus_1_pct_se": 100.0 * rel_se,
+                        "stat": "profile",
+                    }
+                )
+                y_top = float(np.nanmean(one["y_top"]))
+                regions.check_has_bulk(y_top)
+                summary = pd.DataFrame(_summaries(one, regions)).assign(y_top=y_top)
+                one = pd.concat([one, summary], ignore_index=True)
+                one = one.assign(
+                    V_top=v_top,
+                    field=field,
+                    method=method,
+                    window=window,
+                    kernel=kernel,
+                    ref_method=ref_method,
+                    ref_window=ref_window,
+                )
+                rows.append(one)
+    return pd.concat(rows, ignore_index=True)[COLUMNS]
