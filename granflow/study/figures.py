@@ -1,5 +1,5 @@
-"""The paper's figures (Figs. 1-7 here; the paper numbers them 1, 2-5 with sub-panels) and a
-summary of the checks, as plain functions: DataFrames in, :class:`matplotlib.figure.Figure` out.
+"""The paper's Figs. 1-7 (same numbering) and a summary of the checks, as plain functions:
+DataFrames in, :class:`matplotlib.figure.Figure` out.
 
 Units: lengths in d, velocities in d sqrt(P0/m), stresses and energy densities in P0 (2D: force
 per length), fluxes in P0 d sqrt(P0/m), powers in P0 sqrt(P0/m) / d. Bands are +-1 standard

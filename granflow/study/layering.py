@@ -1,4 +1,4 @@
-"""Layering near the walls (paper Fig. 5): solid fraction on lines, on 1 d slices, by window.
+"""Layering near the walls (paper Fig. 7): solid fraction on lines, on 1 d slices, by window.
 
 Input: the per-run tables of ``granflow layering`` concatenated, each with a ``y_top`` column.
 Output rows (column ``row``):

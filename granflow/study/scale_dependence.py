@@ -1,4 +1,4 @@
-"""Scale dependence of the fluctuating energy and kinetic stress (paper Fig. 2b).
+"""Scale dependence of the fluctuating energy and kinetic stress (paper Fig. 3b).
 
 For a field f (``eps``, ``Tk_xx``), ``k - 1 = f(y; method, W) / f(y; artoni, W = 1 d) - 1``,
 in percent, computed on the seed-ensemble mean profiles of each ``V_top``.

@@ -1,0 +1,33 @@
+# granflow: the Artoni & Richard (2015) study as a Snakemake workflow.
+#   snakemake -j2                                           the paper's study (workflow/config/config.yaml)
+#   snakemake -j2 --configfile workflow/config/quick.yaml   the same on a small cell, < 5 min
+# See docs/workflow.md for outputs, profiles (default, slurm) and running one V_top or seed.
+
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "workflow/config/config.yaml"
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+envvars:
+    "PATH",
+
+
+report: "workflow/report/workflow.rst"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/average.smk"
+include: "workflow/rules/tables.smk"
+include: "workflow/rules/figures.smk"
+
+
+rule all:
+    input:
+        all_outputs(),
+    default_target: True

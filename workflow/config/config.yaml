@@ -1,0 +1,35 @@
+# The paper's study (Artoni & Richard 2015, section IV): granflow's defaults are the paper's
+# system (L_x = 60 d, N chosen for H ~ 84 d at V_top = 100, k_n = 1e5, e_n = 0.5, mu = 0.5, ...).
+# Validated against workflow/schemas/config.schema.yaml (see there for every key).
+
+results: results           # root of every output, relative to the working directory
+
+V_top: [1, 10, 100]        # top-wall velocities, d sqrt(P0/m)
+seeds: [1, 2, 3]
+
+# extra `granflow simulate --set key=value` parameters for every run (V_top, seed and threads
+# are set by the workflow); empty: the simulator's (paper) defaults
+simulate:
+  progress: false          # no progress bar in the log files
+
+average:
+  windows: [1, 2, 5]       # full window widths W, d
+  methods: [babic, artoni]
+  kernel: heaviside
+  extra_args: ""           # more `granflow average` options, e.g. "--dy 0.05"
+
+analysis:
+  bulk_margin: 15          # bulk: farther than this from both walls, d
+  wall_zone: 10            # near-wall zones: within this of a wall, d
+  edge: 1                  # the wall-disk layer left out of the interior, d
+  reference: {method: artoni, window: 1}   # k - 1 is taken against this profile
+  figure_window: 2         # W of the profile figures (paper: 2 d)
+  layering_zone: 10        # y range shown next to each wall in the layering figure, d
+
+# per-rule threads and resources (mem_mb, runtime in minutes); the SLURM profile uses them
+resources:
+  simulate: {threads: 2, mem_mb: 4000, runtime: 2880}
+  average: {threads: 2, mem_mb: 16000, runtime: 240}
+  layering: {threads: 1, mem_mb: 8000, runtime: 60}
+  tables: {threads: 1, mem_mb: 8000, runtime: 60}
+  figures: {threads: 1, mem_mb: 4000, runtime: 30}

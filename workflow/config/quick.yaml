@@ -1,0 +1,40 @@
+# The same study on a small cell (L_x = 20 d, 300 disks, H ~ 20 d), short preparation and
+# production: the whole workflow in under 5 minutes on 2 cores. CI runs it
+# (tests/test_workflow.py); tolerances of its checks: granflow.study.dissipation.TOLERANCES.
+
+results: results
+
+V_top: [1, 10, 100]
+seeds: [1, 2, 3]
+
+simulate:
+  progress: false
+  L_x: 20
+  N: 300
+  t_production: 16
+  snapshot_interval: 0.0625   # 256 snapshots
+  prep_time: 4
+  prep_max_time: 60
+  steady_min_time: 2
+  steady_max_time: 20
+
+average:
+  windows: [1, 2, 5]
+  methods: [babic, artoni]
+  kernel: heaviside
+  extra_args: ""
+
+analysis:
+  bulk_margin: 5           # the cell is ~20 d high: the paper's 15 d would leave no bulk
+  wall_zone: 6
+  edge: 1
+  reference: {method: artoni, window: 1}
+  figure_window: 2
+  layering_zone: 6
+
+resources:
+  simulate: {threads: 1, mem_mb: 2000, runtime: 30}
+  average: {threads: 1, mem_mb: 2000, runtime: 30}
+  layering: {threads: 1, mem_mb: 2000, runtime: 30}
+  tables: {threads: 1, mem_mb: 2000, runtime: 30}
+  figures: {threads: 1, mem_mb: 2000, runtime: 30}

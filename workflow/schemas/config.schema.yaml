@@ -1,0 +1,88 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: >
+  Configuration of the granflow study workflow (workflow/config/config.yaml). Unknown keys are
+  refused so that a typo does not silently fall back to a default.
+type: object
+additionalProperties: false
+definitions:
+  positive_number: {type: number, exclusiveMinimum: 0}
+  resources:
+    type: object
+    additionalProperties: false
+    properties:
+      threads: {type: integer, minimum: 1}
+      mem_mb: {type: integer, minimum: 1}
+      runtime: {type: integer, minimum: 1, description: minutes}
+    required: [threads, mem_mb, runtime]
+properties:
+  results:
+    type: string
+    minLength: 1
+    description: root directory of every output, relative to the working directory
+  V_top:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {type: number}
+    description: top-wall velocities (d sqrt(P0/m))
+  seeds:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {type: integer, minimum: 0}
+  simulate:
+    type: object
+    description: >
+      extra `granflow simulate --set key=value` parameters for every run; the simulator checks
+      names and ranges itself. V_top, seed and threads are set by the workflow.
+    not:
+      anyOf:
+        - required: [V_top]
+        - required: [seed]
+        - required: [threads]
+    additionalProperties: {type: [number, string, boolean, "null"]}
+  average:
+    type: object
+    additionalProperties: false
+    properties:
+      windows:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {$ref: "#/definitions/positive_number"}
+      methods:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [babic, artoni]}
+      kernel: {enum: [heaviside, lucy, gaussian]}
+      extra_args: {type: string, default: ""}
+    required: [windows, methods, kernel]
+  analysis:
+    type: object
+    additionalProperties: false
+    properties:
+      bulk_margin: {$ref: "#/definitions/positive_number"}
+      wall_zone: {$ref: "#/definitions/positive_number"}
+      edge: {type: number, minimum: 0}
+      reference:
+        type: object
+        additionalProperties: false
+        properties:
+          method: {enum: [babic, artoni]}
+          window: {$ref: "#/definitions/positive_number"}
+        required: [method, window]
+      figure_window: {$ref: "#/definitions/positive_number"}
+      layering_zone: {$ref: "#/definitions/positive_number"}
+    required: [bulk_margin, wall_zone, edge, reference, figure_window, layering_zone]
+  resources:
+    type: object
+    additionalProperties: false
+    properties:
+      simulate: {$ref: "#/definitions/resources"}
+      average: {$ref: "#/definitions/resources"}
+      layering: {$ref: "#/definitions/resources"}
+      tables: {$ref: "#/definitions/resources"}
+      figures: {$ref: "#/definitions/resources"}
+    required: [simulate, average, layering, tables, figures]
+required: [results, V_top, seeds, simulate, average, analysis, resources]
