@@ -104,6 +104,7 @@ def test_layering_table_rms():
     prof = lt[lt.row == "profile"]
     assert (prof["n_seeds"] == 2).all()
     np.testing.assert_allclose(prof["nu_window_std"], 0.0)
+    np.testing.assert_allclose(prof["nu_line_se"], 0.01 / np.sqrt(2))
     rms = lt[lt.row == "rms"].set_index(["V_top", "region"])
     assert set(rms.index.get_level_values("region")) == {"bottom", "top", "bulk"}
     for v in (10.0, 100.0):

@@ -20,7 +20,8 @@ from granflow.study.regions import Regions, require_columns
 
 ESTIMATES = ("nu_line", "nu_slice", "nu_window")
 COLUMNS = ["row", "V_top", "region", "y", "y_top", "n_seeds", "n_points"]
-COLUMNS += [*ESTIMATES, *(f"{e}_std" for e in ESTIMATES), "rms_line_window", "rms_slice_window"]
+COLUMNS += [*ESTIMATES, *(f"{e}_se" for e in ESTIMATES), *(f"{e}_std" for e in ESTIMATES)]
+COLUMNS += ["rms_line_window", "rms_slice_window"]
 
 
 def _rms(a, b) -> float:
@@ -35,7 +36,10 @@ def layering_table(runs: pd.DataFrame, regions: Regions | None = None) -> pd.Dat
     g = df.groupby(["V_top", "y"], sort=True)
     prof = g[list(ESTIMATES) + ["y_top"]].mean()
     std = g[list(ESTIMATES)].std(ddof=1).fillna(0.0).add_suffix("_std")
-    prof = prof.join(std).join(g["seed"].nunique().rename("n_seeds")).reset_index()
+    n = g["seed"].nunique().rename("n_seeds")
+    se_cols = [f"{e}_se" for e in ESTIMATES if f"{e}_se" in df.columns]
+    se = np.sqrt((df[se_cols] ** 2).groupby([df["V_top"], df["y"]]).sum()).div(n, axis=0)
+    prof = prof.join(std).join(se).join(n).reset_index()
     prof["row"], prof["region"], prof["n_points"] = "profile", "", 1
     rms_rows = []
     for v_top, p in prof.groupby("V_top", sort=True):

@@ -68,20 +68,14 @@ def synthetic_profiles(
     return out.assign(n_snapshots=256, V_top=v_top, seed=seed, P0=1.0, L_x=60.0, y_top=y_top)
 
 
-def synthetic_layering(v_top=10.0, seed=1, y_top=40.0, dy=0.1, nu=0.8, amp=0.2, decay=3.0):
+def synthetic_layering(v_top=10.0, seed=1, y_top=40.0, dy=0.1, nu=0.8, amp=0.2, decay=3.0, se=0.01):
     """One run's layering table: oscillating line/slice estimates, smooth window estimate."""
     y = np.round(np.arange(0.0, y_top + dy / 2, dy), 6)
     env = np.exp(-y / decay) + np.exp(-(y_top - y) / decay)
     nu_line = nu + amp * env * np.cos(2 * np.pi * y)
     nu_slice = nu + 0.5 * amp * env * np.cos(2 * np.pi * y)
-    return pd.DataFrame(
-        {
-            "y": y,
-            "nu_line": nu_line,
-            "nu_slice": nu_slice,
-            "nu_window": np.full_like(y, nu),
-            "V_top": v_top,
-            "seed": seed,
-            "y_top": y_top,
-        }
-    )
+    df = pd.DataFrame({"y": y, "nu_line": nu_line, "nu_slice": nu_slice})
+    df["nu_window"] = nu
+    for name in ("nu_line", "nu_slice", "nu_window"):
+        df[f"{name}_se"] = se
+    return df.assign(V_top=v_top, seed=seed, y_top=y_top)

@@ -22,7 +22,8 @@ rule average:
         "../envs/granflow.yaml"
     shell:
         "NUMBA_NUM_THREADS={threads} granflow average {params.run} --window {params.windows}"
-        " --method {params.methods} --kernel {params.kernel} {params.extra} --out {output}"
+        " --method {params.methods} --kernel {params.kernel} --threads {threads} {params.extra}"
+        " --out {output}"
         " > {log} 2>&1"
 
 

@@ -1,0 +1,82 @@
+"""The workflow's file-level steps on fake run directories and synthetic per-run tables."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from granflow.study import pipeline
+from granflow.study.synthetic import synthetic_layering, synthetic_profiles
+
+ANALYSIS = {"bulk_margin": 15, "wall_zone": 10, "edge": 1,
+            "reference": {"method": "artoni", "window": 1}, "figure_window": 2,
+            "layering_zone": 10}  # fmt: skip
+
+
+def _fake_run(path, y_top, n=50, L_x=20.0):
+    rng = np.random.default_rng(1)
+    path.mkdir(parents=True)
+    (path / "run.json").write_text(json.dumps({"L_x": L_x}))
+    rows = []
+    for snap in range(2):
+        kind = np.r_[np.zeros(n), np.ones(10), 2 * np.ones(10)].astype("int8")
+        y = np.r_[rng.uniform(1, y_top - 1, n), np.zeros(10), np.full(10, y_top + 0.1 * snap)]
+        rows.append(pd.DataFrame({"snapshot": snap, "t": float(snap), "kind": kind,
+                                  "x": rng.uniform(0, L_x, kind.size), "y": y, "vx": y,
+                                  "radius": 0.5}))  # fmt: skip
+    pd.concat(rows).to_parquet(path / "particles.parquet")
+    return path
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("study")
+    runs, profs, lays = [], [], []
+    for s in (1, 2):
+        run = _fake_run(tmp / f"runs/V10/seed{s}", 40.0)
+        prof = tmp / f"profiles/V10_seed{s}.parquet"
+        lay = tmp / f"layering/V10_seed{s}.parquet"
+        prof.parent.mkdir(exist_ok=True)
+        lay.parent.mkdir(exist_ok=True)
+        synthetic_profiles(10.0, s).drop(columns="y_top").to_parquet(prof)
+        synthetic_layering(10.0, s).drop(columns="y_top").to_parquet(lay)
+        runs.append(run)
+        profs.append(prof)
+        lays.append(lay)
+    t = tmp / "tables"
+    pipeline.build_profiles(profs, runs, t / "profiles.parquet")
+    pipeline.build_scale_dependence(t / "profiles.parquet", t / "scale.parquet", ANALYSIS)
+    pipeline.build_dissipation_checks(t / "profiles.parquet", t / "checks.parquet", ANALYSIS)
+    pipeline.build_layering(lays, runs, t / "layering.parquet", ANALYSIS)
+    return tmp, runs
+
+
+def test_tables_written_with_y_top(study):
+    tmp, _ = study
+    prof = pd.read_parquet(tmp / "tables/profiles.parquet")
+    # y_top: mean height of the top-wall disks over both snapshots
+    assert prof["y_top"].to_numpy() == pytest.approx(40.05)
+    for name in ("scale", "checks", "layering"):
+        assert len(pd.read_parquet(tmp / f"tables/{name}.parquet")) > 0
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["fig1_snapshot", "fig2_velocity_density", "fig3_energy_scale", "fig4_stress",
+     "fig5_fluxes", "fig6_powers", "fig7_layering", "checks_summary"],
+)  # fmt: skip
+def test_every_figure(study, name):
+    tmp, runs = study
+    t = tmp / "tables"
+    inputs = {"profiles": t / "profiles.parquet", "scale": t / "scale.parquet",
+              "layering": t / "layering.parquet", "checks": t / "checks.parquet",
+              "run_dir": runs[0]}  # fmt: skip
+    out = [tmp / f"figures/{name}.png", tmp / f"figures/{name}.pdf"]
+    pipeline.build_figure(name, 10.0, out, ANALYSIS, **inputs)
+    assert all(p.stat().st_size > 1000 for p in out)
+
+
+def test_unknown_figure(study):
+    with pytest.raises(ValueError, match="unknown figure"):
+        pipeline.build_figure("fig9", 10.0, [], ANALYSIS)
