@@ -147,3 +147,14 @@ def test_output_table_columns(shear_profiles):
     assert (bulk.rho_se > 0).all() and (bulk.rho_se < 0.1 * bulk.rho).all()
     # gamma_gamma = Tcs_yx dvx_dy (Eq. ggg) holds as an identity
     assert np.allclose(df.gamma_gamma, df.Tcs_yx * df.dvx_dy, equal_nan=True)
+
+
+def test_run_parameters_flatten_the_simulator_metadata():
+    from granflow.cg.fields import run_parameters
+
+    params = {"N": 3, "L_x": 60.0, "seed": 1, "snapshot_times": [0.5, 1.0],
+              "parameters": {"V_top": 10.0, "N": 3, "y": 2.0},
+              "steady_state": {"t": 4.0}}  # fmt: skip
+    got = run_parameters(params, {"y", "window"})
+    assert got == {"N": 3, "L_x": 60.0, "seed": 1, "V_top": 10.0, "parameters.y": 2.0,
+                   "steady_state.t": 4.0}  # fmt: skip

@@ -203,12 +203,47 @@ def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict]:
     return {k: np.real(v) for k, v in values.items()}, se
 
 
+def _scalar(v) -> bool:
+    return v is None or isinstance(v, bool | int | float | str)
+
+
 def run_parameters(params: dict, reserved) -> dict:
-    """Scalar entries of run.json as columns (``run_`` prefix where a name is taken)."""
+    """Scalar entries of run.json as columns, so that tables of many runs concatenate.
+
+    Top-level scalars keep their name; the scalars of a nested ``parameters`` (or ``params``)
+    object keep theirs too unless taken (``V_top``, ``P0``, ... of granflow's simulator); other
+    nested scalars are named by their dotted path (``steady_state.t``); lists are left out. A
+    ``parameters`` entry equal to the top-level one of the same name is not repeated. A
+    name already used by the table gets the prefix ``run_``.
+    """
     out = {}
+
+    def put(name, v):
+        if name in reserved:
+            name = f"run_{name}"
+        out.setdefault(name, v)
+
+    def walk(prefix, d):
+        for k, v in d.items():
+            if _scalar(v):
+                put(f"{prefix}{k}", v)
+            elif isinstance(v, dict):
+                walk(f"{prefix}{k}.", v)
+
     for k, v in params.items():
-        if isinstance(v, bool | int | float | str) or v is None:
-            out[f"run_{k}" if k in reserved else k] = v
+        if _scalar(v):
+            put(k, v)
+    for k, v in params.items():
+        if not isinstance(v, dict):
+            continue
+        if k in ("parameters", "params"):
+            for kk, vv in v.items():
+                if _scalar(vv) and not (kk in out and out[kk] == vv):
+                    put(kk if kk not in out and kk not in reserved else f"{k}.{kk}", vv)
+                elif isinstance(vv, dict):
+                    walk(f"{k}.{kk}.", vv)
+        else:
+            walk(f"{k}.", v)
     return out
 
 
