@@ -48,21 +48,30 @@ def _threads(n) -> None:
         set_threads(n)
 
 
+def _write(name, compute, out) -> int:
+    """Compute the table and write it atomically; on a bad input return 2 with a message."""
+    try:
+        df = compute()
+    except (RunDirError, ValueError) as exc:
+        print(f"granflow {name}: {exc}", file=sys.stderr)
+        return 2
+    write_parquet_atomic(df, out)
+    print(f"granflow {name}: {len(df)} rows -> {out}")
+    return 0
+
+
 def average_main(argv=None) -> int:
     """Entry point of ``granflow average``; returns the exit code."""
     args = _average_parser().parse_args(argv)
     from granflow.cg.fields import average
 
     _threads(args.threads)
-    try:
-        df = average(args.run_dir, windows=args.window, methods=args.method,
-                     kernel=args.kernel, dy=args.dy)  # fmt: skip
-    except (RunDirError, ValueError) as exc:
-        print(f"granflow average: {exc}", file=sys.stderr)
-        return 2
-    write_parquet_atomic(df, args.out)
-    print(f"granflow average: {len(df)} rows -> {args.out}")
-    return 0
+    return _write(
+        "average",
+        lambda: average(args.run_dir, windows=args.window, methods=args.method,
+                        kernel=args.kernel, dy=args.dy),
+        args.out,
+    )  # fmt: skip
 
 
 def layering_main(argv=None) -> int:
@@ -70,11 +79,9 @@ def layering_main(argv=None) -> int:
     args = _layering_parser().parse_args(argv)
     from granflow.cg.layering import layering
 
-    try:
-        df = layering(args.run_dir, dy=args.dy, slice_width=args.slice_width, window=args.window)
-    except (RunDirError, ValueError) as exc:
-        print(f"granflow layering: {exc}", file=sys.stderr)
-        return 2
-    write_parquet_atomic(df, args.out)
-    print(f"granflow layering: {len(df)} rows -> {args.out}")
-    return 0
+    return _write(
+        "layering",
+        lambda: layering(args.run_dir, dy=args.dy, slice_width=args.slice_width,
+                         window=args.window),
+        args.out,
+    )  # fmt: skip

@@ -54,6 +54,14 @@ def _interp(g, y0, dy, yp):
     return (1.0 - a) * g[k] + a * g[k + 1]
 
 
+@jit
+def _contact_weights(ya, yb, yk, W, code, inv_lx):
+    """(w^F, w^S) of the branch from height ya to yb for the window centred at yk."""
+    wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
+    ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
+    return wf, ws
+
+
 @pjit
 def _pass1(poff, kind, y, vx, vy, radius, mass, coff, cp, cq, fx, fy, lx, ly,
            y0, dy, W, code, inv_lx, outp, outc):  # fmt: skip
@@ -90,9 +98,7 @@ def _pass1(poff, kind, y, vx, vy, radius, mass, coff, cp, cq, fx, fy, lx, ly,
             yb = ya + ly[c]
             k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
             for k in range(k0, k1 + 1):
-                yk = y0 + k * dy
-                wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
-                ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
+                wf, ws = _contact_weights(ya, yb, y0 + k * dy, W, code, inv_lx)
                 if wf == 0.0 and ws == 0.0:
                     continue
                 outc[s, k, 0] += wf * lx[c] * fx[c]
@@ -152,9 +158,7 @@ def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
             uqy = vy[q] - _interp(vby, y0, dy, y[q])
             k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
             for k in range(k0, k1 + 1):
-                yk = y0 + k * dy
-                wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
-                ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
+                wf, ws = _contact_weights(ya, yb, y0 + k * dy, W, code, inv_lx)
                 if wf == 0.0 and ws == 0.0:
                     continue
                 if method == 0:
