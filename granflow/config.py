@@ -1,0 +1,387 @@
+"""Simulation parameters: names, defaults, units, allowed ranges, validation.
+
+Units: mean diameter d = 1, mass of a disk of diameter d m = 1, imposed pressure P0 = 1
+(2D: force per length); time unit sqrt(m/P0), velocity unit d sqrt(P0/m).
+
+:data:`PARAMETERS` maps every parameter name to ``(default, unit, description, check)`` where
+``check`` is a :class:`Range` (numeric bounds, optional integer) or :class:`Choice`.
+:data:`DEFAULTS` maps name -> default. :func:`make_config` merges a YAML file and overrides onto
+the defaults, resolves the parameters whose default follows another one (``k_t = 2 k_n / 7`` and
+``g_p = 100 sqrt(k_n m)`` unless given explicitly) and validates everything, including
+cross-parameter consistency (time step against the contact duration, disks that fit the initial
+lattice, production length against the snapshot interval). Every problem raises
+:class:`ConfigError` naming the parameter and its allowed range, before any work is done.
+
+The preparation and steady-state parameters (``prep_*``, ``steady_*``) are described in
+``docs/dem.md``; in short: preparation runs with the softened ``prep_g_p`` (raised to the
+explicit-Euler stability bound when many disks touch the wall) until the block averages of
+kinetic energy and H are time-invariant and <P_w> = P0 within ``prep_tol_P`` (at least
+``prep_time``, at most ``prep_max_time``); then the paper's ``g_p`` is switched on and the
+time-invariance test is applied again (at least ``steady_min_time``, at most
+``steady_max_time``) before production.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = [
+    "DEFAULTS",
+    "PARAMETERS",
+    "ConfigError",
+    "Choice",
+    "Range",
+    "make_config",
+    "parse_value",
+    "contact_time",
+]
+
+
+class ConfigError(ValueError):
+    """A parameter is unknown, has a bad value, or is inconsistent with the others."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """Numeric bounds ``lo <(=) value <(=) hi``; ``integer``: int only; ``none_ok``: null ok."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+    none_ok: bool = False
+
+    def describe(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        parts = []
+        if self.lo is not None:
+            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+        if self.hi is not None:
+            parts.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
+        text = kind + (" " + " and ".join(parts) if parts else "")
+        if self.lo is not None and self.hi is not None:
+            lb = "(" if self.lo_open else "["
+            rb = ")" if self.hi_open else "]"
+            text = f"{kind} in {lb}{self.lo:g}, {self.hi:g}{rb}"
+        if self.none_ok:
+            text += " (or null)"
+        return text
+
+    def check(self, name, value):
+        if value is None:
+            if self.none_ok:
+                return None
+            raise ConfigError(f"parameter {name!r} must be {self.describe()}, got null")
+        if isinstance(value, bool):
+            raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+        if self.integer:
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if not isinstance(value, int):
+                raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+        else:
+            if not isinstance(value, int | float):
+                raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+        bad = (
+            self.lo is not None
+            and (value <= self.lo if self.lo_open else value < self.lo)
+            or self.hi is not None
+            and (value >= self.hi if self.hi_open else value > self.hi)
+        )
+        if bad:
+            raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+        return value
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One of a fixed set of values."""
+
+    options: tuple
+
+    def describe(self) -> str:
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+    def check(self, name, value):
+        if value not in self.options:
+            raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+        return value
+
+
+_POS = Range(0.0, None, lo_open=True)
+_NONNEG = Range(0.0, None)
+
+#: name -> (default, unit, description, check)
+PARAMETERS: dict[str, tuple] = {
+    "N": (
+        2950,
+        "-",
+        "number of flowing disks (walls excluded)",
+        Range(2, 10_000_000, integer=True),
+    ),
+    "L_x": (60.0, "d", "periodic length of the cell along x", Range(10.0, None)),
+    "V_top": (10.0, "d sqrt(P0/m)", "top-wall velocity along x", Range(-1e4, 1e4)),
+    "seed": (
+        1,
+        "-",
+        "random seed (initial lattice, sizes, velocities)",
+        Range(0, 2**63 - 1, integer=True),
+    ),
+    "dt": (1e-4, "sqrt(m/P0)", "time step", _POS),
+    "k_n": (1e5, "P0", "normal spring stiffness", _POS),
+    "k_t": (2e5 / 7, "P0", "tangential spring stiffness (default 2 k_n/7, follows k_n)", _NONNEG),
+    "e_n": (
+        0.5,
+        "-",
+        "normal restitution coefficient of a binary collision",
+        Range(0.0, 1.0, lo_open=True),
+    ),
+    "mu": (0.5, "-", "Coulomb friction coefficient", _NONNEG),
+    "gamma_t": (0.0, "sqrt(m P0)", "tangential viscous damping", _NONNEG),
+    "P0": (1.0, "P0", "imposed normal pressure on the top wall (force per length)", _POS),
+    "g_p": (
+        100.0 * math.sqrt(1e5),
+        "sqrt(m P0)",
+        "wall damping of dH/dt = (P_w - P0) L_x / g_p (default 100 sqrt(k_n m), follows k_n)",
+        _POS,
+    ),
+    "polydispersity": (0.2, "-", "diameters uniform in [1-p, 1+p]", Range(0.0, 0.5, hi_open=True)),
+    "t_production": (128.0, "sqrt(m/P0)", "production length", _POS),
+    "snapshot_interval": (0.5, "sqrt(m/P0)", "time between snapshots in production", _POS),
+    "timeseries_interval": (0.01, "sqrt(m/P0)", "time between timeseries rows", _POS),
+    "checkpoint_interval_s": (300.0, "s (wall clock)", "time between checkpoints", _POS),
+    "threads": (
+        1,
+        "-",
+        "numba threads (results do not depend on it)",
+        Range(1, 4096, integer=True),
+    ),
+    "skin": (
+        0.3,
+        "d",
+        "Verlet-list skin (rebuild when a disk moved more than skin/2)",
+        Range(0.01, 2.0),
+    ),
+    "init_fill": (
+        0.9,
+        "-",
+        "fraction of hexagonal lattice sites occupied initially",
+        Range(0.05, 1.0, lo_open=True),
+    ),
+    "init_spacing": (1.25, "d", "hexagonal lattice spacing of the initial state (>= 1+p)", _POS),
+    "init_velocity": (1.0, "d sqrt(P0/m)", "std. dev. of each initial velocity component", _NONNEG),
+    "init_jitter": (
+        0.5,
+        "-",
+        "position disorder, as a fraction of the free gap between lattice disks",
+        Range(0.0, 1.0),
+    ),
+    "H_init": (
+        None,
+        "d",
+        "initial top-wall height (null: just above the lattice)",
+        Range(0.0, None, lo_open=True, none_ok=True),
+    ),
+    "prep_g_p": (
+        30.0,
+        "sqrt(m P0)",
+        "softened g_p of the preparation (raised to the bound 2 k_n dt <n_c> when needed)",
+        _POS,
+    ),
+    "prep_tol_P": (
+        0.05,
+        "-",
+        "preparation needs |<P_w>/P0 - 1| <= this over the test blocks",
+        _POS,
+    ),
+    "prep_time": (20.0, "sqrt(m/P0)", "minimum preparation time (softened g_p)", _NONNEG),
+    "prep_max_time": (400.0, "sqrt(m/P0)", "maximum preparation time", _NONNEG),
+    "steady_min_time": (
+        10.0,
+        "sqrt(m/P0)",
+        "minimum time with the paper's g_p before production",
+        _NONNEG,
+    ),
+    "steady_max_time": (
+        200.0,
+        "sqrt(m/P0)",
+        "maximum time with the paper's g_p before production",
+        _NONNEG,
+    ),
+    "steady_block": (2.0, "sqrt(m/P0)", "block length of the steady-state test", _POS),
+    "steady_nblocks": (
+        4,
+        "-",
+        "number of consecutive blocks compared",
+        Range(2, 1000, integer=True),
+    ),
+    "steady_tol_ke": (
+        0.1,
+        "-",
+        "max relative spread (max-min)/mean of block-mean kinetic energy",
+        _POS,
+    ),
+    "steady_tol_H": (0.005, "-", "max relative spread (max-min)/mean of block-mean H", _POS),
+    "progress": (True, "-", "show a progress bar", Choice((True, False))),
+}
+
+DEFAULTS: dict = {name: spec[0] for name, spec in PARAMETERS.items()}
+
+#: parameters whose default follows k_n unless set explicitly
+_FOLLOWS_KN = {"k_t": lambda c: 2.0 * c["k_n"] / 7.0, "g_p": lambda c: 100.0 * math.sqrt(c["k_n"])}
+
+
+def contact_time(k_n: float, m_eff: float) -> float:
+    """Half period pi sqrt(m_eff / k_n) of an undamped linear contact (time units)."""
+    return math.pi * math.sqrt(m_eff / k_n)
+
+
+def parse_value(text: str):
+    """Parse a ``--set key=value`` value with YAML rules (``1e5`` -> float, ``null``, ...)."""
+    import yaml
+
+    value = yaml.safe_load(text)
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    return value
+
+
+def _load_yaml(path) -> dict:
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid YAML: {exc}") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {str(path)!r} must hold a mapping of parameters")
+    return data
+
+
+def lattice_rows(cfg: dict) -> tuple[int, float, int]:
+    """Initial lattice: (columns, spacing along x, rows needed for N disks at init_fill)."""
+    ncol = max(1, int(math.floor(cfg["L_x"] / cfg["init_spacing"])))
+    ax = cfg["L_x"] / ncol
+    nrows = int(math.ceil(cfg["N"] / (ncol * cfg["init_fill"])))
+    return ncol, ax, nrows
+
+
+def make_config(overrides: dict | None = None, path=None) -> dict:
+    """Defaults, then the YAML file at ``path``, then ``overrides``; validated.
+
+    Parameters
+    ----------
+    overrides : dict, optional
+        Parameter values that take precedence over the file and the defaults.
+    path : str or Path, optional
+        YAML file holding a mapping ``name: value``.
+
+    Returns
+    -------
+    dict
+        Every parameter of :data:`PARAMETERS`, validated, in the canonical order.
+
+    Raises
+    ------
+    ConfigError
+        Unknown key, bad value or inconsistent combination; the message names the parameter and
+        the allowed range.
+    """
+    given: dict = {}
+    if path is not None:
+        given.update(_load_yaml(path))
+    if overrides:
+        given.update(overrides)
+    unknown = sorted(set(given) - set(PARAMETERS))
+    if unknown:
+        raise ConfigError(
+            f"unknown parameter {unknown[0]!r}"
+            + (f" (and {unknown[1:]})" if unknown[1:] else "")
+            + "; known parameters: "
+            + ", ".join(PARAMETERS)
+        )
+    cfg = {}
+    for name, (default, _unit, _desc, check) in PARAMETERS.items():
+        value = given.get(name, default)
+        if name in _FOLLOWS_KN and name not in given:
+            continue
+        cfg[name] = check.check(name, value)
+    for name, rule in _FOLLOWS_KN.items():
+        if name not in cfg:
+            cfg[name] = rule(cfg)
+    cfg = {name: cfg[name] for name in PARAMETERS}
+    _check_consistency(cfg)
+    return cfg
+
+
+def _check_consistency(cfg: dict) -> None:
+    p = cfg["polydispersity"]
+    d_min, d_max = 1.0 - p, 1.0 + p
+    m_eff_min = 0.5 * d_min**2
+    t_c = contact_time(cfg["k_n"], m_eff_min)
+    dt_max = t_c / 20.0
+    if cfg["dt"] > dt_max:
+        raise ConfigError(
+            f"parameter 'dt' must be in (0, {dt_max:.4g}] (1/20 of the shortest contact duration "
+            f"pi sqrt(m_eff/k_n) = {t_c:.4g} for these k_n and polydispersity), got {cfg['dt']!r}"
+        )
+    if cfg["init_spacing"] < d_max:
+        raise ConfigError(
+            f"parameter 'init_spacing' must be >= the largest diameter 1+polydispersity = {d_max:g}"
+            f", got {cfg['init_spacing']!r}"
+        )
+    if cfg["L_x"] < 3 * (d_max + cfg["skin"]):
+        raise ConfigError(
+            f"parameter 'L_x' must be >= 3 (d_max + skin) = {3 * (d_max + cfg['skin']):g}, "
+            f"got {cfg['L_x']!r}"
+        )
+    if cfg["snapshot_interval"] < cfg["dt"]:
+        raise ConfigError(
+            f"parameter 'snapshot_interval' must be >= dt = {cfg['dt']:g}, got "
+            f"{cfg['snapshot_interval']!r}"
+        )
+    if cfg["timeseries_interval"] < cfg["dt"]:
+        raise ConfigError(
+            f"parameter 'timeseries_interval' must be >= dt = {cfg['dt']:g}, got "
+            f"{cfg['timeseries_interval']!r}"
+        )
+    if cfg["t_production"] < cfg["snapshot_interval"]:
+        raise ConfigError(
+            f"parameter 't_production' must be >= snapshot_interval = {cfg['snapshot_interval']:g}"
+            f", got {cfg['t_production']!r}"
+        )
+    if cfg["prep_max_time"] < cfg["prep_time"]:
+        raise ConfigError(
+            f"parameter 'prep_max_time' must be >= prep_time = {cfg['prep_time']:g}, got "
+            f"{cfg['prep_max_time']!r}"
+        )
+    if cfg["steady_max_time"] < cfg["steady_min_time"]:
+        raise ConfigError(
+            f"parameter 'steady_max_time' must be >= steady_min_time = {cfg['steady_min_time']:g}"
+            f", got {cfg['steady_max_time']!r}"
+        )
+    ncol, _ax, nrows = lattice_rows(cfg)
+    ay = cfg["init_spacing"] * math.sqrt(3.0) / 2.0
+    if cfg["H_init"] is not None:
+        # rows fit between y = init_spacing and H_init - init_spacing
+        rows_fit = int(math.floor((cfg["H_init"] - 2.0 * cfg["init_spacing"]) / ay)) + 1
+        if rows_fit < 1 or cfg["N"] > rows_fit * ncol:
+            nmax = max(0, rows_fit) * ncol
+            raise ConfigError(
+                f"parameter 'N' must be <= {nmax} (disks that fit a lattice of spacing "
+                f"{cfg['init_spacing']:g} below H_init = {cfg['H_init']:g}), got {cfg['N']!r}"
+            )

@@ -1,0 +1,605 @@
+"""Plane-shear simulation driver: preparation, steady state, production, run directory.
+
+Public API
+----------
+:class:`Simulation`
+    ``Simulation(config)`` builds the initial state of :mod:`granflow.dem.setup`;
+    ``.advance(nsteps)`` steps with the current wall law (the paper's ``g_p`` unless a phase
+    changed it) and writes nothing; ``.n_particles`` (all disks, walls included), ``.step``,
+    ``.t``, ``.system`` (the :class:`granflow.dem.system.System`).
+:func:`run`
+    ``run(config, out_dir) -> Path``: the whole protocol, resumable from checkpoints.
+
+Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
+------------------------------------------------------------------------
+1. ``prep``: pressure control with the softened ``prep_g_p``, raised when needed to the
+   explicit-Euler stability bound ``2 k_n dt <n_c>`` (``<n_c>``: running average over 0.1 time
+   units of the number of contacts on the top wall; :func:`granflow.dem.kernels._wall_update`
+   mode 2), until the steady-state test below passes and ``|<P_w>/P0 - 1| <= prep_tol_P``
+   over the same blocks (at least ``prep_time``, at most ``prep_max_time``). This brings the
+   loose lattice to the right density in tens of time units instead of ~1e4 with the paper's
+   g_p.
+2. ``steady``: the paper's ``g_p`` with the explicit law ``dH/dt = (P_w - P0) L_x / g_p``;
+   the steady-state test is applied at the end of every block (at least ``steady_min_time``,
+   at most ``steady_max_time``). The time it passes is the steady-state time; if it never
+   passes, production starts anyway with a warning and run.json says ``"reached": false``.
+3. ``production``: ``t_production`` with the paper's law; snapshot ``k = 0, 1, ...`` at
+   ``t_steady + (k+1) snapshot_interval``.
+
+Steady-state test: at the end of a block, take the last ``steady_nblocks`` blocks of length
+``steady_block`` of the timeseries (one row per ``timeseries_interval``); the block means of the
+total kinetic energy (translational + rotational, flowing disks) and of H must each have a relative
+spread ``(max - min) / mean`` at most ``steady_tol_ke`` and ``steady_tol_H``.
+
+Checkpoints: every ``checkpoint_interval_s`` wall seconds (at a chunk boundary) the complete
+state goes to ``OUT/checkpoint/`` (state + timeseries in ``state.npz``, snapshots since the last
+checkpoint in numbered Parquet chunks, then ``meta.json`` last, all atomic). Running the same
+command again resumes from it; since the kernels are split-invariant and deterministic, the
+result is bit-identical to an uninterrupted run. The checkpoint is removed once the run
+directory is complete (``run.json`` is written last).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from granflow import schema
+from granflow._io import atomic_path, write_json_atomic, write_parquet_atomic
+from granflow._numba import set_threads
+from granflow.config import ConfigError, make_config
+from granflow.dem import kernels as K
+from granflow.dem.setup import initial_state
+from granflow.dem.system import BlowUpError, System
+
+__all__ = ["Simulation", "run", "BlowUpError", "steady_state_test", "RESULT_INDEPENDENT"]
+
+#: parameters that do not change the trajectory (may differ when resuming)
+RESULT_INDEPENDENT = ("threads", "checkpoint_interval_s", "progress")
+
+CHECKPOINT_DIR = "checkpoint"
+PREP_TIMESERIES = "timeseries_preparation.parquet"
+
+
+def _steps(t: float, dt: float) -> int:
+    return max(1, int(round(t / dt)))
+
+
+class Simulation:
+    """One plane-shear system built from a config (see module docstring).
+
+    Parameters
+    ----------
+    config : dict
+        Parameters; validated with :func:`granflow.config.make_config` (missing ones default).
+    """
+
+    def __init__(self, config: dict | None = None):
+        self.config = make_config(config)
+        cfg = self.config
+        set_threads(cfg["threads"])
+        init = initial_state(cfg)
+        self.kind = init["kind"]
+        self.system = System(
+            x=init["x"], y=init["y"], vx=init["vx"], vy=init["vy"], omega=init["omega"],
+            radius=init["radius"], mass=init["mass"], n_flow=init["n_flow"],
+            n_bottom=init["n_bottom"], L_x=cfg["L_x"], k_n=cfg["k_n"], k_t=cfg["k_t"],
+            e_n=cfg["e_n"], mu=cfg["mu"], gamma_t=cfg["gamma_t"], P0=cfg["P0"], g_p=cfg["g_p"],
+            V_top=cfg["V_top"], dt=cfg["dt"], skin=cfg["skin"], H=init["H"],
+        )  # fmt: skip
+        self.mode = 0
+
+    # --------------------------------------------------------------------------------- API
+    @property
+    def n_particles(self) -> int:
+        """All disks, wall disks included."""
+        return self.system.n
+
+    @property
+    def n_flow(self) -> int:
+        return self.system.nf
+
+    @property
+    def step(self) -> int:
+        return self.system.step
+
+    @property
+    def t(self) -> float:
+        return self.system.t
+
+    @property
+    def H(self) -> float:
+        return self.system.H
+
+    def set_g_p(self, g_p: float) -> None:
+        """Wall damping for subsequent steps (``inf`` freezes H)."""
+        self.system.set_g_p(g_p)
+
+    def advance(self, nsteps: int, ts_every: int = 0):
+        """Advance ``nsteps`` steps (current wall law); return timeseries rows if requested."""
+        return self.system.advance(nsteps, mode=self.mode, ts_every=ts_every)
+
+    # --------------------------------------------------------------------------------- output
+    def particles_frame(self, snapshot: int) -> pd.DataFrame:
+        """The current state as rows of ``particles.parquet`` (schema.PARTICLE_COLUMNS)."""
+        s = self.system
+        n = s.n
+        data = {
+            "snapshot": np.full(n, snapshot, np.int32),
+            "t": np.full(n, s.t),
+            "id": np.arange(n, dtype=np.int32),
+            "kind": self.kind.astype(np.int8),
+            "x": s.x.copy(),
+            "y": s.y.copy(),
+            "vx": s.vx.copy(),
+            "vy": s.vy.copy(),
+            "omega": s.omega.copy(),
+            "radius": s.radius.copy(),
+            "mass": s.mass.copy(),
+        }
+        return pd.DataFrame(
+            {c: np.asarray(data[c], dt) for c, dt in schema.PARTICLE_COLUMNS.items()}
+        )
+
+    def contacts_frame(self, snapshot: int) -> pd.DataFrame:
+        """The current contacts as rows of ``contacts.parquet`` (schema.CONTACT_COLUMNS)."""
+        pq, f = self.system.contacts()
+        m = pq.shape[0]
+        data = {
+            "snapshot": np.full(m, snapshot, np.int32),
+            "p": pq[:, 0],
+            "q": pq[:, 1],
+            "fx": f[:, 0],
+            "fy": f[:, 1],
+            "lx": f[:, 2],
+            "ly": f[:, 3],
+            "fn": f[:, 4],
+            "ft": f[:, 5],
+            "overlap": f[:, 6],
+        }
+        return pd.DataFrame(
+            {c: np.asarray(data[c], dt) for c, dt in schema.CONTACT_COLUMNS.items()}
+        )
+
+
+def timeseries_frame(rows) -> pd.DataFrame:
+    """Timeseries rows (kernel layout) as a DataFrame with schema.TIMESERIES_COLUMNS dtypes."""
+    a = np.asarray(rows, np.float64).reshape(-1, len(K.TS_COLUMNS))
+    return pd.DataFrame(
+        {c: a[:, i].astype(schema.TIMESERIES_COLUMNS[c]) for i, c in enumerate(K.TS_COLUMNS)}
+    )
+
+
+def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
+    """Block statistics of the last ``nblocks`` blocks of length ``block`` ending at ``t_end``.
+
+    Parameters
+    ----------
+    ts : ndarray (rows, 8)
+        Timeseries rows (columns :data:`granflow.dem.kernels.TS_COLUMNS`).
+
+    Returns
+    -------
+    dict or None
+        ``spread_ke``, ``spread_H`` (relative spreads (max-min)/mean of block means) and
+        ``P_w`` (mean over the blocks); None if the blocks are not all covered by samples.
+    """
+    t = ts[:, 1]
+    ke = ts[:, 4] + ts[:, 5]
+    means_ke, means_H = [], []
+    sel_all = np.zeros(t.shape, bool)
+    for b in range(nblocks):
+        hi = t_end - b * block
+        lo = hi - block
+        sel = (t > lo + 1e-12) & (t <= hi + 1e-12)
+        if sel.sum() < 2:
+            return None
+        sel_all |= sel
+        means_ke.append(ke[sel].mean())
+        means_H.append(ts[sel, 2].mean())
+    means_ke, means_H = np.array(means_ke), np.array(means_H)
+    return {
+        "spread_ke": float((means_ke.max() - means_ke.min()) / max(abs(means_ke.mean()), 1e-300)),
+        "spread_H": float((means_H.max() - means_H.min()) / max(abs(means_H.mean()), 1e-300)),
+        "P_w": float(ts[sel_all, 3].mean()),
+    }
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _result_config(cfg: dict) -> dict:
+    return {k: v for k, v in cfg.items() if k not in RESULT_INDEPENDENT}
+
+
+class _Runner:
+    """The protocol of :func:`run` as a resumable state machine."""
+
+    def __init__(self, cfg: dict, out_dir: Path):
+        self.cfg = cfg
+        self.out = out_dir
+        self.ckdir = out_dir / CHECKPOINT_DIR
+        dt = cfg["dt"]
+        self.dt = dt
+        self.ts_every = _steps(cfg["timeseries_interval"], dt)
+        self.block_steps = _steps(cfg["steady_block"], dt)
+        self.snap_steps = _steps(cfg["snapshot_interval"], dt)
+        self.nsnap = max(1, int(round(cfg["t_production"] / cfg["snapshot_interval"])))
+
+    # ---------------------------------------------------------------- fresh / resume
+    def fresh(self):
+        self.sim = Simulation(self.cfg)
+        self.phase = "prep"
+        self.phase_start = 0
+        self.ts_prep: list = []
+        self.ts_prod: list = []
+        self.snap_done = 0
+        self.pending: list = []
+        self.chunks: list = []
+        self.info = {
+            "H_initial": self.sim.H,
+            "phases": {},
+            "steady_state": {"reached": False},
+            "snapshot_times": [],
+        }
+        self._enter("prep")
+
+    def resume(self) -> bool:
+        meta_path = self.ckdir / "meta.json"
+        if not meta_path.exists():
+            return False
+        meta = json.loads(meta_path.read_text())
+        if meta["config"] != json.loads(json.dumps(_result_config(self.cfg))):
+            raise ConfigError(
+                f"run directory {str(self.out)!r} holds a checkpoint of a different configuration;"
+                " use another --out or delete it"
+            )
+        with np.load(self.ckdir / meta["state"]) as z:
+            d = {k: z[k] for k in z.files}
+        self.sim = Simulation.__new__(Simulation)
+        self.sim.config = self.cfg
+        set_threads(self.cfg["threads"])
+        self.sim.kind = d.pop("kind")
+        ts_prep = d.pop("ts_prep")
+        ts_prod = d.pop("ts_prod")
+        self.sim.system = System.from_state_dict(d)
+        self.sim.mode = int(meta["mode"])
+        self.phase = meta["phase"]
+        self.phase_start = int(meta["phase_start"])
+        self.ts_prep = [ts_prep] if len(ts_prep) else []
+        self.ts_prod = [ts_prod] if len(ts_prod) else []
+        self.snap_done = int(meta["snap_done"])
+        self.chunks = list(meta["chunks"])
+        self.pending = []
+        self.info = meta["info"]
+        return True
+
+    def checkpoint(self):
+        self.ckdir.mkdir(parents=True, exist_ok=True)
+        if self.pending:
+            idx = len(self.chunks)
+            name_p, name_c = f"particles_{idx:05d}.parquet", f"contacts_{idx:05d}.parquet"
+            write_parquet_atomic(pd.concat([p for p, _ in self.pending]), self.ckdir / name_p)
+            write_parquet_atomic(pd.concat([c for _, c in self.pending]), self.ckdir / name_c)
+            self.chunks.append([name_p, name_c])
+            self.pending = []
+        d = self.sim.system.state_dict()
+        d["kind"] = self.sim.kind
+        d["ts_prep"] = self._stack(self.ts_prep)
+        d["ts_prod"] = self._stack(self.ts_prod)
+        self.ts_prep = [d["ts_prep"]] if len(d["ts_prep"]) else []
+        self.ts_prod = [d["ts_prod"]] if len(d["ts_prod"]) else []
+        name = f"state_{self.sim.step:012d}.npz"
+        with atomic_path(self.ckdir / name) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **d)
+        meta = {
+            "config": _result_config(self.cfg),
+            "state": name,
+            "mode": self.sim.mode,
+            "phase": self.phase,
+            "phase_start": self.phase_start,
+            "snap_done": self.snap_done,
+            "chunks": self.chunks,
+            "info": self.info,
+        }
+        old = None
+        mp = self.ckdir / "meta.json"
+        if mp.exists():
+            old = json.loads(mp.read_text()).get("state")
+        write_json_atomic(mp, meta)
+        if old and old != name and (self.ckdir / old).exists():
+            os.unlink(self.ckdir / old)
+
+    @staticmethod
+    def _stack(rows):
+        if not rows:
+            return np.zeros((0, len(K.TS_COLUMNS)))
+        return np.concatenate(rows, axis=0)
+
+    # ---------------------------------------------------------------- phases
+    def _enter(self, phase):
+        cfg = self.cfg
+        sys_ = self.sim.system
+        self.phase = phase
+        self.phase_start = sys_.step
+        self.info["phases"][phase] = {"t_start": sys_.t, "H_start": sys_.H}
+        if phase == "prep":
+            self.sim.mode = 2
+            sys_.set_g_p(cfg["prep_g_p"])
+            self.info["phases"][phase].update(
+                g_p=cfg["prep_g_p"],
+                wall_law="g_eff = max(prep_g_p, 2 k_n dt <n_c top>), <.> over 0.1 time units",
+            )
+        elif phase in ("steady", "production"):
+            self.sim.mode = 0
+            sys_.set_g_p(cfg["g_p"])
+            self.info["phases"][phase]["g_p"] = cfg["g_p"]
+
+    def _leave(self, phase, **extra):
+        sys_ = self.sim.system
+        self.info["phases"][phase].update({"t_end": sys_.t, "H_end": sys_.H, **extra})
+
+    def _max_steps(self):
+        cfg = self.cfg
+        return {
+            "prep": _steps(cfg["prep_max_time"], self.dt),
+            "steady": _steps(cfg["steady_max_time"], self.dt),
+            "production": self.nsnap * self.snap_steps,
+        }[self.phase]
+
+    def _next_stop(self):
+        """Step of the next decision point of the current phase."""
+        rel = self.sim.step - self.phase_start
+        every = {
+            "prep": self.block_steps,
+            "steady": self.block_steps,
+            "production": self.snap_steps,
+        }[self.phase]
+        nxt = (rel // every + 1) * every
+        return self.phase_start + min(nxt, max(self._max_steps(), every))
+
+    def _decide(self):
+        """Called at a decision point: take snapshots, move to the next phase."""
+        cfg = self.cfg
+        sys_ = self.sim.system
+        rel = sys_.step - self.phase_start
+        ts = self._stack(self.ts_prep)
+        self.ts_prep = [ts] if len(ts) else []
+        if self.phase in ("prep", "steady"):
+            min_t = cfg["prep_time"] if self.phase == "prep" else cfg["steady_min_time"]
+            stat = steady_state_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"])
+            ok = False
+            if stat is not None and rel * self.dt >= min_t - 1e-9:
+                ok = (
+                    stat["spread_ke"] <= cfg["steady_tol_ke"]
+                    and stat["spread_H"] <= cfg["steady_tol_H"]
+                )
+                if self.phase == "prep":
+                    ok = ok and abs(stat["P_w"] / cfg["P0"] - 1.0) <= cfg["prep_tol_P"]
+            if ok or rel >= self._max_steps():
+                self._leave(self.phase, criterion_met=bool(ok), test=stat)
+                if self.phase == "steady":
+                    self.info["steady_state"] = {
+                        "reached": bool(ok),
+                        "t": sys_.t,
+                        "step": sys_.step,
+                        "H": sys_.H,
+                        "test": stat,
+                    }
+                    if not ok:
+                        print(
+                            f"granflow simulate: warning: steady-state test not passed after "
+                            f"steady_max_time = {cfg['steady_max_time']:g}; production starts",
+                            file=sys.stderr,
+                        )
+                    self._enter("production")
+                else:
+                    if not ok:
+                        print(
+                            "granflow simulate: warning: preparation did not meet its criterion"
+                            f" within prep_max_time = {cfg['prep_max_time']:g}",
+                            file=sys.stderr,
+                        )
+                    self._enter("steady")
+        elif self.phase == "production":
+            if rel > 0 and rel % self.snap_steps == 0:
+                k = self.snap_done
+                self.pending.append((self.sim.particles_frame(k), self.sim.contacts_frame(k)))
+                self.info["snapshot_times"].append(sys_.t)
+                self.snap_done += 1
+            if self.snap_done >= self.nsnap:
+                self._leave("production")
+                self.phase = "done"
+
+    # ---------------------------------------------------------------- main loop
+    def loop(self, progress: bool):
+        from tqdm import tqdm
+
+        cfg = self.cfg
+        last_ck = time.monotonic()
+        chunk = 200
+        bar = None
+        bar_phase = None
+        t_wall0 = time.monotonic()
+        steps0 = self.sim.step
+        try:
+            while self.phase != "done":
+                if progress and bar_phase != self.phase:
+                    if bar is not None:
+                        bar.close()
+                    done_in_phase = self.sim.step - self.phase_start
+                    bar = tqdm(
+                        total=self._max_steps(),
+                        initial=done_in_phase,
+                        desc=f"{self.phase:<10}",
+                        unit="step",
+                        dynamic_ncols=True,
+                        file=sys.stderr,
+                        mininterval=0.5,
+                    )
+                    bar_phase = self.phase
+                stop = self._next_stop()
+                while self.sim.step < stop:
+                    n = min(chunk, stop - self.sim.step)
+                    t0 = time.perf_counter()
+                    rows = self.sim.advance(n, ts_every=self.ts_every)
+                    el = time.perf_counter() - t0
+                    if len(rows):
+                        (self.ts_prod if self.phase == "production" else self.ts_prep).append(rows)
+                    if el > 0:  # aim at ~0.3 s per call
+                        chunk = int(min(max(n * 0.3 / el, 50), 200_000))
+                    if bar is not None:
+                        bar.update(n)
+                        bar.set_postfix(H=f"{self.sim.H:.2f}", refresh=False)
+                    if (
+                        self.sim.step < stop
+                        and time.monotonic() - last_ck >= cfg["checkpoint_interval_s"]
+                    ):
+                        self.checkpoint()
+                        last_ck = time.monotonic()
+                self._decide()
+                if self.phase != "done" and (
+                    time.monotonic() - last_ck >= cfg["checkpoint_interval_s"]
+                ):
+                    self.checkpoint()
+                    last_ck = time.monotonic()
+        finally:
+            if bar is not None:
+                bar.close()
+        wall = time.monotonic() - t_wall0
+        self.info["wall_seconds_last_session"] = wall
+        if wall > 0:
+            self.info["particle_steps_per_s"] = (
+                (self.sim.step - steps0) * self.sim.n_particles / wall
+            )
+
+    def finish(self) -> Path:
+        out = self.out
+        parts = [pd.read_parquet(self.ckdir / p) for p, _ in self.chunks]
+        conts = [pd.read_parquet(self.ckdir / c) for _, c in self.chunks]
+        parts += [p for p, _ in self.pending]
+        conts += [c for _, c in self.pending]
+        write_parquet_atomic(pd.concat(parts, ignore_index=True), out / schema.PARTICLES)
+        write_parquet_atomic(pd.concat(conts, ignore_index=True), out / schema.CONTACTS)
+        write_parquet_atomic(timeseries_frame(self._stack(self.ts_prod)), out / schema.TIMESERIES)
+        write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)), out / PREP_TIMESERIES)
+        from granflow import __version__
+
+        s = self.sim.system
+        meta = {
+            "complete": True,
+            "granflow_version": __version__,
+            "git_commit": _git_commit(),
+            "N": self.cfg["N"],
+            "L_x": self.cfg["L_x"],
+            "seed": self.cfg["seed"],
+            "n_particles": s.n,
+            "n_flow": s.nf,
+            "n_bottom_wall": s.nb,
+            "n_top_wall": s.n - s.it0,
+            "parameters": self.cfg,
+            "preparation": {
+                "protocol": "prep: softened prep_g_p (raised to the stability bound) until "
+                "steady and <P_w> = P0; steady: paper's g_p until the steady-state test passes "
+                "(docs/dem.md)",
+                **self.info["phases"],
+            },
+            "H_initial": self.info["H_initial"],
+            "steady_state": self.info["steady_state"],
+            "steady_state_time": self.info["steady_state"].get("t"),
+            "steady_state_criterion": {
+                "block": self.cfg["steady_block"],
+                "nblocks": self.cfg["steady_nblocks"],
+                "tol_ke": self.cfg["steady_tol_ke"],
+                "tol_H": self.cfg["steady_tol_H"],
+            },
+            "production": {
+                "t_start": self.info["phases"]["production"]["t_start"],
+                "t_end": s.t,
+                "n_snapshots": self.snap_done,
+            },
+            "snapshot_times": self.info["snapshot_times"],
+            "timeseries_interval": self.ts_every * self.dt,
+            "neighbour_list_builds": s.n_builds,
+            "steps": s.step,
+            "wall_seconds_last_session": self.info.get("wall_seconds_last_session"),
+            "particle_steps_per_s": self.info.get("particle_steps_per_s"),
+            "files": {
+                "particles": schema.PARTICLES,
+                "contacts": schema.CONTACTS,
+                "timeseries": schema.TIMESERIES,
+                "timeseries_preparation": PREP_TIMESERIES,
+            },
+        }
+        write_json_atomic(out / schema.RUN_JSON, meta)
+        shutil.rmtree(self.ckdir, ignore_errors=True)
+        return out
+
+
+def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
+    """Run the whole protocol (module docstring) and write the run directory.
+
+    Parameters
+    ----------
+    config : dict or None
+        Parameters (validated by :func:`granflow.config.make_config` before any work).
+    out_dir : str or Path
+        Run directory. If it holds a checkpoint of the same configuration the run resumes; if
+        it holds a complete run of the same configuration nothing is done.
+    progress : bool, optional
+        Progress bar on stderr (default: the ``progress`` parameter).
+
+    Returns
+    -------
+    Path
+        The run directory.
+
+    Raises
+    ------
+    granflow.config.ConfigError
+        Bad parameters, or a run directory that belongs to another configuration.
+    granflow.dem.system.BlowUpError
+        The integration blew up; the message names the step. The last checkpoint is intact.
+    """
+    cfg = make_config(config)
+    out = Path(out_dir)
+    rj = out / schema.RUN_JSON
+    if rj.exists():
+        try:
+            done = json.loads(rj.read_text())
+        except (OSError, ValueError):
+            done = {}
+        if done.get("complete") and _result_config(done.get("parameters", {})) == json.loads(
+            json.dumps(_result_config(cfg))
+        ):
+            return out
+        raise ConfigError(
+            f"run directory {str(out)!r} already holds a run of another configuration; "
+            "use another --out"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    runner = _Runner(cfg, out)
+    if not runner.resume():
+        runner.fresh()
+    runner.loop(cfg["progress"] if progress is None else progress)
+    return runner.finish()

@@ -1,0 +1,289 @@
+"""The DEM state (disk arrays, wall, neighbour list) and the Python side of the kernels.
+
+:class:`System` owns every array the kernels of :mod:`granflow.dem.kernels` work on,
+validates and allocates, and calls them; :class:`granflow.dem.simulation.Simulation` builds one
+from a config. A :class:`System` can also be built directly from arrays (tests do this, e.g.
+a periodic box without walls, a binary collision).
+
+The complete state is :meth:`System.state_dict` (plain NumPy arrays and scalars): restoring it
+with :meth:`System.from_state_dict` continues bit-identically.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from granflow.dem import kernels as K
+
+#: padded row width of the neighbour list and of its transpose (disks j > i within r_i+r_j+skin)
+ROW_WIDTH = 16
+#: preparation wall law (mode 2): g_eff >= STABILITY_FACTOR * k_n * dt * <top-wall contacts>
+STABILITY_FACTOR = 2.0
+#: time constant of the running average of the number of top-wall contacts (time units)
+CONTACT_AVERAGE_TIME = 0.1
+
+
+class BlowUpError(RuntimeError):
+    """The integration became unphysical (NaN, overlap above the limit, list overflow)."""
+
+    def __init__(self, message, step):
+        super().__init__(message)
+        self.step = step
+
+
+_MESSAGES = {
+    K.ERR_NAN: "non-finite position or velocity",
+    K.ERR_OVERLAP: "overlap above 10 % of a radius",
+    K.ERR_ROW_OVERFLOW: f"more than {ROW_WIDTH} neighbours of one disk (list overflow)",
+    K.ERR_EXTENT: "disks spread over more than 1e6 d in y",
+}
+
+_ARRAYS = (
+    "x", "y", "vx", "vy", "omega", "fx", "fy", "torque", "radius", "mass", "inv_m", "inv_I",
+    "x0top", "wall", "par", "ctr", "cnt", "nbr", "hist", "gn", "pfx", "pfy", "pft", "tcnt",
+    "tidx", "xref", "yref",
+)  # fmt: skip
+
+
+class System:
+    """Disks between two bumpy walls, periodic in x (walls optional).
+
+    Parameters
+    ----------
+    x, y, vx, vy, omega, radius, mass : array_like, shape (n,)
+        Disks ordered flowing, bottom wall, top wall. Wall disks keep their prescribed motion:
+        bottom at rest, top at ``(V_top, dH/dt)`` with centres at ``y = H``.
+    n_flow, n_bottom : int
+        Number of flowing and of bottom-wall disks (the rest are top-wall disks).
+    L_x, k_n, k_t, e_n, mu, gamma_t, P0, g_p, V_top, dt, skin : float
+        Model parameters (see :mod:`granflow.config`). ``g_p = inf`` keeps H fixed.
+    H : float, optional
+        Initial top-wall height (default: y of the top-wall disks, 0 without top wall).
+    overlap_limit : float
+        Blow-up when an overlap exceeds this fraction of the smaller radius.
+    """
+
+    def __init__(
+        self, *, x, y, vx, vy, omega, radius, mass, n_flow, n_bottom, L_x, k_n, k_t, e_n, mu,
+        gamma_t, P0, g_p, V_top, dt, skin, H=None, overlap_limit=0.1, width=ROW_WIDTH,
+    ):  # fmt: skip
+        f64 = np.float64
+        self.x = np.ascontiguousarray(x, f64).copy()
+        n = self.x.shape[0]
+        self.y = np.ascontiguousarray(y, f64).copy()
+        self.vx = np.ascontiguousarray(vx, f64).copy()
+        self.vy = np.ascontiguousarray(vy, f64).copy()
+        self.omega = np.ascontiguousarray(omega, f64).copy()
+        self.radius = np.ascontiguousarray(radius, f64).copy()
+        self.mass = np.ascontiguousarray(mass, f64).copy()
+        for name in ("y", "vx", "vy", "omega", "radius", "mass"):
+            if getattr(self, name).shape != (n,):
+                raise ValueError(f"{name} must have shape ({n},)")
+        if np.any(self.radius <= 0) or np.any(self.mass <= 0):
+            raise ValueError("radius and mass must be positive")
+        nf, nb = int(n_flow), int(n_bottom)
+        if not (0 <= nf <= n and 0 <= nb <= n - nf):
+            raise ValueError("n_flow and n_bottom do not fit the arrays")
+        self.nf, self.nb, self.it0, self.n = nf, nb, nf + nb, n
+        self.L_x = float(L_x)
+        self.x = np.mod(self.x, self.L_x)
+        self.x[self.x >= self.L_x] = 0.0
+        self.inv_m = np.zeros(n)
+        self.inv_m[:nf] = 1.0 / self.mass[:nf]
+        self.inv_I = np.zeros(n)
+        self.inv_I[:nf] = 2.0 / (self.mass[:nf] * self.radius[:nf] ** 2)
+        self.vx[nf:] = 0.0
+        self.vy[nf:] = 0.0
+        self.omega[nf:] = 0.0
+        self.vx[self.it0 :] = V_top
+        self.fx = np.zeros(n)
+        self.fy = np.zeros(n)
+        self.torque = np.zeros(n)
+        self.x0top = self.x[self.it0 :].copy()
+        self.wall = np.zeros(K.NWALL)
+        if H is None:
+            H = float(self.y[self.it0]) if n > self.it0 else 0.0
+        self.wall[K.W_H] = H
+        self.y[self.it0 :] = H
+        self.par = np.zeros(K.NPAR)
+        p = self.par
+        p[K.P_DT] = dt
+        p[K.P_LX] = self.L_x
+        p[K.P_KN] = k_n
+        p[K.P_KT] = k_t
+        p[K.P_GT] = gamma_t
+        p[K.P_MU] = mu
+        p[K.P_P0] = P0
+        p[K.P_VTOP] = V_top
+        p[K.P_SKIN] = skin
+        p[K.P_GNC] = K.damping_coefficient_factor(e_n)
+        p[K.P_OVLIM] = overlap_limit
+        p[K.P_CELL] = 2.0 * float(self.radius.max()) + skin
+        p[K.P_STAB] = STABILITY_FACTOR
+        p[K.P_NAVGR] = min(1.0, dt / CONTACT_AVERAGE_TIME)
+        self.set_g_p(g_p)
+        if self.L_x < 3 * p[K.P_CELL]:
+            raise ValueError(f"L_x must be >= 3 (2 r_max + skin) = {3 * p[K.P_CELL]:g}")
+        self.ctr = np.zeros(K.NCTR, np.int64)
+        self.W = int(width)
+        self.cnt = np.zeros(n, np.int32)
+        self.nbr = np.zeros(n * self.W, np.int32)
+        self.hist = np.zeros(n * self.W)
+        self.gn = np.zeros(n * self.W)
+        self.pfx = np.zeros(n * self.W)
+        self.pfy = np.zeros(n * self.W)
+        self.pft = np.zeros(n * self.W)
+        self.tcnt = np.zeros(n, np.int32)
+        self.tidx = np.zeros(n * self.W, np.int64)
+        self.xref = np.zeros(n)
+        self.yref = np.zeros(n)
+        status = K._init_forces(
+            nf, self.x, self.y, self.vx, self.vy, self.omega, self.fx, self.fy, self.torque,
+            self.radius, self.mass, self.inv_m, self.inv_I, self.par, self.W, self.cnt, self.nbr,
+            self.hist, self.gn, self.pfx, self.pfy, self.pft, self.tcnt, self.tidx, self.xref,
+            self.yref,
+        )  # fmt: skip
+        self._check(status)
+
+    # ------------------------------------------------------------------ parameters
+    def set_g_p(self, g_p: float) -> None:
+        """Set the wall damping g_p (``inf``: wall height fixed)."""
+        self.par[K.P_KH] = 0.0 if math.isinf(g_p) else self.L_x / float(g_p)
+        self.par[K.P_GP] = float(g_p)
+
+    def set_compression_speed(self, v: float) -> None:
+        """Prescribed dH/dt in ``mode=1``."""
+        self.par[K.P_VCOMP] = v
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def step(self) -> int:
+        return int(self.ctr[K.C_STEP])
+
+    @property
+    def t(self) -> float:
+        return self.step * float(self.par[K.P_DT])
+
+    @property
+    def dt(self) -> float:
+        return float(self.par[K.P_DT])
+
+    @property
+    def H(self) -> float:
+        return float(self.wall[K.W_H])
+
+    @property
+    def n_builds(self) -> int:
+        return int(self.ctr[K.C_BUILDS])
+
+    def _check(self, status):
+        if status in _MESSAGES:
+            step = int(self.ctr[K.C_ERRSTEP])
+            raise BlowUpError(f"DEM blow-up at step {step}: {_MESSAGES[status]}", step)
+
+    def advance(self, nsteps: int, *, mode: int = 0, ts_every: int = 0):
+        """Advance ``nsteps`` steps with :func:`granflow.dem.kernels._advance`.
+
+        Parameters
+        ----------
+        nsteps : int
+            Steps to take.
+        mode : int
+            Wall law (:func:`granflow.dem.kernels._wall_update`): 0 the paper's explicit
+            pressure control, 1 prescribed dH/dt, 2 the same law with g_p raised to the
+            stability bound when needed (preparation).
+        ts_every : int
+            Record a timeseries row at every step that is a multiple of it (0: never).
+
+        Returns
+        -------
+        ts : ndarray, shape (rows, 8)
+            Timeseries rows (columns :data:`granflow.dem.kernels.TS_COLUMNS`).
+
+        Raises
+        ------
+        BlowUpError
+            NaN, overlap above the limit or list overflow; names the step.
+        """
+        nsteps = int(nsteps)
+        nts = nsteps // ts_every + 1 if ts_every > 0 else 0
+        ts = np.zeros((max(nts, 1), len(K.TS_COLUMNS)))
+        status, _done, rows = K._advance(
+            nsteps, int(mode), self.nf, self.it0, self.x, self.y, self.vx, self.vy, self.omega,
+            self.fx, self.fy, self.torque, self.radius, self.mass, self.inv_m, self.inv_I,
+            self.x0top, self.wall, self.par, self.ctr, self.W, self.cnt, self.nbr, self.hist,
+            self.gn, self.pfx, self.pfy, self.pft, self.tcnt, self.tidx, self.xref, self.yref,
+            int(ts_every), ts, nts,
+        )  # fmt: skip
+        self._check(status)
+        return ts[:rows]
+
+    # ------------------------------------------------------------------ diagnostics
+    def kinetic_energy(self) -> tuple[float, float]:
+        """Translational and rotational kinetic energy of the flowing disks."""
+        nf = self.nf
+        m = self.mass[:nf]
+        ket = float(np.sum(0.5 * m * (self.vx[:nf] ** 2 + self.vy[:nf] ** 2)))
+        ker = float(np.sum(0.25 * m * self.radius[:nf] ** 2 * self.omega[:nf] ** 2))
+        return ket, ker
+
+    def elastic_energy(self) -> float:
+        """Energy stored in the normal and tangential springs of the current contacts."""
+        ci, cf = self.contacts()
+        kn, kt = self.par[K.P_KN], self.par[K.P_KT]
+        e = 0.5 * kn * np.sum(cf[:, 6] ** 2)
+        if kt > 0:
+            e += 0.5 * np.sum(cf[:, 5] ** 2) / kt
+        return float(e)
+
+    def pressure_on_wall(self) -> float:
+        """P_w: normal force per length the grains push the top wall up with (current step)."""
+        return float(np.sum(self.fy[self.it0 :]) / self.L_x)
+
+    def contacts(self):
+        """Current contacts with :func:`granflow.dem.kernels._contacts`.
+
+        Returns
+        -------
+        pq : ndarray (nc, 2) int32
+            Disk ids p < q.
+        f : ndarray (nc, 7) float64
+            fx, fy (force ON p BY q), lx, ly (x_q - x_p, minimum image), fn, ft, overlap.
+        """
+        m = int(self.cnt.sum())
+        out_i = np.empty((max(m, 1), 2), np.int32)
+        out_f = np.empty((max(m, 1), 7))
+        c = K._contacts(
+            self.x, self.y, self.radius, self.par, self.W, self.cnt, self.nbr, self.pfx, self.pfy,
+            self.pft, out_i, out_f,
+        )  # fmt: skip
+        return out_i[:c], out_f[:c]
+
+    def neighbour_pairs(self) -> np.ndarray:
+        """All (i, j), i < j, in the Verlet list, shape (m, 2)."""
+        rows = np.repeat(np.arange(self.n), self.cnt)
+        cols = np.concatenate(
+            [self.nbr[i * self.W : i * self.W + c] for i, c in enumerate(self.cnt)]
+            or [np.zeros(0, np.int32)]
+        )
+        return np.column_stack([rows, cols]).astype(np.int64)
+
+    # ------------------------------------------------------------------ checkpoint state
+    def state_dict(self) -> dict:
+        """Every array and scalar needed to continue bit-identically."""
+        d = {name: getattr(self, name).copy() for name in _ARRAYS}
+        d["meta"] = np.array([self.nf, self.nb, self.W], np.int64)
+        return d
+
+    @classmethod
+    def from_state_dict(cls, d) -> System:
+        """Rebuild a :class:`System` from :meth:`state_dict` output (no recomputation)."""
+        self = cls.__new__(cls)
+        for name in _ARRAYS:
+            setattr(self, name, np.ascontiguousarray(d[name]).copy())
+        nf, nb, W = (int(v) for v in d["meta"])
+        self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.x.shape[0], W
+        self.L_x = float(self.par[K.P_LX])
+        return self
