@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
@@ -68,6 +70,15 @@ def main(argv=None) -> int:
     print(f"average, 3 windows x 2 methods: {t_avg:.2f} s ({len(df)} rows)")
     per = t_avg / (n_part + n_cont) / 6 * 1e9
     print(f"cost per (disk or contact) x snapshot x (window, method): {per:.0f} ns")
+    from granflow.cg.fields import fields_with_errors, sums
+
+    for W in (1, 2, 5):
+        _, _, lev = fields_with_errors(sums(run, W, args.kernel, 0.1, ["artoni"])["artoni"], 0.1)
+        summary = ", ".join(
+            f"{n} {np.median(lev[n]):.0f} [{np.min(lev[n])}-{np.max(lev[n])}]"
+            for n in ("rho", "vx", "eps", "Tc_yy")
+        )
+        print(f"blocking level (median [range] over y), W = {W}, artoni: {summary}")
     sim = args.sim_seconds
     if sim is None:
         f = Path(run_dir) / "run.json"

@@ -190,17 +190,17 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     return result
 
 
-def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict]:
-    """Time-averaged fields and their blocking standard errors from per-snapshot sums."""
+def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:
+    """Time-averaged fields, blocking standard errors and chosen block levels (per y)."""
     means = {k: v.mean(axis=0) for k, v in series.items()}
     values = derive(means, dy)
     pert = {k: means[k] + 1j * _H * (series[k] - means[k]) for k in series}
     lin = derive(pert, dy)
-    se = {}
+    se, level = {}, {}
     for name in FIELDS:
         x = np.imag(lin[name]) / _H
-        se[name], _ = block_se(x)
-    return {k: np.real(v) for k, v in values.items()}, se
+        se[name], level[name] = block_se(x)
+    return {k: np.real(v) for k, v in values.items()}, se, level
 
 
 def _scalar(v) -> bool:
@@ -281,7 +281,7 @@ def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="hea
     frames = []
     for W in windows:
         for method, series in sums(run, W, kernel, dy, methods).items():
-            values, se = fields_with_errors(series, dy)
+            values, se, _ = fields_with_errors(series, dy)
             cols = {"y": y, "window": W, "kernel": kernel, "method": method,
                     "n_snapshots": run.n_snapshots}  # fmt: skip
             cols.update(values)
