@@ -158,3 +158,29 @@ def test_run_parameters_flatten_the_simulator_metadata():
     got = run_parameters(params, {"y", "window"})
     assert got == {"N": 3, "L_x": 60.0, "seed": 1, "V_top": 10.0, "parameters.y": 2.0,
                    "steady_state.t": 4.0}  # fmt: skip
+
+
+def test_ratio_error_matches_independent_snapshots(shear_dir, shear_profiles):
+    """vx = sum w m v / sum w m over independent snapshots: its error is
+    sqrt(sigma_x^2 + gdot^2 Dy^2) sqrt(sum m^2) / sum m / sqrt(S) (noise and shear spread)."""
+    P = pd.read_parquet(shear_dir / "particles.parquet")
+    m = P[P.kind == 0].mass
+    S = P.snapshot.nunique()
+    for W in (1.0, 2.0):
+        a = _bulk(shear_profiles, W, "artoni")
+        n_w = a.rho * 25.0 * W / m.mean()  # disks in the window per snapshot
+        spread = np.sqrt(SIGMA[0] ** 2 + GDOT**2 * W**2 / 12)
+        expect = spread * np.sqrt((m**2).mean() / n_w) / m.mean() / np.sqrt(S)
+        assert a.vx_se.mean() == pytest.approx(expect.mean(), rel=0.15)
+
+
+def test_cg_never_imports_the_simulator():
+    import subprocess
+
+    code = (
+        "import sys, granflow.cg, granflow.cg.cli; "
+        "bad = [m for m in sys.modules if m.startswith('granflow.dem') or m == 'granflow.config']; "
+        "assert not bad, bad"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
