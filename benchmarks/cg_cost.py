@@ -63,11 +63,12 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     average(run, **kw)
     t_first = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     df = average(run, **kw)
-    t_avg = time.perf_counter() - t0
+    t_avg, c_avg = time.perf_counter() - t0, time.process_time() - c0
     print(f"average, first call (incl. numba compile/cache load): {t_first:.2f} s")
-    print(f"average, 3 windows x 2 methods: {t_avg:.2f} s ({len(df)} rows)")
+    print(f"average, 3 windows x 2 methods: {t_avg:.2f} s wall, {c_avg:.2f} s CPU "
+          f"(all threads; {len(df)} rows)")  # fmt: skip
     per = t_avg / (n_part + n_cont) / 6 * 1e9
     print(f"cost per (disk or contact) x snapshot x (window, method): {per:.0f} ns")
     from granflow.cg.fields import fields_with_errors, sums
