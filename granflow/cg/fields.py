@@ -164,11 +164,12 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     y0, ny = grid(run, dy)
     S = run.n_snapshots
     inv_lx = 1.0 / run.L_x
+    nbuf = K.buffer_size(run.ly, float(W), dy)
     outp = K.zeros(S, ny, len(K.P1))
     outc = K.zeros(S, ny, len(K.C1))
     K._pass1(run.poff, run.kind, run.y, run.vx, run.vy, run.radius, run.mass,
              run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
-             y0, dy, float(W), code, inv_lx, outp, outc)  # fmt: skip
+             y0, dy, float(W), code, inv_lx, nbuf, outp, outc)  # fmt: skip
     base = {n: outp[:, :, j] for j, n in enumerate(K.P1)}
     base.update({n: outc[:, :, j] for j, n in enumerate(K.C1)})
     m0 = base["m0"].mean(axis=0)
@@ -182,7 +183,8 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
         outc2 = K.zeros(S, ny, len(K.C2))
         K._pass2(run.poff, run.kind, run.y, run.vx, run.vy, run.mass,
                  run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
-                 y0, dy, float(W), code, inv_lx, vbx, vby, mcode, out2, outc2)  # fmt: skip
+                 y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2,
+                 outc2)  # fmt: skip
         d = dict(base)
         d.update({n: out2[:, :, j] for j, n in enumerate(K.P2)})
         d.update({n: outc2[:, :, j] for j, n in enumerate(K.C2)})

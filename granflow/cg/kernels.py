@@ -55,90 +55,106 @@ def _interp(g, y0, dy, yp):
 
 
 @jit
-def _contact_weights(ya, yb, yk, W, code, inv_lx):
-    """(w^F, w^S) of the branch from height ya to yb for the window centred at yk."""
-    wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
-    ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
-    return wf, ws
+def _disk_support(yp, y0, dy, ny, W, code, inv_lx, kb, wb):
+    """Grid points where w_p > 0: indices into kb[:n], weights w_p into wb[:n]; returns n."""
+    h = 0.5 * W
+    k0, k1 = _krange(yp - h, yp + h, y0, dy, ny)
+    n = 0
+    for k in range(k0, k1 + 1):
+        w = _phi(yp - (y0 + k * dy), W, code) * inv_lx
+        if w != 0.0:
+            kb[n] = k
+            wb[n] = w
+            n += 1
+    return n
+
+
+@jit
+def _branch_support(ya, yb, y0, dy, ny, W, code, inv_lx, kb, wfb, wsb):
+    """Grid points where w^F or w^S of the branch [ya, yb] is > 0 (as _disk_support)."""
+    h = 0.5 * W
+    k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
+    n = 0
+    for k in range(k0, k1 + 1):
+        yk = y0 + k * dy
+        wf = _branch(ya - yk, yb - yk, W, code) * inv_lx
+        ws = 0.5 * (_phi(ya - yk, W, code) + _phi(yb - yk, W, code)) * inv_lx
+        if wf != 0.0 or ws != 0.0:
+            kb[n] = k
+            wfb[n] = wf
+            wsb[n] = ws
+            n += 1
+    return n
+
+
+def buffer_size(run_ly, W: float, dy: float) -> int:
+    """Length of the per-snapshot support buffers: the widest branch's support plus margin."""
+    longest = float(abs(run_ly).max()) if len(run_ly) else 0.0
+    return int(math.ceil((W + longest) / dy)) + 6
 
 
 @pjit
 def _pass1(poff, kind, y, vx, vy, radius, mass, coff, cp, cq, fx, fy, lx, ly,
-           y0, dy, W, code, inv_lx, outp, outc):  # fmt: skip
+           y0, dy, W, code, inv_lx, nbuf, outp, outc):  # fmt: skip
     """Pass 1: mass, area, momentum, first/second moments; contact stresses with w^F and w^S."""
     S = poff.shape[0] - 1
     ny = outp.shape[1]
-    h = 0.5 * W
     for s in prange(S):
+        kb = np.empty(nbuf, dtype=np.int64)
+        wb = np.empty(nbuf)
+        wsb = np.empty(nbuf)
         for i in range(poff[s], poff[s + 1]):
             if kind[i] != 0:
                 continue
-            yp = y[i]
             m = mass[i]
             a = math.pi * radius[i] * radius[i]
-            k0, k1 = _krange(yp - h, yp + h, y0, dy, ny)
-            for k in range(k0, k1 + 1):
-                u = yp - (y0 + k * dy)
-                w = _phi(u, W, code) * inv_lx
-                if w == 0.0:
-                    continue
-                wm = w * m
+            for j in range(_disk_support(y[i], y0, dy, ny, W, code, inv_lx, kb, wb)):
+                k = kb[j]
+                u = y[i] - (y0 + k * dy)
+                wm = wb[j] * m
                 outp[s, k, 0] += wm
-                outp[s, k, 1] += w * a
+                outp[s, k, 1] += wb[j] * a
                 outp[s, k, 2] += wm * vx[i]
                 outp[s, k, 3] += wm * vy[i]
                 outp[s, k, 4] += wm * u
                 outp[s, k, 5] += wm * u * u
         for c in range(coff[s], coff[s + 1]):
-            p = cp[c]
-            q = cq[c]
-            if kind[p] != 0 and kind[q] != 0:
+            if kind[cp[c]] != 0 and kind[cq[c]] != 0:
                 continue
-            ya = y[p]
-            yb = ya + ly[c]
-            k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
-            for k in range(k0, k1 + 1):
-                wf, ws = _contact_weights(ya, yb, y0 + k * dy, W, code, inv_lx)
-                if wf == 0.0 and ws == 0.0:
-                    continue
-                outc[s, k, 0] += wf * lx[c] * fx[c]
-                outc[s, k, 1] += wf * lx[c] * fy[c]
-                outc[s, k, 2] += wf * ly[c] * fx[c]
-                outc[s, k, 3] += wf * ly[c] * fy[c]
-                outc[s, k, 4] += ws * lx[c] * fx[c]
-                outc[s, k, 5] += ws * lx[c] * fy[c]
-                outc[s, k, 6] += ws * ly[c] * fx[c]
-                outc[s, k, 7] += ws * ly[c] * fy[c]
+            ya = y[cp[c]]
+            d = (lx[c] * fx[c], lx[c] * fy[c], ly[c] * fx[c], ly[c] * fy[c])
+            n = _branch_support(ya, ya + ly[c], y0, dy, ny, W, code, inv_lx, kb, wb, wsb)
+            for j in range(n):
+                k = kb[j]
+                for r in range(4):
+                    outc[s, k, r] += wb[j] * d[r]
+                    outc[s, k, 4 + r] += wsb[j] * d[r]
 
 
 @pjit
 def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
-           y0, dy, W, code, inv_lx, vbx, vby, method, outp, outc):  # fmt: skip
+           y0, dy, W, code, inv_lx, nbuf, vbx, vby, method, outp, outc):  # fmt: skip
     """Pass 2: fluctuation sums against the pass-1 profile (vbx, vby on the grid).
 
     method 0 (babic): v~ = v - vbar(y_k); method 1 (artoni): v~ = v - vbar(y_p) (interpolated).
     """
     S = poff.shape[0] - 1
     ny = outp.shape[1]
-    h = 0.5 * W
     for s in prange(S):
+        kb = np.empty(nbuf, dtype=np.int64)
+        wb = np.empty(nbuf)
+        wsb = np.empty(nbuf)
         for i in range(poff[s], poff[s + 1]):
             if kind[i] != 0:
                 continue
-            yp = y[i]
-            m = mass[i]
-            ux = vx[i] - _interp(vbx, y0, dy, yp)
-            uy = vy[i] - _interp(vby, y0, dy, yp)
-            k0, k1 = _krange(yp - h, yp + h, y0, dy, ny)
-            for k in range(k0, k1 + 1):
-                u = yp - (y0 + k * dy)
-                w = _phi(u, W, code) * inv_lx
-                if w == 0.0:
-                    continue
+            ux = vx[i] - _interp(vbx, y0, dy, y[i])
+            uy = vy[i] - _interp(vby, y0, dy, y[i])
+            for j in range(_disk_support(y[i], y0, dy, ny, W, code, inv_lx, kb, wb)):
+                k = kb[j]
                 if method == 0:
                     ux = vx[i] - vbx[k]
                     uy = vy[i] - vby[k]
-                wm = w * m
+                wm = wb[j] * mass[i]
                 e = ux * ux + uy * uy
                 outp[s, k, 0] += wm * ux * ux
                 outp[s, k, 1] += wm * ux * uy
@@ -150,17 +166,13 @@ def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
             q = cq[c]
             if kind[p] != 0 and kind[q] != 0:
                 continue
-            ya = y[p]
-            yb = ya + ly[c]
             upx = vx[p] - _interp(vbx, y0, dy, y[p])
             upy = vy[p] - _interp(vby, y0, dy, y[p])
             uqx = vx[q] - _interp(vbx, y0, dy, y[q])
             uqy = vy[q] - _interp(vby, y0, dy, y[q])
-            k0, k1 = _krange(min(ya, yb) - h, max(ya, yb) + h, y0, dy, ny)
-            for k in range(k0, k1 + 1):
-                wf, ws = _contact_weights(ya, yb, y0 + k * dy, W, code, inv_lx)
-                if wf == 0.0 and ws == 0.0:
-                    continue
+            n = _branch_support(y[p], y[p] + ly[c], y0, dy, ny, W, code, inv_lx, kb, wb, wsb)
+            for j in range(n):
+                k = kb[j]
                 if method == 0:
                     upx = vx[p] - vbx[k]
                     upy = vy[p] - vby[k]
@@ -168,9 +180,9 @@ def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
                     uqy = vy[q] - vby[k]
                 fs = fx[c] * (upx + uqx) + fy[c] * (upy + uqy)
                 fd = fx[c] * (upx - uqx) + fy[c] * (upy - uqy)
-                outc[s, k, 0] += 0.5 * wf * fs * lx[c]
-                outc[s, k, 1] += 0.5 * wf * fs * ly[c]
-                outc[s, k, 2] -= ws * fd
+                outc[s, k, 0] += 0.5 * wb[j] * fs * lx[c]
+                outc[s, k, 1] += 0.5 * wb[j] * fs * ly[c]
+                outc[s, k, 2] -= wsb[j] * fd
 
 
 @pjit

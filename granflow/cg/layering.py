@@ -44,7 +44,8 @@ def layering(run_dir, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
     coff = np.zeros(S + 1, dtype=np.int64)
     K._pass1(run.poff, run.kind, run.y, run.vx, run.vy, run.radius, run.mass,
              coff, empty_i, empty_i, empty_f, empty_f, empty_f, empty_f,
-             y0, dy, window, 0, 1.0 / run.L_x, outp, K.zeros(S, ny, len(K.C1)))  # fmt: skip
+             y0, dy, window, 0, 1.0 / run.L_x, K.buffer_size(empty_f, window, dy), outp,
+             K.zeros(S, ny, len(K.C1)))  # fmt: skip
     series = {
         "nu_line": out[:, :, 0] / run.L_x,
         "nu_slice": out[:, :, 1] / (run.L_x * slice_width),
