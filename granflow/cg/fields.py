@@ -42,7 +42,9 @@ grid profile at the disk centre, constant beyond the grid ends). Grid points whe
 :math:`\rho = 0` (no flowing disk ever in the window) take the nearest non-empty value for this
 purpose. **Wall disks** enter contact terms with their own (prescribed) velocity and the same rule:
 :math:`\tilde{\vec v}_q = \vec v_q - \bar{\vec v}(y)` or :math:`\vec v_q - \bar{\vec v}(y_q)`;
-so :math:`\gamma^k + \gamma^\gamma` splits the actual contact power of each contact.
+then Babic's :math:`\gamma^k` is exactly the contact power
+:math:`-\sum w^S \vec f\cdot(\vec v_p - \vec v_q)`, and the paper's
+:math:`\gamma^k + \gamma^\gamma` equals it up to the curvature of :math:`\bar v(y)`.
 
 .. math::
 
