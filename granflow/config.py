@@ -13,12 +13,10 @@ lattice, production length against the snapshot interval). Every problem raises
 :class:`ConfigError` naming the parameter and its allowed range, before any work is done.
 
 The preparation and steady-state parameters (``prep_*``, ``steady_*``) are described in
-``docs/dem.md``; in short: preparation runs with the softened ``prep_g_p`` (raised to the
-explicit-Euler stability bound when many disks touch the wall) until the block averages of
-kinetic energy and H are time-invariant and <P_w> = P0 within ``prep_tol_P`` (at least
-``prep_time``, at most ``prep_max_time``); then the paper's ``g_p`` is switched on and the
-time-invariance test is applied again (at least ``steady_min_time``, at most
-``steady_max_time``) before production.
+``docs/dem.md`` and :mod:`granflow.dem.simulation`: a compression stage (wall speed
+``prep_compress_speed``) until H is steady, a relaxation stage with the softened
+``prep_g_p`` until kinetic energy and H are time-invariant and <P_w> = P0 within ``prep_tol_P``,
+then the paper's ``g_p`` until the time-invariance test passes again, then production.
 """
 
 from __future__ import annotations
@@ -188,10 +186,16 @@ PARAMETERS: dict[str, tuple] = {
         "initial top-wall height (null: just above the lattice)",
         Range(0.0, None, lo_open=True, none_ok=True),
     ),
+    "prep_compress_speed": (
+        2.0,
+        "d sqrt(P0/m)",
+        "unloaded wall speed of the compression stage (its g_p is P0 L_x / speed)",
+        _POS,
+    ),
     "prep_g_p": (
-        30.0,
+        100.0,
         "sqrt(m P0)",
-        "softened g_p of the preparation (raised to the bound 2 k_n dt <n_c> when needed)",
+        "softened g_p of the relaxation stage (raised to the bound 2 k_n dt <n_c> when needed)",
         _POS,
     ),
     "prep_tol_P": (
@@ -200,8 +204,8 @@ PARAMETERS: dict[str, tuple] = {
         "preparation needs |<P_w>/P0 - 1| <= this over the test blocks",
         _POS,
     ),
-    "prep_time": (20.0, "sqrt(m/P0)", "minimum preparation time (softened g_p)", _NONNEG),
-    "prep_max_time": (400.0, "sqrt(m/P0)", "maximum preparation time", _NONNEG),
+    "prep_time": (10.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
+    "prep_max_time": (400.0, "sqrt(m/P0)", "maximum time of each preparation stage", _NONNEG),
     "steady_min_time": (
         10.0,
         "sqrt(m/P0)",

@@ -8,14 +8,15 @@ Data layout
 Disks are stored in one set of arrays, flowing disks first (``0 <= i < nf``), then the bottom
 wall (``nf <= i < it0``), then the top wall (``it0 <= i < n``). The index is the disk id.
 
-Neighbour list: a Verlet half list in padded rows of width ``W``: row ``i`` holds the
-``cnt[i]`` neighbours ``j > i`` with centre distance below ``r_i + r_j + skin`` (wall-wall pairs
-are left out); entry ``k = i*W + s`` carries the tangential spring ``hist[k]``, the normal
-damping ``gn[k]`` of the pair, and, after each force evaluation, the force on ``i`` by ``j``
-(``pfx[k], pfy[k]``) and its tangential component ``pft[k]``. The transposed incidence
-``tidx[j*W + s], s < tcnt[j]`` lists the entries where ``j`` is the second disk. The list is
-rebuilt from a cell list when any disk moved more than ``skin/2`` since the last build; the
-tangential history is carried over by looking the pair up in the old row.
+Neighbour list: a Verlet half list in CSR form: the entries ``k`` of row ``i`` are
+``rstart[i] <= k < rstart[i+1]``, with ``nbr[k] = j > i`` a disk whose centre is closer than
+``r_i + r_j + skin`` (wall-wall pairs are left out; at most ``W`` per row); entry ``k`` carries
+the tangential spring ``hist[k]``, the normal damping ``gn[k]`` of the pair and, after each
+force evaluation, the force on ``i`` by ``j`` (``pfx[k], pfy[k]``) and its tangential component
+``pft[k]``. The transposed incidence ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the
+entries where ``j`` is the second disk, in increasing ``k``. The list is rebuilt from a cell list
+when any disk moved more than ``skin/2`` since the last build; the tangential history is carried
+over by looking the pair up in the old row.
 
 Forces are computed per entry in a ``prange`` over rows, then gathered per disk in a ``prange``
 over disks in the fixed order (own row, then transposed list): no races, and the floating-point
@@ -142,9 +143,10 @@ def _cell_list(x, y, par, n):
 
 
 @pjit
-def _rebuild(x, y, rad, mass, nf, par, W, cnt, nbr, hist, gn, tcnt, tidx, xref, yref):
+def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, xref, yref):
     """Rebuild the half list (history carried over) and its transpose; return a status code."""
     n = x.shape[0]
+    cap = nbr.shape[0]
     L = par[P_LX]
     half = 0.5 * L
     skin = par[P_SKIN]
@@ -153,56 +155,74 @@ def _rebuild(x, y, rad, mass, nf, par, W, cnt, nbr, hist, gn, tcnt, tidx, xref, 
     cstart, citems, cell, ncx, ncy, wx, ymin, ok = _cell_list(x, y, par, n)
     if not ok:
         return ERR_EXTENT
-    old_cnt = cnt.copy()
-    old_nbr = nbr.copy()
-    old_hist = hist.copy()
+    tmp = np.empty(n * W, np.int32)
+    tc = np.empty(n, np.int64)
     nover = 0
     for i in prange(n):
-        k0 = cell[i]
-        cy0 = k0 // ncx
-        cx0 = k0 - cy0 * ncx
-        xi = x[i]
-        yi = y[i]
-        ri = rad[i]
         c = 0
-        for ddy in range(-1, 2):
-            cy = cy0 + ddy
-            if cy < 0 or cy >= ncy:
-                continue
-            for ddx in range(-1, 2):
-                cx = cx0 + ddx
-                if cx < 0:
-                    cx += ncx
-                elif cx >= ncx:
-                    cx -= ncx
-                kc = cy * ncx + cx
-                for a in range(cstart[kc], cstart[kc + 1]):
-                    j = citems[a]
-                    if j <= i or i >= nf:
-                        continue
-                    dx = x[j] - xi
-                    if dx > half:
-                        dx -= L
-                    elif dx < -half:
-                        dx += L
-                    dy = y[j] - yi
-                    rc = ri + rad[j] + skin
-                    if dx * dx + dy * dy < rc * rc:
-                        if c < W:
-                            nbr[i * W + c] = j
-                        c += 1
+        if i < nf:
+            k0 = cell[i]
+            cy0 = k0 // ncx
+            cx0 = k0 - cy0 * ncx
+            xi = x[i]
+            yi = y[i]
+            ri = rad[i]
+            for ddy in range(-1, 2):
+                cy = cy0 + ddy
+                if cy < 0 or cy >= ncy:
+                    continue
+                for ddx in range(-1, 2):
+                    cx = cx0 + ddx
+                    if cx < 0:
+                        cx += ncx
+                    elif cx >= ncx:
+                        cx -= ncx
+                    kc = cy * ncx + cx
+                    for a in range(cstart[kc], cstart[kc + 1]):
+                        j = citems[a]
+                        if j <= i:
+                            continue
+                        dx = x[j] - xi
+                        if dx > half:
+                            dx -= L
+                        elif dx < -half:
+                            dx += L
+                        dy = y[j] - yi
+                        rc = ri + rad[j] + skin
+                        if dx * dx + dy * dy < rc * rc:
+                            if c < W:
+                                tmp[i * W + c] = j
+                            c += 1
         if c > W:
             nover += 1
             c = W
-        cnt[i] = c
+        tc[i] = c
+    if nover > 0:
+        return ERR_ROW_OVERFLOW
+    m = 0
+    for i in range(n):
+        m += tc[i]
+    if m > cap:
+        return ERR_ROW_OVERFLOW
+    old_start = rstart.copy()
+    old_m = old_start[n]
+    old_nbr = nbr[:old_m].copy()
+    old_hist = hist[:old_m].copy()
+    rstart[0] = 0
+    for i in range(n):
+        rstart[i + 1] = rstart[i] + tc[i]
+    for i in prange(n):
         mi = mass[i]
-        for s in range(c):
-            k = i * W + s
-            j = nbr[k]
+        o0 = old_start[i]
+        o1 = old_start[i + 1]
+        for s in range(tc[i]):
+            k = rstart[i] + s
+            j = tmp[i * W + s]
+            nbr[k] = j
             h = 0.0
-            for so in range(old_cnt[i]):
-                if old_nbr[i * W + so] == j:
-                    h = old_hist[i * W + so]
+            for ko in range(o0, o1):
+                if old_nbr[ko] == j:
+                    h = old_hist[ko]
                     break
             hist[k] = h
             if j >= nf:
@@ -211,18 +231,18 @@ def _rebuild(x, y, rad, mass, nf, par, W, cnt, nbr, hist, gn, tcnt, tidx, xref, 
                 mj = mass[j]
                 meff = mi * mj / (mi + mj)
             gn[k] = gnc * math.sqrt(kn * meff)
-    if nover > 0:
-        return ERR_ROW_OVERFLOW
+    # transpose: counting sort of the entries by their second disk, in increasing k
+    for i in range(n + 1):
+        tstart[i] = 0
+    for k in range(m):
+        tstart[nbr[k] + 1] += 1
     for i in range(n):
-        tcnt[i] = 0
-    for i in range(n):
-        for s in range(cnt[i]):
-            j = nbr[i * W + s]
-            t = tcnt[j]
-            if t >= W:
-                return ERR_ROW_OVERFLOW
-            tidx[j * W + t] = i * W + s
-            tcnt[j] = t + 1
+        tstart[i + 1] += tstart[i]
+    fill = tstart[:n].copy()
+    for k in range(m):
+        j = nbr[k]
+        tidx[fill[j]] = k
+        fill[j] += 1
     for i in range(n):
         xref[i] = x[i]
         yref[i] = y[i]
@@ -233,7 +253,7 @@ def _rebuild(x, y, rad, mass, nf, par, W, cnt, nbr, hist, gn, tcnt, tidx, xref, 
 
 
 @pjit
-def _pair_forces(x, y, vx, vy, om, rad, par, W, cnt, nbr, hist, gn, pfx, pfy, pft):
+def _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pft):
     """Contact force of every list entry (force ON i BY j); updates the tangential history.
 
     Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
@@ -255,8 +275,7 @@ def _pair_forces(x, y, vx, vy, om, rad, par, W, cnt, nbr, hist, gn, pfx, pfy, pf
         vyi = vy[i]
         ri = rad[i]
         wri = om[i] * ri
-        for s in range(cnt[i]):
-            k = i * W + s
+        for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
             dx = x[j] - xi
             if dx > half:
@@ -301,20 +320,18 @@ def _pair_forces(x, y, vx, vy, om, rad, par, W, cnt, nbr, hist, gn, pfx, pfy, pf
     return nbad
 
 
-@jit
-def _gather_one(i, W, cnt, tcnt, tidx, pfx, pfy, pft):
+@jit(inline="always")
+def _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft):
     """Total force and tangential-force sum on disk ``i`` (fixed summation order)."""
     sx = 0.0
     sy = 0.0
     st = 0.0
-    base = i * W
-    for s in range(cnt[i]):
-        k = base + s
+    for k in range(rstart[i], rstart[i + 1]):
         sx += pfx[k]
         sy += pfy[k]
         st += pft[k]
-    for s in range(tcnt[i]):
-        k = tidx[base + s]
+    for a in range(tstart[i], tstart[i + 1]):
+        k = tidx[a]
         sx -= pfx[k]
         sy -= pfy[k]
         st += pft[k]
@@ -322,17 +339,17 @@ def _gather_one(i, W, cnt, tcnt, tidx, pfx, pfy, pft):
 
 
 @jit
-def _top_forces(it0, n, W, cnt, tcnt, tidx, pfx, pfy, pft):
+def _top_forces(it0, n, rstart, tstart, tidx, pfx, pfy, pft):
     """Force by the grains ON the top wall (sum over its disks) and its number of contacts."""
     sx = 0.0
     sy = 0.0
     nc = 0
     for i in range(it0, n):
-        fx, fy, _st = _gather_one(i, W, cnt, tcnt, tidx, pfx, pfy, pft)
+        fx, fy, _st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
         sx += fx
         sy += fy
-        for s in range(tcnt[i]):
-            k = tidx[i * W + s]
+        for a in range(tstart[i], tstart[i + 1]):
+            k = tidx[a]
             if pfx[k] != 0.0 or pfy[k] != 0.0:
                 nc += 1
     return sx, sy, nc
@@ -374,7 +391,7 @@ def _wall_update(fxw, fyw, nc, wall, par, mode):
     wall[W_SHIFT] = sh
 
 
-@jit
+@jit(inline="always")
 def _kick_drift_one(i, nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par):
     """First half kick and drift of disk ``i`` (walls: prescribed); 1 if it needs a rebuild."""
     dt = par[P_DT]
@@ -403,7 +420,7 @@ def _kick_drift_one(i, nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0to
     return 0
 
 
-@jit
+@jit(inline="always")
 def _moved(i, x, y, xref, yref, par):
     """1 if disk ``i`` moved more than skin/2 since the last build, 2 if not finite."""
     L = par[P_LX]
@@ -439,13 +456,13 @@ def _kick_drift(nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall
 
 @pjit
 def _gather_kick(
-    nf, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, par, W, cnt, tcnt, tidx, pfx, pfy, pft
+    nf, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, par, rstart, tstart, tidx, pfx, pfy, pft
 ):
     """Gather the forces on every disk and apply the second half kick to the flowing ones."""
     n = vx.shape[0]
     h = 0.5 * par[P_DT]
     for i in prange(n):
-        sx, sy, st = _gather_one(i, W, cnt, tcnt, tidx, pfx, pfy, pft)
+        sx, sy, st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
         fx[i] = sx
         fy[i] = sy
         tq[i] = rad[i] * st
@@ -458,7 +475,7 @@ def _gather_kick(
 @pjit
 def _gather_kick_drift(
     nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, x0top, wall, par,
-    W, cnt, tcnt, tidx, pfx, pfy, pft, xref, yref,
+    rstart, tstart, tidx, pfx, pfy, pft, xref, yref,
 ):  # fmt: skip
     """Fused second half kick of one step with first half kick and drift of the next."""
     n = vx.shape[0]
@@ -466,7 +483,7 @@ def _gather_kick_drift(
     nmove = 0
     nnan = 0
     for i in prange(n):
-        sx, sy, st = _gather_one(i, W, cnt, tcnt, tidx, pfx, pfy, pft)
+        sx, sy, st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
         fx[i] = sx
         fy[i] = sy
         tq[i] = rad[i] * st
@@ -487,15 +504,15 @@ def _gather_kick_drift(
 
 
 @jit
-def _count_contacts(x, y, rad, par, W, cnt, nbr):
+def _count_contacts(x, y, rad, par, rstart, nbr):
     """Number of list entries with positive overlap."""
     n = x.shape[0]
     L = par[P_LX]
     half = 0.5 * L
     nc = 0
     for i in range(n):
-        for s in range(cnt[i]):
-            j = nbr[i * W + s]
+        for k in range(rstart[i], rstart[i + 1]):
+            j = nbr[k]
             dx = x[j] - x[i]
             if dx > half:
                 dx -= L
@@ -509,7 +526,7 @@ def _count_contacts(x, y, rad, par, W, cnt, nbr):
 
 
 @jit
-def _sample(row, nf, it0, x, y, vx, vy, om, fx, fy, rad, mass, inv_I, par, wall, W, cnt, nbr, ctr):
+def _sample(row, nf, it0, x, y, vx, vy, om, fx, fy, rad, mass, inv_I, par, wall, rstart, nbr, ctr):
     """Write one timeseries row (columns TS_COLUMNS) for the current state."""
     n = x.shape[0]
     ket = 0.0
@@ -529,12 +546,12 @@ def _sample(row, nf, it0, x, y, vx, vy, om, fx, fy, rad, mass, inv_I, par, wall,
     row[3] = sy / par[P_LX]
     row[4] = ket
     row[5] = ker
-    row[6] = _count_contacts(x, y, rad, par, W, cnt, nbr)
+    row[6] = _count_contacts(x, y, rad, par, rstart, nbr)
     row[7] = sx
 
 
 @jit
-def _contacts(x, y, rad, par, W, cnt, nbr, pfx, pfy, pft, out_i, out_f):
+def _contacts(x, y, rad, par, rstart, nbr, pfx, pfy, pft, out_i, out_f):
     """Contacts (overlap > 0) of the current state, each once.
 
     ``out_i[c] = (p, q)``, ``out_f[c] = (fx, fy, lx, ly, fn, ft, overlap)``; returns the count
@@ -545,8 +562,7 @@ def _contacts(x, y, rad, par, W, cnt, nbr, pfx, pfy, pft, out_i, out_f):
     half = 0.5 * L
     c = 0
     for i in range(n):
-        for s in range(cnt[i]):
-            k = i * W + s
+        for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
             dx = x[j] - x[i]
             if dx > half:
@@ -580,7 +596,7 @@ def _contacts(x, y, rad, par, W, cnt, nbr, pfx, pfy, pft, out_i, out_f):
 @jit
 def _advance(
     nsteps, mode, nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, mass, inv_m, inv_I, x0top,
-    wall, par, ctr, W, cnt, nbr, hist, gn, pfx, pfy, pft, tcnt, tidx, xref, yref,
+    wall, par, ctr, W, rstart, nbr, hist, gn, pfx, pfy, pft, tstart, tidx, xref, yref,
     ts_every, ts, nts,
 ):  # fmt: skip
     """Advance up to ``nsteps`` steps; return (status, steps done, timeseries rows written).
@@ -598,7 +614,7 @@ def _advance(
     nnan = 0
     while done < nsteps:
         if need_kd:
-            sx, sy, nc = _top_forces(it0, n, W, cnt, tcnt, tidx, pfx, pfy, pft)
+            sx, sy, nc = _top_forces(it0, n, rstart, tstart, tidx, pfx, pfy, pft)
             _wall_update(sx, sy, nc, wall, par, mode)
             nmove, nnan = _kick_drift(
                 nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par, xref, yref
@@ -608,113 +624,56 @@ def _advance(
             ctr[C_ERRSTEP] = step
             return ERR_NAN, done, rows
         if nmove > 0:
-            st = _rebuild(x, y, rad, mass, nf, par, W, cnt, nbr, hist, gn, tcnt, tidx, xref, yref)
+            st = _rebuild(
+                x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, xref, yref
+            )
             ctr[C_BUILDS] += 1
             if st != OK:
                 ctr[C_ERRSTEP] = step
                 return st, done, rows
-        nbad = _pair_forces(x, y, vx, vy, om, rad, par, W, cnt, nbr, hist, gn, pfx, pfy, pft)
+        nbad = _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pft)
         if nbad > 0:
             ctr[C_ERRSTEP] = step
             return ERR_OVERLAP, done, rows
         ctr[C_STEP] = step
         done += 1
         sample = ts_every > 0 and step % ts_every == 0
-        fused = False
         if done < nsteps and not sample:
-            sx, sy, nc = _top_forces(it0, n, W, cnt, tcnt, tidx, pfx, pfy, pft)
+            sx, sy, nc = _top_forces(it0, n, rstart, tstart, tidx, pfx, pfy, pft)
             _wall_update(sx, sy, nc, wall, par, mode)
             nmove, nnan = _gather_kick_drift(
                 nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, x0top, wall, par,
-                W, cnt, tcnt, tidx, pfx, pfy, pft, xref, yref,
+                rstart, tstart, tidx, pfx, pfy, pft, xref, yref,
             )  # fmt: skip
-            fused = True
             need_kd = False
-        if not fused:
+        else:
             _gather_kick(
-                nf,
-                vx,
-                vy,
-                om,
-                fx,
-                fy,
-                tq,
-                rad,
-                inv_m,
-                inv_I,
-                par,
-                W,
-                cnt,
-                tcnt,
-                tidx,
-                pfx,
-                pfy,
-                pft,
-            )
+                nf, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, par, rstart, tstart, tidx,
+                pfx, pfy, pft,
+            )  # fmt: skip
             need_kd = True
             if sample and rows < nts:
                 _sample(
-                    ts[rows],
-                    nf,
-                    it0,
-                    x,
-                    y,
-                    vx,
-                    vy,
-                    om,
-                    fx,
-                    fy,
-                    rad,
-                    mass,
-                    inv_I,
-                    par,
-                    wall,
-                    W,
-                    cnt,
-                    nbr,
-                    ctr,
-                )
+                    ts[rows], nf, it0, x, y, vx, vy, om, fx, fy, rad, mass, inv_I, par, wall,
+                    rstart, nbr, ctr,
+                )  # fmt: skip
                 rows += 1
     return OK, done, rows
 
 
 @jit
 def _init_forces(
-    nf,
-    x,
-    y,
-    vx,
-    vy,
-    om,
-    fx,
-    fy,
-    tq,
-    rad,
-    mass,
-    inv_m,
-    inv_I,
-    par,
-    W,
-    cnt,
-    nbr,
-    hist,
-    gn,
-    pfx,
-    pfy,
-    pft,
-    tcnt,
-    tidx,
-    xref,
-    yref,
-):
+    nf, x, y, vx, vy, om, fx, fy, tq, rad, mass, par, W, rstart, nbr, hist, gn, pfx, pfy, pft,
+    tstart, tidx, xref, yref,
+):  # fmt: skip
     """Build the list and compute F_0 (no kick); return a status code."""
-    st = _rebuild(x, y, rad, mass, nf, par, W, cnt, nbr, hist, gn, tcnt, tidx, xref, yref)
+    st = _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, xref, yref)
     if st != OK:
         return st
-    nbad = _pair_forces(x, y, vx, vy, om, rad, par, W, cnt, nbr, hist, gn, pfx, pfy, pft)
+    nbad = _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pft)
     n = x.shape[0]
     for i in range(n):
-        sx, sy, s_t = _gather_one(i, W, cnt, tcnt, tidx, pfx, pfy, pft)
+        sx, sy, s_t = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
         fx[i] = sx
         fy[i] = sy
         tq[i] = rad[i] * s_t

@@ -12,13 +12,17 @@ Public API
 
 Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
 ------------------------------------------------------------------------
+0. ``compress``: the loose lattice is compressed with the wall law below and
+   ``g_p = P0 L_x / prep_compress_speed`` (unloaded, the wall comes down at that speed) until
+   H is steady: the H part of the steady-state test below passes (at most ``prep_max_time``).
 1. ``prep``: pressure control with the softened ``prep_g_p``, raised when needed to the
    explicit-Euler stability bound ``2 k_n dt <n_c>`` (``<n_c>``: running average over 0.1 time
    units of the number of contacts on the top wall; :func:`granflow.dem.kernels._wall_update`
    mode 2), until the steady-state test below passes and ``|<P_w>/P0 - 1| <= prep_tol_P``
-   over the same blocks (at least ``prep_time``, at most ``prep_max_time``). This brings the
-   loose lattice to the right density in tens of time units instead of ~1e4 with the paper's
-   g_p.
+   over the same blocks (at least ``prep_time``, at most ``prep_max_time``). With the paper's
+   g_p the wall relaxes over ~1e3 time units (and an unloaded wall moves ~2e-3 d per time
+   unit); these two stages take tens. ``prep_g_p`` trades speed against the H noise it leaves
+   (H noise^2 ~ L_x var(P_w) tau_c / (g_p dP_w/dH)); 100-300 leaves <P_w> within a few % of P0.
 2. ``steady``: the paper's ``g_p`` with the explicit law ``dH/dt = (P_w - P0) L_x / g_p``;
    the steady-state test is applied at the end of every block (at least ``steady_min_time``,
    at most ``steady_max_time``). The time it passes is the steady-state time; if it never
@@ -248,7 +252,7 @@ class _Runner:
     # ---------------------------------------------------------------- fresh / resume
     def fresh(self):
         self.sim = Simulation(self.cfg)
-        self.phase = "prep"
+        self.phase = "compress"
         self.phase_start = 0
         self.ts_prep: list = []
         self.ts_prod: list = []
@@ -261,7 +265,7 @@ class _Runner:
             "steady_state": {"reached": False},
             "snapshot_times": [],
         }
-        self._enter("prep")
+        self._enter("compress")
 
     def resume(self) -> bool:
         meta_path = self.ckdir / "meta.json"
@@ -343,7 +347,12 @@ class _Runner:
         self.phase = phase
         self.phase_start = sys_.step
         self.info["phases"][phase] = {"t_start": sys_.t, "H_start": sys_.H}
-        if phase == "prep":
+        if phase == "compress":
+            self.sim.mode = 2
+            g = cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
+            sys_.set_g_p(g)
+            self.info["phases"][phase].update(g_p=g)
+        elif phase == "prep":
             self.sim.mode = 2
             sys_.set_g_p(cfg["prep_g_p"])
             self.info["phases"][phase].update(
@@ -362,6 +371,7 @@ class _Runner:
     def _max_steps(self):
         cfg = self.cfg
         return {
+            "compress": _steps(cfg["prep_max_time"], self.dt),
             "prep": _steps(cfg["prep_max_time"], self.dt),
             "steady": _steps(cfg["steady_max_time"], self.dt),
             "production": self.nsnap * self.snap_steps,
@@ -371,6 +381,7 @@ class _Runner:
         """Step of the next decision point of the current phase."""
         rel = self.sim.step - self.phase_start
         every = {
+            "compress": self.block_steps,
             "prep": self.block_steps,
             "steady": self.block_steps,
             "production": self.snap_steps,
@@ -385,7 +396,13 @@ class _Runner:
         rel = sys_.step - self.phase_start
         ts = self._stack(self.ts_prep)
         self.ts_prep = [ts] if len(ts) else []
-        if self.phase in ("prep", "steady"):
+        if self.phase == "compress":
+            stat = steady_state_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"])
+            ok = stat is not None and stat["spread_H"] <= cfg["steady_tol_H"]
+            if ok or rel >= self._max_steps():
+                self._leave("compress", criterion_met=bool(ok), test=stat)
+                self._enter("prep")
+        elif self.phase in ("prep", "steady"):
             min_t = cfg["prep_time"] if self.phase == "prep" else cfg["steady_min_time"]
             stat = steady_state_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"])
             ok = False
@@ -519,8 +536,9 @@ class _Runner:
             "n_top_wall": s.n - s.it0,
             "parameters": self.cfg,
             "preparation": {
-                "protocol": "prep: softened prep_g_p (raised to the stability bound) until "
-                "steady and <P_w> = P0; steady: paper's g_p until the steady-state test passes "
+                "protocol": "compress: g_p = P0 L_x / prep_compress_speed until <P_w> >= P0; "
+                "prep: softened prep_g_p (raised to the stability bound) until steady and "
+                "<P_w> = P0; steady: paper's g_p until the steady-state test passes "
                 "(docs/dem.md)",
                 **self.info["phases"],
             },

@@ -17,8 +17,10 @@ import numpy as np
 
 from granflow.dem import kernels as K
 
-#: padded row width of the neighbour list and of its transpose (disks j > i within r_i+r_j+skin)
+#: most neighbours j > i of one disk within r_i + r_j + skin (more: list overflow error)
 ROW_WIDTH = 16
+#: capacity of the neighbour list, entries per disk (dense packings need about 3-4)
+LIST_CAPACITY = 8
 #: preparation wall law (mode 2): g_eff >= STABILITY_FACTOR * k_n * dt * <top-wall contacts>
 STABILITY_FACTOR = 2.0
 #: time constant of the running average of the number of top-wall contacts (time units)
@@ -36,14 +38,14 @@ class BlowUpError(RuntimeError):
 _MESSAGES = {
     K.ERR_NAN: "non-finite position or velocity",
     K.ERR_OVERLAP: "overlap above 10 % of a radius",
-    K.ERR_ROW_OVERFLOW: f"more than {ROW_WIDTH} neighbours of one disk (list overflow)",
+    K.ERR_ROW_OVERFLOW: "neighbour list overflow (too many neighbours of one disk)",
     K.ERR_EXTENT: "disks spread over more than 1e6 d in y",
 }
 
 _ARRAYS = (
     "x", "y", "vx", "vy", "omega", "fx", "fy", "torque", "radius", "mass", "inv_m", "inv_I",
-    "x0top", "wall", "par", "ctr", "cnt", "nbr", "hist", "gn", "pfx", "pfy", "pft", "tcnt",
-    "tidx", "xref", "yref",
+    "x0top", "wall", "par", "ctr", "rstart", "nbr", "hist", "gn", "pfx", "pfy", "pft",
+    "tstart", "tidx", "xref", "yref",
 )  # fmt: skip
 
 
@@ -128,22 +130,22 @@ class System:
             raise ValueError(f"L_x must be >= 3 (2 r_max + skin) = {3 * p[K.P_CELL]:g}")
         self.ctr = np.zeros(K.NCTR, np.int64)
         self.W = int(width)
-        self.cnt = np.zeros(n, np.int32)
-        self.nbr = np.zeros(n * self.W, np.int32)
-        self.hist = np.zeros(n * self.W)
-        self.gn = np.zeros(n * self.W)
-        self.pfx = np.zeros(n * self.W)
-        self.pfy = np.zeros(n * self.W)
-        self.pft = np.zeros(n * self.W)
-        self.tcnt = np.zeros(n, np.int32)
-        self.tidx = np.zeros(n * self.W, np.int64)
+        cap = max(64, LIST_CAPACITY * n)
+        self.rstart = np.zeros(n + 1, np.int64)
+        self.nbr = np.zeros(cap, np.int32)
+        self.hist = np.zeros(cap)
+        self.gn = np.zeros(cap)
+        self.pfx = np.zeros(cap)
+        self.pfy = np.zeros(cap)
+        self.pft = np.zeros(cap)
+        self.tstart = np.zeros(n + 1, np.int64)
+        self.tidx = np.zeros(cap, np.int64)
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
             nf, self.x, self.y, self.vx, self.vy, self.omega, self.fx, self.fy, self.torque,
-            self.radius, self.mass, self.inv_m, self.inv_I, self.par, self.W, self.cnt, self.nbr,
-            self.hist, self.gn, self.pfx, self.pfy, self.pft, self.tcnt, self.tidx, self.xref,
-            self.yref,
+            self.radius, self.mass, self.par, self.W, self.rstart, self.nbr, self.hist, self.gn,
+            self.pfx, self.pfy, self.pft, self.tstart, self.tidx, self.xref, self.yref,
         )  # fmt: skip
         self._check(status)
 
@@ -213,8 +215,8 @@ class System:
         status, _done, rows = K._advance(
             nsteps, int(mode), self.nf, self.it0, self.x, self.y, self.vx, self.vy, self.omega,
             self.fx, self.fy, self.torque, self.radius, self.mass, self.inv_m, self.inv_I,
-            self.x0top, self.wall, self.par, self.ctr, self.W, self.cnt, self.nbr, self.hist,
-            self.gn, self.pfx, self.pfy, self.pft, self.tcnt, self.tidx, self.xref, self.yref,
+            self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr, self.hist,
+            self.gn, self.pfx, self.pfy, self.pft, self.tstart, self.tidx, self.xref, self.yref,
             int(ts_every), ts, nts,
         )  # fmt: skip
         self._check(status)
@@ -252,23 +254,19 @@ class System:
         f : ndarray (nc, 7) float64
             fx, fy (force ON p BY q), lx, ly (x_q - x_p, minimum image), fn, ft, overlap.
         """
-        m = int(self.cnt.sum())
+        m = int(self.rstart[-1])
         out_i = np.empty((max(m, 1), 2), np.int32)
         out_f = np.empty((max(m, 1), 7))
         c = K._contacts(
-            self.x, self.y, self.radius, self.par, self.W, self.cnt, self.nbr, self.pfx, self.pfy,
+            self.x, self.y, self.radius, self.par, self.rstart, self.nbr, self.pfx, self.pfy,
             self.pft, out_i, out_f,
         )  # fmt: skip
         return out_i[:c], out_f[:c]
 
     def neighbour_pairs(self) -> np.ndarray:
         """All (i, j), i < j, in the Verlet list, shape (m, 2)."""
-        rows = np.repeat(np.arange(self.n), self.cnt)
-        cols = np.concatenate(
-            [self.nbr[i * self.W : i * self.W + c] for i, c in enumerate(self.cnt)]
-            or [np.zeros(0, np.int32)]
-        )
-        return np.column_stack([rows, cols]).astype(np.int64)
+        rows = np.repeat(np.arange(self.n), np.diff(self.rstart))
+        return np.column_stack([rows, self.nbr[: self.rstart[-1]]]).astype(np.int64)
 
     # ------------------------------------------------------------------ checkpoint state
     def state_dict(self) -> dict:

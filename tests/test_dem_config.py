@@ -1,0 +1,95 @@
+"""Parameters: defaults, documented ranges, every bad value refused before any work."""
+
+import math
+
+import pytest
+
+from granflow.config import DEFAULTS, PARAMETERS, ConfigError, make_config
+from granflow.dem.cli import main
+
+ISSUE_NAMES = [
+    "N", "L_x", "V_top", "seed", "dt", "k_n", "k_t", "e_n", "mu", "gamma_t", "P0", "g_p",
+    "polydispersity", "t_production", "snapshot_interval", "checkpoint_interval_s", "threads",
+]  # fmt: skip
+
+
+def test_defaults_are_the_paper_values():
+    cfg = make_config()
+    for name in ISSUE_NAMES:
+        assert name in PARAMETERS and name in DEFAULTS
+    assert cfg["k_n"] == 1e5 and cfg["dt"] == 1e-4 and cfg["L_x"] == 60.0
+    assert cfg["k_t"] == pytest.approx(2e5 / 7) and cfg["g_p"] == pytest.approx(
+        100 * math.sqrt(1e5)
+    )
+    assert cfg["e_n"] == 0.5 and cfg["mu"] == 0.5 and cfg["gamma_t"] == 0.0 and cfg["P0"] == 1.0
+    assert cfg["polydispersity"] == 0.2
+    assert cfg["t_production"] / cfg["snapshot_interval"] >= 256
+
+
+def test_k_t_and_g_p_follow_k_n_unless_given():
+    cfg = make_config({"k_n": 4e4})
+    assert cfg["k_t"] == pytest.approx(2 * 4e4 / 7)
+    assert cfg["g_p"] == pytest.approx(100 * 200.0)
+    assert make_config({"k_n": 4e4, "k_t": 1.0})["k_t"] == 1.0
+
+
+BAD = [
+    ({"dt": 0}, "dt"),
+    ({"dt": -1e-4}, "dt"),
+    ({"dt": 1e-3}, "dt"),  # too large for the contact duration
+    ({"e_n": 0.0}, "e_n"),
+    ({"e_n": 1.2}, "e_n"),
+    ({"mu": -0.1}, "mu"),
+    ({"k_n": 0}, "k_n"),
+    ({"N": 0}, "N"),
+    ({"N": 2.5}, "N"),
+    ({"N": 5000, "H_init": 20.0}, "N"),  # more disks than fit
+    ({"polydispersity": 0.7}, "polydispersity"),
+    ({"L_x": 3.0}, "L_x"),
+    ({"P0": -1}, "P0"),
+    ({"g_p": 0}, "g_p"),
+    ({"t_production": 0.1, "snapshot_interval": 1.0}, "t_production"),
+    ({"snapshot_interval": 1e-6}, "snapshot_interval"),
+    ({"threads": 0}, "threads"),
+    ({"init_spacing": 1.0}, "init_spacing"),
+    ({"seed": -1}, "seed"),
+    ({"V_top": "fast"}, "V_top"),
+    ({"bogus": 1}, "bogus"),
+]
+
+
+@pytest.mark.parametrize("overrides,name", BAD)
+def test_bad_parameter_is_refused_with_its_name_and_range(overrides, name):
+    with pytest.raises(ConfigError, match=f"'{name}'") as exc:
+        make_config(overrides)
+    msg = str(exc.value)
+    assert "unknown" in msg or "must be" in msg
+
+
+def test_yaml_file_and_overrides(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("N: 400\nV_top: 1\n")
+    cfg = make_config({"V_top": 2.0}, path=p)
+    assert cfg["N"] == 400 and cfg["V_top"] == 2.0
+    p.write_text("- 1\n")
+    with pytest.raises(ConfigError):
+        make_config(path=p)
+
+
+def test_cli_help_lists_every_parameter(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for name, (_default, unit, _d, _c) in PARAMETERS.items():
+        assert name in out
+        assert f"[{unit}]" in out
+
+
+def test_cli_refuses_bad_parameter_before_work(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["--out", str(out), "--set", "dt=-1"]) == 2
+    assert "'dt'" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["--out", str(out), "--set", "nonsense=3"]) == 2
+    assert not out.exists()

@@ -1,0 +1,143 @@
+"""run(): the run directory follows the schema; checkpoints resume bit-identically."""
+
+import json
+
+import numba
+import numpy as np
+import pandas as pd
+import pytest
+
+from granflow import schema
+from granflow.dem import simulation as S
+from granflow.dem.cli import main
+from granflow.dem.system import BlowUpError
+
+TINY = dict(
+    N=100, L_x=12.0, V_top=2.0, seed=3, t_production=0.3, snapshot_interval=0.05,
+    timeseries_interval=0.01, prep_time=0.1, prep_max_time=0.2, steady_min_time=0.05,
+    steady_max_time=0.1, steady_block=0.05, steady_nblocks=2, progress=False,
+)  # fmt: skip
+
+
+def tables(out):
+    return {
+        name: pd.read_parquet(out / name)
+        for name in (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, S.PREP_TIMESERIES)
+    }
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "run"
+    S.run(TINY, out)
+    return out
+
+
+def test_run_directory_follows_schema(reference):
+    t = tables(reference)
+    meta = json.loads((reference / schema.RUN_JSON).read_text())
+    for name, cols in [
+        (schema.PARTICLES, schema.PARTICLE_COLUMNS),
+        (schema.CONTACTS, schema.CONTACT_COLUMNS),
+        (schema.TIMESERIES, schema.TIMESERIES_COLUMNS),
+    ]:
+        df = t[name]
+        assert list(df.columns) == list(cols), name
+        assert {c: str(df[c].dtype) for c in df.columns} == cols, name
+    p, c = t[schema.PARTICLES], t[schema.CONTACTS]
+    nsnap = 6
+    n = meta["n_particles"]
+    assert meta["N"] == TINY["N"] and meta["L_x"] == TINY["L_x"] and meta["seed"] == TINY["seed"]
+    assert len(meta["snapshot_times"]) == nsnap == p.snapshot.nunique()
+    assert len(p) == nsnap * n
+    assert ((p.x >= 0) & (p.x < TINY["L_x"])).all()
+    for _, g in p.groupby("snapshot"):  # ids stable, every disk once per snapshot
+        assert (g.id.to_numpy() == np.arange(n)).all()
+    kinds = p[p.snapshot == 0].kind.to_numpy()
+    assert (kinds[: TINY["N"]] == schema.KIND_FLOWING).all()
+    assert (kinds[TINY["N"] :] != schema.KIND_FLOWING).all()
+    np.testing.assert_allclose(p.groupby("snapshot").t.first().to_numpy(), meta["snapshot_times"])
+    assert meta["steady_state_time"] is not None and meta["steady_state_time"] < p.t.min()
+    assert meta["parameters"]["dt"] == 1e-4 and "git_commit" in meta
+    # contacts: each once, p < q, branch vector = minimum image of x_q - x_p
+    assert (c.p < c.q).all() and not c.duplicated(["snapshot", "p", "q"]).any()
+    assert (c.overlap > 0).all()
+    snap0 = p[p.snapshot == 0].set_index("id")
+    c0 = c[c.snapshot == 0]
+    lx = snap0.x.to_numpy()[c0.q] - snap0.x.to_numpy()[c0.p]
+    lx -= TINY["L_x"] * np.round(lx / TINY["L_x"])
+    np.testing.assert_allclose(c0.lx, lx, atol=1e-12)
+    assert (c.q >= TINY["N"]).any()  # contacts with wall disks are included
+    ts = t[schema.TIMESERIES]
+    assert ts.step.is_monotonic_increasing and (ts.t >= meta["production"]["t_start"]).all()
+    assert not (reference / S.CHECKPOINT_DIR).exists()
+
+
+def test_complete_run_directory_is_not_rerun(reference):
+    before = (reference / schema.RUN_JSON).stat().st_mtime_ns
+    S.run(TINY, reference)
+    assert (reference / schema.RUN_JSON).stat().st_mtime_ns == before
+    with pytest.raises(S.ConfigError, match="another configuration"):
+        S.run(dict(TINY, seed=4), reference)
+
+
+def assert_same_run(a, b):
+    ta, tb = tables(a), tables(b)
+    for name in ta:
+        pd.testing.assert_frame_equal(ta[name], tb[name], check_exact=True)
+    ma = json.loads((a / schema.RUN_JSON).read_text())
+    mb = json.loads((b / schema.RUN_JSON).read_text())
+    for key in ("snapshot_times", "steady_state", "steps", "production"):
+        assert ma[key] == mb[key], key
+
+
+def test_checkpoint_restart_is_bit_identical(reference, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    cfg = dict(TINY, checkpoint_interval_s=1e-9)  # checkpoint after every chunk
+    original = S._Runner.checkpoint
+    calls = {"n": 0}
+
+    def killing_checkpoint(self):
+        original(self)
+        calls["n"] += 1
+        if self.phase == "production" and self.snap_done >= 2:
+            raise KeyboardInterrupt  # as if killed right after this checkpoint
+
+    monkeypatch.setattr(S._Runner, "checkpoint", killing_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        S.run(cfg, out)
+    assert (out / S.CHECKPOINT_DIR / "meta.json").exists()
+    assert not (out / schema.RUN_JSON).exists()
+    monkeypatch.setattr(S._Runner, "checkpoint", original)
+    S.run(cfg, out)  # the same command again: resumes
+    assert_same_run(reference, out)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_two_threads_give_the_same_run(reference, tmp_path):
+    out = tmp_path / "run2"
+    S.run(dict(TINY, threads=2), out)
+    assert_same_run(reference, out)
+
+
+def test_blow_up_stops_with_step_and_keeps_checkpoint(tmp_path, capsys):
+    out = tmp_path / "boom"
+    cfg = dict(TINY, checkpoint_interval_s=1e-9, init_velocity=60.0)
+    with pytest.raises(BlowUpError, match=r"step \d+"):
+        S.run(cfg, out)
+    assert not (out / schema.RUN_JSON).exists()
+    meta_path = out / S.CHECKPOINT_DIR / "meta.json"
+    if meta_path.exists():  # the last good checkpoint is intact and loadable
+        meta = json.loads(meta_path.read_text())
+        with np.load(out / S.CHECKPOINT_DIR / meta["state"]) as z:
+            assert np.isfinite(z["x"]).all()
+    sets = [f"{k}={v}" for k, v in cfg.items()]
+    assert main(["--out", str(tmp_path / "boom2"), "--set", *sets]) == 3
+    assert "step" in capsys.readouterr().err
+
+
+def test_cli_quick_run(tmp_path):
+    out = tmp_path / "cli"
+    sets = [f"{k}={v}" for k, v in TINY.items()]
+    assert main(["--out", str(out), "--set", *sets]) == 0
+    assert (out / schema.RUN_JSON).exists()
