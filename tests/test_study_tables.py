@@ -58,7 +58,7 @@ def test_scale_dependence_babic_grows_artoni_flat(table):
     assert set(prof["field"]) == {"eps", "Tk_xx"}
     assert not prof["k_minus_1_pct"].isna().any()
     mx = sd[sd["stat"] == "max_abs"]
-    assert mx["y"].notna().all() and (mx["k_minus_1_pct_se"] > 0).all()
+    assert mx["y"].notna().all() and (mx["k_minus_1_pct_se"] >= 0).all()
 
 
 def test_scale_dependence_needs_reference(table):
@@ -115,3 +115,15 @@ def test_layering_table_rms():
         )
         assert ratio == pytest.approx(0.5)
         assert rms.loc[(v, "bulk"), "rms_line_window"] < 1e-3
+
+
+def test_scale_dependence_error_from_seed_scatter():
+    runs = [synthetic_profiles(10.0, s) for s in (1, 2, 3)]
+    for r, bump in zip(runs, (0.0, 0.01, 0.02), strict=True):  # babic excess differs per seed
+        babic = r["method"] == "babic"
+        r.loc[babic, "eps"] *= 1.0 + bump
+    sd = scale_dependence(profile_table(runs), fields=("eps",))
+    prof = sd[(sd.stat == "profile") & (sd.method == "babic") & (sd.window == 1.0)]
+    k = 100 * (1.01 * (1 + np.array([0.0, 0.01, 0.02])) - 1)
+    np.testing.assert_allclose(prof["k_minus_1_pct"], k.mean(), rtol=1e-9)
+    np.testing.assert_allclose(prof["k_minus_1_pct_se"], k.std(ddof=1) / np.sqrt(3), rtol=1e-9)

@@ -213,7 +213,7 @@ def fig_checks(checks, tolerances=None):
                 fill = col if method == "artoni" else "none"
                 ax.plot(p["window"], p[name], marker=marker, color=col, mfc=fill, label=label)
         if name in tolerances:
-            target, tol = tolerances[name]
+            target, tol = tolerances[name][:2]
             ax.axhspan(target - tol, target + tol, color="g", alpha=0.12)
         ax.set_title(name, fontsize="small")
         ax.set_xlabel("W / d")

@@ -63,10 +63,10 @@ def ensemble(runs: pd.DataFrame) -> pd.DataFrame:
 
     own = fields + se + ENSEMBLE_KEYS + ["seed", "y_top", "stat", "n_seeds"]
     meta_cols = [c for c in df.columns if c not in own]
-    meta = grouped[meta_cols].first() if meta_cols else None
-    if meta_cols:
+    if meta_cols:  # keep the run parameters that are the same for every seed
         varying = grouped[meta_cols].nunique(dropna=False).max() > 1
-        meta.loc[:, varying[varying].index] = None
+        meta_cols = [c for c in meta_cols if not varying[c]]
+    meta = grouped[meta_cols].first() if meta_cols else None
 
     def block(values, errors, stat):
         out = pd.concat([values, errors, n], axis=1)

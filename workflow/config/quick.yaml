@@ -11,12 +11,13 @@ simulate:
   progress: false
   L_x: 20
   N: 300
-  t_production: 16
-  snapshot_interval: 0.0625   # 256 snapshots
+  dt: 2.5e-4                  # 22 steps per shortest contact (the simulator allows >= 20)
+  t_production: 12
+  snapshot_interval: 0.046875 # 256 snapshots
   prep_time: 4
-  prep_max_time: 60
+  prep_max_time: 8
   steady_min_time: 2
-  steady_max_time: 20
+  steady_max_time: 4
 
 average:
   windows: [1, 2, 5]

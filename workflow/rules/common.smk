@@ -66,10 +66,10 @@ def run_inputs(wildcards):
     return {f.split(".")[0]: f"{base}/{f}" for f in RUN_FILES}
 
 
-def simulate_sets(wildcards):
-    """`--set key=value` arguments of one run (the config's simulate section, V_top, seed)."""
-    items = dict(config["simulate"], V_top=wildcards.V, seed=wildcards.seed)
-    return " ".join(f"--set {k}={'null' if v is None else v}" for k, v in items.items())
+def simulate_sets(wildcards, threads):
+    """`--set key=value ...` of one run: the config's simulate section, V_top, seed, threads."""
+    items = dict(config["simulate"], V_top=wildcards.V, seed=wildcards.seed, threads=threads)
+    return "--set " + " ".join(f"{k}={'null' if v is None else v}" for k, v in items.items())
 
 
 def all_runs(pattern):

@@ -1,121 +1,108 @@
-# The paper's figures per V_top and a summary of the checks, as PNG and PDF under
-# results/figures/, registered for `snakemake --report report.html` with a caption each
-# (workflow/scripts/figure.py -> granflow.study.pipeline.build_figure).
+# The paper's Figs. 1-7 for each V_top (one job per V_top) and a summary of the checks, as PNG
+# and PDF under results/figures/, registered for `snakemake --report report.html` with a caption
+# each (workflow/scripts/figure.py -> granflow.study.pipeline.build_figure).
 
 
-rule fig_snapshot:
+rule figures:
     input:
         run=lambda wildcards: f"{R}/runs/V{wildcards.V}/seed{SEEDS[0]}/run.json",
         particles=lambda wildcards: f"{R}/runs/V{wildcards.V}/seed{SEEDS[0]}/particles.parquet",
+        profiles=f"{R}/tables/profiles.parquet",
+        scale=f"{R}/tables/scale_dependence.parquet",
+        layering=f"{R}/tables/layering.parquet",
     output:
-        png=report(
+        fig1_snapshot_png=report(
             f"{R}/figures/fig1_snapshot_V{{V}}.png",
             caption="../report/fig1_snapshot.rst",
             category="Figures",
             subcategory="V_top = {V}",
             labels={"figure": "1 snapshot", "format": "png"},
         ),
-        pdf=report(
+        fig1_snapshot_pdf=report(
             f"{R}/figures/fig1_snapshot_V{{V}}.pdf",
             caption="../report/fig1_snapshot.rst",
             category="Figures",
             subcategory="V_top = {V}",
             labels={"figure": "1 snapshot", "format": "pdf"},
         ),
-    params:
-        name="fig1_snapshot",
-        run_dir=lambda wildcards, input: str(Path(input.run).parent),
-    log:
-        f"{R}/logs/figures/fig1_snapshot_V{{V}}.log",
-    threads: res("figures", "threads")
-    resources:
-        mem_mb=res("figures", "mem_mb"),
-        runtime=res("figures", "runtime"),
-    conda:
-        "../envs/granflow.yaml"
-    script:
-        "../scripts/figure.py"
-
-
-rule fig_profiles:
-    input:
-        profiles=f"{R}/tables/profiles.parquet",
-    output:
-        png=report(
-            f"{R}/figures/{{fig}}_V{{V}}.png",
-            caption="../report/profile_figure.rst",
+        fig2_velocity_density_png=report(
+            f"{R}/figures/fig2_velocity_density_V{{V}}.png",
+            caption="../report/fig2_velocity_density.rst",
             category="Figures",
             subcategory="V_top = {V}",
-            labels={"figure": "{fig}", "format": "png"},
+            labels={"figure": "2 velocity, solid fraction", "format": "png"},
         ),
-        pdf=report(
-            f"{R}/figures/{{fig}}_V{{V}}.pdf",
-            caption="../report/profile_figure.rst",
+        fig2_velocity_density_pdf=report(
+            f"{R}/figures/fig2_velocity_density_V{{V}}.pdf",
+            caption="../report/fig2_velocity_density.rst",
             category="Figures",
             subcategory="V_top = {V}",
-            labels={"figure": "{fig}", "format": "pdf"},
+            labels={"figure": "2 velocity, solid fraction", "format": "pdf"},
         ),
-    wildcard_constraints:
-        fig="fig2_velocity_density|fig4_stress|fig5_fluxes|fig6_powers",
-    params:
-        name=lambda wildcards: wildcards.fig,
-    log:
-        f"{R}/logs/figures/{{fig}}_V{{V}}.log",
-    threads: res("figures", "threads")
-    resources:
-        mem_mb=res("figures", "mem_mb"),
-        runtime=res("figures", "runtime"),
-    conda:
-        "../envs/granflow.yaml"
-    script:
-        "../scripts/figure.py"
-
-
-rule fig_energy_scale:
-    input:
-        profiles=f"{R}/tables/profiles.parquet",
-        scale=f"{R}/tables/scale_dependence.parquet",
-    output:
-        png=report(
+        fig3_energy_scale_png=report(
             f"{R}/figures/fig3_energy_scale_V{{V}}.png",
             caption="../report/fig3_energy_scale.rst",
             category="Figures",
             subcategory="V_top = {V}",
             labels={"figure": "3 energy, scale dependence", "format": "png"},
         ),
-        pdf=report(
+        fig3_energy_scale_pdf=report(
             f"{R}/figures/fig3_energy_scale_V{{V}}.pdf",
             caption="../report/fig3_energy_scale.rst",
             category="Figures",
             subcategory="V_top = {V}",
             labels={"figure": "3 energy, scale dependence", "format": "pdf"},
         ),
-    params:
-        name="fig3_energy_scale",
-    log:
-        f"{R}/logs/figures/fig3_energy_scale_V{{V}}.log",
-    threads: res("figures", "threads")
-    resources:
-        mem_mb=res("figures", "mem_mb"),
-        runtime=res("figures", "runtime"),
-    conda:
-        "../envs/granflow.yaml"
-    script:
-        "../scripts/figure.py"
-
-
-rule fig_layering:
-    input:
-        layering=f"{R}/tables/layering.parquet",
-    output:
-        png=report(
+        fig4_stress_png=report(
+            f"{R}/figures/fig4_stress_V{{V}}.png",
+            caption="../report/fig4_stress.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "4 stress", "format": "png"},
+        ),
+        fig4_stress_pdf=report(
+            f"{R}/figures/fig4_stress_V{{V}}.pdf",
+            caption="../report/fig4_stress.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "4 stress", "format": "pdf"},
+        ),
+        fig5_fluxes_png=report(
+            f"{R}/figures/fig5_fluxes_V{{V}}.png",
+            caption="../report/fig5_fluxes.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "5 fluxes", "format": "png"},
+        ),
+        fig5_fluxes_pdf=report(
+            f"{R}/figures/fig5_fluxes_V{{V}}.pdf",
+            caption="../report/fig5_fluxes.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "5 fluxes", "format": "pdf"},
+        ),
+        fig6_powers_png=report(
+            f"{R}/figures/fig6_powers_V{{V}}.png",
+            caption="../report/fig6_powers.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "6 stress power, dissipation", "format": "png"},
+        ),
+        fig6_powers_pdf=report(
+            f"{R}/figures/fig6_powers_V{{V}}.pdf",
+            caption="../report/fig6_powers.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "6 stress power, dissipation", "format": "pdf"},
+        ),
+        fig7_layering_png=report(
             f"{R}/figures/fig7_layering_V{{V}}.png",
             caption="../report/fig7_layering.rst",
             category="Figures",
             subcategory="V_top = {V}",
             labels={"figure": "7 layering", "format": "png"},
         ),
-        pdf=report(
+        fig7_layering_pdf=report(
             f"{R}/figures/fig7_layering_V{{V}}.pdf",
             caption="../report/fig7_layering.rst",
             category="Figures",
@@ -123,9 +110,10 @@ rule fig_layering:
             labels={"figure": "7 layering", "format": "pdf"},
         ),
     params:
-        name="fig7_layering",
+        names=FIGURES,
+        run_dir=lambda wildcards, input: str(Path(input.run).parent),
     log:
-        f"{R}/logs/figures/fig7_layering_V{{V}}.log",
+        f"{R}/logs/figures/V{{V}}.log",
     threads: res("figures", "threads")
     resources:
         mem_mb=res("figures", "mem_mb"),
@@ -140,20 +128,20 @@ rule checks_summary:
     input:
         checks=f"{R}/tables/dissipation_checks.parquet",
     output:
-        png=report(
+        checks_summary_png=report(
             f"{R}/figures/checks_summary.png",
             caption="../report/checks_summary.rst",
             category="Checks",
             labels={"figure": "checks summary", "format": "png"},
         ),
-        pdf=report(
+        checks_summary_pdf=report(
             f"{R}/figures/checks_summary.pdf",
             caption="../report/checks_summary.rst",
             category="Checks",
             labels={"figure": "checks summary", "format": "pdf"},
         ),
     params:
-        name="checks_summary",
+        names=["checks_summary"],
     log:
         f"{R}/logs/figures/checks_summary.log",
     threads: res("figures", "threads")

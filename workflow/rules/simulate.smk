@@ -23,4 +23,4 @@ rule simulate:
         "../envs/granflow.yaml"
     shell:
         "NUMBA_NUM_THREADS={threads} granflow simulate --out {params.out} {params.sets}"
-        " --set threads={threads} > {log} 2>&1"
+        " > {log} 2>&1"

@@ -1,4 +1,4 @@
-# `snakemake --workflow-profile workflow/profiles/default` is picked up automatically.
+# Use with `snakemake --workflow-profile workflow/profiles/default` (2 cores).
 cores: 2
 printshellcmds: true
 rerun-incomplete: true

@@ -1,0 +1,166 @@
+"""The study workflow: `snakemake --lint`, a bad config, and the quick config end to end.
+
+The end-to-end test runs workflow/config/quick.yaml into a temporary working directory with 2
+cores and asserts on the produced tables: every documented column present, no NaN in the bulk,
+and the dissipation checks of the artoni seed-ensemble rows within
+granflow.study.dissipation.TOLERANCES (see docs/workflow.md). It is skipped only while the
+simulator or averaging CLI (granflow.dem.cli, granflow.cg.cli) cannot be imported.
+"""
+
+import importlib
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from granflow.study import dissipation, layering, scale_dependence
+from granflow.study.regions import FIELDS, SE_FIELDS, Regions
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = ROOT / "workflow" / "config" / "quick.yaml"
+WORKFLOW_BUDGET_S = 300  # issue 4: the quick study in under 5 minutes on 2 cores
+
+
+def _missing_clis() -> list[str]:
+    missing = []
+    for mod in ("granflow.dem.cli", "granflow.cg.cli"):
+        try:
+            importlib.import_module(mod)
+        except ImportError as exc:
+            missing.append(f"{mod} ({exc})")
+    return missing
+
+
+def snakemake(*args, cwd=ROOT, timeout=600):
+    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), *args]
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def test_lint_is_clean():
+    proc = snakemake("--lint")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Congratulations, your workflow is in a good condition!" in proc.stdout + proc.stderr
+
+
+def test_bad_config_names_the_key(tmp_path):
+    cfg = yaml.safe_load(QUICK.read_text())
+    cfg["average"]["kernel"] = "box"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(cfg))
+    proc = snakemake("-n", "--configfile", str(bad), "--directory", str(tmp_path))
+    assert proc.returncode != 0
+    out = proc.stdout + proc.stderr
+    assert "kernel" in out and "'box' is not one of" in out
+    cfg = yaml.safe_load(QUICK.read_text())
+    cfg["seeds_typo"] = [1]
+    bad.write_text(yaml.safe_dump(cfg))
+    proc = snakemake("-n", "--configfile", str(bad), "--directory", str(tmp_path))
+    assert proc.returncode != 0 and "seeds_typo" in proc.stdout + proc.stderr
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    missing = _missing_clis()
+    if missing:
+        pytest.skip(f"simulator/averaging not importable yet: {', '.join(missing)}")
+    work = tmp_path_factory.mktemp("quick")
+    t0 = time.perf_counter()
+    proc = snakemake("-j2", "--configfile", str(QUICK), "--directory", str(work))
+    wall = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-8000:]
+    cfg = yaml.safe_load(QUICK.read_text())
+    print(f"quick workflow: {wall:.1f} s")
+    return work, work / cfg["results"], cfg, wall
+
+
+def test_quick_within_budget(quick):
+    assert quick[3] < WORKFLOW_BUDGET_S, f"quick workflow took {quick[3]:.0f} s"
+
+
+def test_quick_outputs_exist(quick):
+    _, res, cfg, _ = quick
+    for v in cfg["V_top"]:
+        for s in cfg["seeds"]:
+            for f in ("run.json", "particles.parquet", "contacts.parquet", "timeseries.parquet"):
+                assert (res / f"runs/V{v:g}/seed{s}/{f}").is_file()
+            assert (res / f"profiles/V{v:g}_seed{s}.parquet").is_file()
+            assert (res / f"layering/V{v:g}_seed{s}.parquet").is_file()
+        for fig in ("fig1_snapshot", "fig2_velocity_density", "fig3_energy_scale", "fig4_stress",
+                    "fig5_fluxes", "fig6_powers", "fig7_layering"):  # fmt: skip
+            for ext in ("png", "pdf"):
+                assert (res / f"figures/{fig}_V{v:g}.{ext}").stat().st_size > 1000
+    assert (res / "figures/checks_summary.png").is_file()
+
+
+def test_quick_report(quick):
+    work = quick[0]
+    proc = snakemake(
+        "--configfile", str(QUICK), "--directory", str(work), "--report", "report.html"
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (work / "report.html").stat().st_size > 10_000
+
+
+def _bulk(df, regions):
+    return df[regions.mask("bulk", df["y"].to_numpy(), df["y_top"].to_numpy())]
+
+
+def test_quick_profiles_table(quick):
+    _, res, cfg, _ = quick
+    prof = pd.read_parquet(res / "tables/profiles.parquet")
+    cols = ["y", "window", "kernel", "method", "V_top", "seed", "n_snapshots", "stat", "n_seeds"]
+    missing = [c for c in cols + ["y_top"] + FIELDS + SE_FIELDS if c not in prof.columns]
+    assert not missing, missing
+    assert set(prof["stat"]) == {"run", "mean", "std"}
+    n_runs = prof[prof.stat == "run"].groupby(["V_top", "seed"]).ngroups
+    assert n_runs == len(cfg["V_top"]) * len(cfg["seeds"])
+    bulk = _bulk(prof, Regions.from_config(cfg["analysis"]))
+    assert len(bulk) > 0
+    nan = bulk[FIELDS + SE_FIELDS].isna().sum()
+    assert not nan.any(), nan[nan > 0]
+
+
+def test_quick_scale_dependence(quick):
+    _, res, cfg, _ = quick
+    sd = pd.read_parquet(res / "tables/scale_dependence.parquet")
+    assert list(sd.columns) == scale_dependence.COLUMNS
+    assert set(sd["field"]) == {"eps", "Tk_xx"}
+    assert set(sd["stat"]) == {"profile", "bulk_mean", "bulk_max_abs", "max_abs"}
+    bulk = _bulk(sd[sd.stat == "profile"], Regions.from_config(cfg["analysis"]))
+    assert len(bulk) > 0 and bulk[["k_minus_1_pct", "k_minus_1_pct_se"]].notna().all().all()
+    summary = sd[sd.stat != "profile"]
+    assert summary["k_minus_1_pct"].notna().all()
+    ref = summary[(summary.method == "artoni") & (summary.window == 1.0)]
+    np.testing.assert_allclose(ref["k_minus_1_pct"], 0.0, atol=1e-9)
+
+
+def test_quick_layering(quick):
+    _, res, cfg, _ = quick
+    lt = pd.read_parquet(res / "tables/layering.parquet")
+    assert list(lt.columns) == layering.COLUMNS
+    prof = _bulk(lt[lt.row == "profile"], Regions.from_config(cfg["analysis"]))
+    assert len(prof) > 0 and prof[list(layering.ESTIMATES)].notna().all().all()
+    rms = lt[lt.row == "rms"]
+    assert len(rms) == 3 * len(cfg["V_top"])
+    assert rms[["rms_line_window", "rms_slice_window"]].notna().all().all()
+
+
+def test_quick_dissipation_checks(quick):
+    _, res, cfg, _ = quick
+    checks = pd.read_parquet(res / "tables/dissipation_checks.parquet")
+    assert list(checks.columns) == dissipation.COLUMNS
+    n = len(cfg["V_top"]) * len(cfg["average"]["windows"]) * len(cfg["average"]["methods"])
+    assert len(checks[checks.stat == "run"]) == n * len(cfg["seeds"])
+    assert len(checks[checks.stat == "mean"]) == n
+    artoni = checks[checks.method == "artoni"]
+    assert artoni.drop(columns=["kernel", "method", "stat"]).notna().all().all()
+    ev = dissipation.evaluate(artoni[artoni.stat == "mean"])
+    with pd.option_context("display.width", 200, "display.max_rows", 200):
+        print(ev.drop(columns=["kernel", "stat", "seed"]).to_string())
+    failed = ev[~ev["passed"]]
+    assert failed.empty, "checks outside tolerance:\n" + failed.to_string()
