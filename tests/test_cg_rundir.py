@@ -164,3 +164,19 @@ def test_unknown_method_and_kernel(good, tmp_path):
         average(d, methods=("glasser",))
     with pytest.raises(ValueError, match="unknown kernel 'box'"):
         average(d, kernel="box")
+
+
+def test_branch_vector_with_the_wrong_sign(good, tmp_path):
+    P, C, params = good
+    _raises(_write(tmp_path, P, C.assign(ly=-C.ly, lx=-C.lx), params),
+            "contacts.parquet", "'lx'", "x_q - x_p")  # fmt: skip
+    C2 = C.copy()
+    C2.loc[C2.index[2], "ly"] += 0.01
+    _raises(_write(tmp_path, P, C2, params), "contacts.parquet", "'ly'", "y_q - y_p")
+
+
+def test_negative_id(good, tmp_path):
+    P, C, params = good
+    P = P.copy()
+    P.loc[P.index[0], "id"] = -1
+    _raises(_write(tmp_path, P, C, params), "particles.parquet", "'id'", "negative")

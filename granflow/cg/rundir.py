@@ -13,8 +13,11 @@ and what was expected:
 * no snapshot at all, a snapshot without flowing disk (``kind`` 0), a NaN or infinite value in a
   required column (message gives the snapshot), a ``kind`` outside {0, 1, 2}, a non-positive
   ``radius`` or ``mass``, a duplicated ``id`` within a snapshot;
+* a negative ``id``;
 * a contact whose ``snapshot`` has no particles, or whose ``p`` or ``q`` names an id absent from
-  that snapshot, or with ``p == q``.
+  that snapshot, or with ``p == q``, or whose branch ``(lx, ly)`` is not
+  :math:`\vec x_q - \vec x_p` (minimum image in x) within :data:`BRANCH_TOL` (this catches the
+  opposite sign convention, which would flip every contact stress).
 
 :func:`check_window` refuses a window wider than the cell (the extent in y of the disk centres,
 walls included, in the snapshot where it is smallest) or a non-positive window or grid spacing.
@@ -125,6 +128,29 @@ def _check_finite(df: pd.DataFrame, f: Path, cols) -> None:
                 )
 
 
+#: largest accepted deviation of (lx, ly) from the particle positions (units of d)
+BRANCH_TOL = 1e-6
+
+
+def _check_branches(C, P, rows, L_x, fc) -> None:
+    """(lx, ly) must be x_q - x_p (minimum image in x) and y_q - y_p of the same snapshot."""
+    x = P["x"].to_numpy()
+    y = P["y"].to_numpy()
+    p, q = rows["p"], rows["q"]
+    dx = x[q] - x[p] - C["lx"].to_numpy()
+    dx -= L_x * np.round(dx / L_x)
+    dy = y[q] - y[p] - C["ly"].to_numpy()
+    for col, d, what in (("lx", dx, "x_q - x_p (minimum image)"), ("ly", dy, "y_q - y_p")):
+        bad = np.abs(d) > BRANCH_TOL
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise RunDirError(
+                f"{fc}: column {col!r} differs from {what} of the particles by {d[i]:.3g} "
+                f"(contact {C['p'].iat[i]}-{C['q'].iat[i]} in snapshot {C['snapshot'].iat[i]}; "
+                f"expected {col} = {what} within {BRANCH_TOL:g})"
+            )
+
+
 def read_run(run_dir) -> Run:
     """Read ``run_dir`` and validate it against :mod:`granflow.schema`; see the module doc."""
     path = Path(run_dir)
@@ -150,6 +176,8 @@ def read_run(run_dir) -> Run:
         if (P[col].to_numpy() <= 0).any():
             raise RunDirError(f"{fp}: column {col!r} holds non-positive values, expected > 0")
 
+    if (P["id"].to_numpy() < 0).any():
+        raise RunDirError(f"{fp}: column 'id' holds negative values, expected ids >= 0")
     P = P.sort_values(["snapshot", "id"], kind="stable", ignore_index=True)
     psnap = P["snapshot"].to_numpy()
     pid = P["id"].to_numpy()
@@ -200,6 +228,7 @@ def read_run(run_dir) -> Run:
         rows[col] = rc.astype(np.int64)
     if (rows["p"] == rows["q"]).any():
         raise RunDirError(f"{fc}: columns 'p' and 'q' name the same disk (expected p != q)")
+    _check_branches(C, P, rows, float(params["L_x"]), fc)
     cstart = np.searchsorted(csnap, snapshots, side="left")
     coff = np.append(cstart, len(C)).astype(np.int64)
 
