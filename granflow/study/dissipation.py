@@ -26,7 +26,8 @@ profiles). Regions as in :mod:`granflow.study.regions`; ``<.>`` is a mean over t
 ``Tc_Tcs_rel`` / ``Tc_Tcs_rel_interior``
     ``sqrt(sum_ij <(Tc_ij - Tcs_ij)^2>) / sqrt(sum_ij <Tc_ij^2>)`` over the bulk / interior.
 bulk state
-    ``gamma_dot = <dvx_dy>``, ``P = -<T_yy>``, ``P_over_P0``, inertial number
+    ``gamma_dot = <dvx_dy>``, ``P = -<T_yy>``, ``P_over_P0``, ``P_z = |P - P0| / <T_yy_se>``,
+    inertial number
     ``I = gamma_dot d / sqrt(P / rho_s)`` with ``rho_s = 4/pi`` (m = d^2 per disk),
     ``I_global`` from ``V_top / H`` and ``P0``, ``mu_eff = |<T_xy> / <T_yy>|``, ``nu = <nu>``,
     ``H = y_top`` (mean top-wall height).
@@ -40,20 +41,21 @@ from granflow.study.regions import RHO_SOLID, Regions, require_columns
 GROUP = ["V_top", "seed", "window", "method", "kernel"]
 TENSOR = ("xx", "xy", "yx", "yy")
 
-#: check -> (target, tolerance, z-score column or None). A check passes when
-#: ``|value - target| <= tolerance``, or, where a z-score column is given, when the data cannot
-#: resolve that tolerance but agree with the relation within ``Z_MAX`` standard errors.
+#: check -> (target, tolerance, z-score column or None, smallest W it applies to). A check
+#: passes when ``|value - target| <= tolerance``, or, where a z-score column is given, when the
+#: data cannot resolve that tolerance but agree with the relation within ``Z_MAX`` standard
+#: errors. T^c ~ T^c* is claimed for windows wider than one diameter only (paper, section III).
 #: Asserted on the artoni seed-ensemble rows of the quick case (tests/test_workflow.py).
 TOLERANCES = {
-    "mismatch_c": (0.0, 0.05, "mismatch_c_z"),
-    "mismatch_k": (0.0, 0.10, "mismatch_k_z"),
-    "balance_k_rel_bottom": (0.0, 0.20, "balance_k_z_bottom"),
-    "balance_k_rel_top": (0.0, 0.20, "balance_k_z_top"),
-    "Txy_spread": (0.0, 0.05, "Txy_spread_z"),
-    "Tyy_spread": (0.0, 0.05, "Tyy_spread_z"),
-    "P_over_P0": (1.0, 0.05, None),
-    "Dy_ratio": (1.0, 0.02, None),
-    "Tc_Tcs_rel": (0.0, 0.05, None),
+    "mismatch_c": (0.0, 0.05, "mismatch_c_z", 0.0),
+    "mismatch_k": (0.0, 0.10, "mismatch_k_z", 0.0),
+    "balance_k_rel_bottom": (0.0, 0.20, "balance_k_z_bottom", 0.0),
+    "balance_k_rel_top": (0.0, 0.20, "balance_k_z_top", 0.0),
+    "Txy_spread": (0.0, 0.05, "Txy_spread_z", 0.0),
+    "Tyy_spread": (0.0, 0.05, "Tyy_spread_z", 0.0),
+    "P_over_P0": (1.0, 0.05, "P_z", 0.0),
+    "Dy_ratio": (1.0, 0.02, None, 0.0),
+    "Tc_Tcs_rel": (0.0, 0.05, None, 2.0),
 }
 Z_MAX = 3.0
 
@@ -82,6 +84,7 @@ COLUMNS = GROUP + [
     "gamma_dot",
     "P",
     "P_over_P0",
+    "P_z",
     "I",
     "I_global",
     "mu_eff",
@@ -161,6 +164,7 @@ def check_one(prof: pd.DataFrame, regions: Regions) -> dict:
         "gamma_dot": gamma_dot,
         "P": pressure,
         "P_over_P0": pressure / p0,
+        "P_z": abs(pressure - p0) / bulk["T_yy_se"].mean(),
         "I": gamma_dot / np.sqrt(pressure / RHO_SOLID),
         "I_global": (v_top / y_top) / np.sqrt(p0 / RHO_SOLID),
         "mu_eff": abs(bulk["T_xy"].mean() / bulk["T_yy"].mean()),
@@ -185,14 +189,16 @@ def dissipation_checks(profiles: pd.DataFrame, regions: Regions | None = None) -
 
 
 def evaluate(checks: pd.DataFrame, tolerances=None, z_max: float = Z_MAX) -> pd.DataFrame:
-    """Long table ``check, target, tolerance, value, z, within_tolerance, passed``."""
+    """Long table ``check, target, tolerance, value, z, within_tolerance, passed`` of the rows
+    of ``checks`` each check applies to (``window >= `` its smallest W)."""
     tolerances = TOLERANCES if tolerances is None else tolerances
     parts = []
-    for name, (target, tol, z_col) in tolerances.items():
-        part = checks[GROUP + ["stat"]].copy()
+    for name, (target, tol, z_col, min_window) in tolerances.items():
+        rows = checks[checks["window"] >= min_window]
+        part = rows[GROUP + ["stat"]].copy()
         part["check"], part["target"], part["tolerance"] = name, target, tol
-        part["value"] = checks[name].to_numpy()
-        part["z"] = checks[z_col].to_numpy() if z_col else np.nan
+        part["value"] = rows[name].to_numpy()
+        part["z"] = rows[z_col].to_numpy() if z_col else np.nan
         part["within_tolerance"] = np.abs(part["value"] - target) <= tol
         part["passed"] = part["within_tolerance"] | (part["z"] <= z_max)
         parts.append(part)

@@ -12,12 +12,17 @@ simulate:
   L_x: 20
   N: 300
   dt: 2.5e-4                  # 22 steps per shortest contact (the simulator allows >= 20)
+  init_fill: 1.0              # a denser start: less compression
+  init_spacing: 1.2
+  prep_compress_speed: 5
+  prep_time: 4
+  prep_max_time: 40
+  steady_min_time: 2
+  steady_max_time: 10
+  steady_block: 1             # steady-state test on 4 blocks of 1 time unit
+  steady_nblocks: 4
   t_production: 12
   snapshot_interval: 0.046875 # 256 snapshots
-  prep_time: 4
-  prep_max_time: 8
-  steady_min_time: 2
-  steady_max_time: 4
 
 average:
   windows: [1, 2, 5]
