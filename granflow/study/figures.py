@@ -119,8 +119,9 @@ def fig_velocity_density(profiles, v_top, window=2.0):
     return fig
 
 
-def fig_energy_scale(profiles, scale, v_top, window=2.0):
-    """Fig. 3: (a) fluctuating energy, (b) k - 1 against artoni W = 1 d (eps)."""
+def fig_energy_scale(profiles, scale, v_top, window=2.0, edge=1.0):
+    """Fig. 3: (a) fluctuating energy, (b) k - 1 against artoni W = 1 d (eps), shown at least
+    ``edge`` from the walls (at the wall-disk centres eps -> 0 and the ratio is meaningless)."""
     prof = select(profiles, V_top=v_top, window=window, method="artoni")
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     _profiles_panel(axes[0], prof, ["eps"], U_STRESS, r"$\varepsilon$")
@@ -132,6 +133,7 @@ def fig_energy_scale(profiles, scale, v_top, window=2.0):
         ls = "-" if method == "babic" else "--"
         col = colours[windows.index(w)]
         p = p.sort_values("y")
+        p = p[(p["y"] >= edge) & (p["y"] <= p["y_top"] - edge)]
         ax.plot(p["y"], p["k_minus_1_pct"], ls, color=col, label=f"{method}, W = {w:g} d")
     ax.set_xlabel(Y_LABEL)
     ax.set_ylabel(r"$k-1$ of $\varepsilon$ / %")

@@ -82,7 +82,7 @@ def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> 
         fig = figures.fig_snapshot(_last_snapshot(run), L_x, v_top)
     elif name == "fig3_energy_scale":
         prof, scale = pd.read_parquet(inputs["profiles"]), pd.read_parquet(inputs["scale"])
-        fig = figures.fig_energy_scale(prof, scale, v_top, window)
+        fig = figures.fig_energy_scale(prof, scale, v_top, window, float(analysis["edge"]))
     elif name == "fig7_layering":
         lay = pd.read_parquet(inputs["layering"])
         fig = figures.fig_layering(lay, v_top, float(analysis["layering_zone"]))
