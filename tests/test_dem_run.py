@@ -141,3 +141,21 @@ def test_cli_quick_run(tmp_path):
     sets = [f"{k}={v}" for k, v in TINY.items()]
     assert main(["--out", str(out), "--set", *sets]) == 0
     assert (out / schema.RUN_JSON).exists()
+
+
+@pytest.mark.slow
+def test_small_sheared_system_wall_settles_to_P0(tmp_path):
+    """The pressure-controlled wall settles where the time-averaged P_w equals P0."""
+    cfg = dict(
+        N=150, L_x=12.0, V_top=3.0, seed=2, prep_g_p=20.0, prep_time=5.0, prep_max_time=80.0,
+        steady_block=1.0, steady_min_time=0.5, steady_max_time=1.0, t_production=1.0,
+        snapshot_interval=0.5, progress=False,
+    )  # fmt: skip
+    out = S.run(cfg, tmp_path / "p0")
+    meta = json.loads((out / schema.RUN_JSON).read_text())
+    prep = meta["preparation"]["prep"]
+    assert prep["criterion_met"]
+    ts = pd.read_parquet(out / S.PREP_TIMESERIES)
+    last = ts[(ts.t > prep["t_end"] - 4.0) & (ts.t <= prep["t_end"])]
+    assert last.P_w.mean() == pytest.approx(1.0, abs=0.1)
+    assert last.H.std() / last.H.mean() < 0.01

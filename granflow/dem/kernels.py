@@ -94,6 +94,16 @@ def damping_coefficient_factor(e_n: float) -> float:
 # ----------------------------------------------------------------------------- neighbour list
 
 
+@jit(inline="always")
+def _min_image(dx, L, half):
+    """Minimum image of a separation along the periodic x axis (|dx| < L assumed)."""
+    if dx > half:
+        return dx - L
+    if dx < -half:
+        return dx + L
+    return dx
+
+
 @jit
 def _cell_list(x, y, par, n):
     """Counting sort of disks into cells; returns (cstart, citems, ncx, ncy, wx, ymin, ok)."""
@@ -182,11 +192,7 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
                         j = citems[a]
                         if j <= i:
                             continue
-                        dx = x[j] - xi
-                        if dx > half:
-                            dx -= L
-                        elif dx < -half:
-                            dx += L
+                        dx = _min_image(x[j] - xi, L, half)
                         dy = y[j] - yi
                         rc = ri + rad[j] + skin
                         if dx * dx + dy * dy < rc * rc:
@@ -277,11 +283,7 @@ def _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pf
         wri = om[i] * ri
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = x[j] - xi
-            if dx > half:
-                dx -= L
-            elif dx < -half:
-                dx += L
+            dx = _min_image(x[j] - xi, L, half)
             dy = y[j] - yi
             rj = rad[j]
             rs = ri + rj
@@ -513,11 +515,7 @@ def _count_contacts(x, y, rad, par, rstart, nbr):
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = x[j] - x[i]
-            if dx > half:
-                dx -= L
-            elif dx < -half:
-                dx += L
+            dx = _min_image(x[j] - x[i], L, half)
             dy = y[j] - y[i]
             rs = rad[i] + rad[j]
             if dx * dx + dy * dy < rs * rs:
@@ -564,11 +562,7 @@ def _contacts(x, y, rad, par, rstart, nbr, pfx, pfy, pft, out_i, out_f):
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = x[j] - x[i]
-            if dx > half:
-                dx -= L
-            elif dx < -half:
-                dx += L
+            dx = _min_image(x[j] - x[i], L, half)
             dy = y[j] - y[i]
             rs = rad[i] + rad[j]
             r2 = dx * dx + dy * dy

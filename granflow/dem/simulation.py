@@ -14,7 +14,8 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
 ------------------------------------------------------------------------
 0. ``compress``: the loose lattice is compressed with the wall law below and
    ``g_p = P0 L_x / prep_compress_speed`` (unloaded, the wall comes down at that speed) until
-   H is steady: the H part of the steady-state test below passes (at most ``prep_max_time``).
+   H stops decreasing: the mean H of the last block of length ``steady_block`` is below that of
+   the block before by at most ``steady_tol_H`` (relative) (at most ``prep_max_time``).
 1. ``prep``: pressure control with the softened ``prep_g_p``, raised when needed to the
    explicit-Euler stability bound ``2 k_n dt <n_c>`` (``<n_c>``: running average over 0.1 time
    units of the number of contacts on the top wall; :func:`granflow.dem.kernels._wall_update`
@@ -193,8 +194,9 @@ def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
     Returns
     -------
     dict or None
-        ``spread_ke``, ``spread_H`` (relative spreads (max-min)/mean of block means) and
-        ``P_w`` (mean over the blocks); None if the blocks are not all covered by samples.
+        ``spread_ke``, ``spread_H`` (relative spreads (max-min)/mean of block means),
+        ``H_drop`` (first minus last block mean of H, relative) and ``P_w`` (mean over the
+        blocks); None if the blocks are not all covered by samples.
     """
     t = ts[:, 1]
     ke = ts[:, 4] + ts[:, 5]
@@ -211,6 +213,7 @@ def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
         means_H.append(ts[sel, 2].mean())
     means_ke, means_H = np.array(means_ke), np.array(means_H)
     return {
+        "H_drop": float((means_H[-1] - means_H[0]) / max(abs(means_H.mean()), 1e-300)),
         "spread_ke": float((means_ke.max() - means_ke.min()) / max(abs(means_ke.mean()), 1e-300)),
         "spread_H": float((means_H.max() - means_H.min()) / max(abs(means_H.mean()), 1e-300)),
         "P_w": float(ts[sel_all, 3].mean()),
@@ -397,8 +400,8 @@ class _Runner:
         ts = self._stack(self.ts_prep)
         self.ts_prep = [ts] if len(ts) else []
         if self.phase == "compress":
-            stat = steady_state_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"])
-            ok = stat is not None and stat["spread_H"] <= cfg["steady_tol_H"]
+            stat = steady_state_test(ts, sys_.t, cfg["steady_block"], 2)
+            ok = stat is not None and stat["H_drop"] <= cfg["steady_tol_H"]
             if ok or rel >= self._max_steps():
                 self._leave("compress", criterion_met=bool(ok), test=stat)
                 self._enter("prep")
