@@ -341,33 +341,41 @@ def _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft):
 
 
 @jit
-def _top_forces(it0, n, rstart, tstart, tidx, pfx, pfy, pft):
-    """Force by the grains ON the top wall (sum over its disks) and its number of contacts."""
+def _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft):
+    """Force by the grains ON the top wall (sum over its disks), its number of contacts, and
+    ``Gamma``, the sum over them of ``gamma_n n_y^2`` (``n_y^2`` from the force direction)."""
     sx = 0.0
     sy = 0.0
     nc = 0
+    gam = 0.0
     for i in range(it0, n):
         fx, fy, _st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
         sx += fx
         sy += fy
         for a in range(tstart[i], tstart[i + 1]):
             k = tidx[a]
-            if pfx[k] != 0.0 or pfy[k] != 0.0:
+            f2 = pfx[k] * pfx[k] + pfy[k] * pfy[k]
+            if f2 > 0.0:
                 nc += 1
-    return sx, sy, nc
+                gam += gn[k] * pfy[k] * pfy[k] / f2
+    return sx, sy, nc, gam
 
 
 @jit
-def _wall_update(fxw, fyw, nc, wall, par, mode):
+def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
     """Record P_w and the shear force, then move the top wall over one step.
 
-    ``mode`` 0: the paper's law ``dH/dt = (P_w - P0) L_x / g_p`` (explicit Euler).
+    ``mode`` 0: the paper's law ``dH/dt = (P_w - P0) L_x / g_p`` (explicit Euler; stable for
+    the paper's g_p).
     ``mode`` 1: prescribed ``dH/dt = VCOMP``.
-    ``mode`` 2 (preparation): the same law with ``g_p`` replaced by
-    ``g_eff = max(g_p, STAB * k_n * dt * <n_c>)`` where ``<n_c>`` is a running average (time
-    constant 1/NAVGR steps) of the number of contacts on the top wall. Explicit Euler for H is
-    stable while ``n_c k_n dt / g < 2`` (the wall-contact stiffness is ``n_c k_n / L_x``), so a
-    small ``g_p`` is usable; ``g_eff`` varies slowly, so the fixed point stays <P_w> = P0.
+    ``mode`` 2 (preparation, small g_p): the same law, stabilised in two ways that keep the
+    time-averaged fixed point <P_w> = P0. (a) P_w contains the dashpots of the wall contacts,
+    ``-Gamma v_H / L_x``; explicitly that feedback diverges once ``Gamma > g_p`` (already for a
+    few contacts when g_p ~ 100), so it is taken implicitly, as an increment:
+    ``v_H' (g + Gamma) = (P_w - P0) L_x + Gamma v_H`` (the Gamma terms sum to a boundary term
+    over time). (b) Explicit Euler for H against the wall-contact stiffness ``n_c k_n / L_x`` is
+    stable while ``n_c k_n dt / g < 2``, so ``g = max(g_p, STAB k_n dt <n_c>)``, ``<n_c>`` a
+    running average (factor NAVGR per step) of the number of wall contacts.
     """
     L = par[P_LX]
     dt = par[P_DT]
@@ -382,7 +390,7 @@ def _wall_update(fxw, fyw, nc, wall, par, mode):
         vh = par[P_VCOMP]
     else:
         g = max(par[P_GP], par[P_STAB] * par[P_KN] * dt * navg)
-        vh = (pw - par[P_P0]) * L / g
+        vh = ((pw - par[P_P0]) * L + gam * wall[W_VH]) / (g + gam)
     wall[W_VH] = vh
     wall[W_H] = wall[W_H] + vh * dt
     sh = wall[W_SHIFT] + par[P_VTOP] * dt
@@ -608,8 +616,8 @@ def _advance(
     nnan = 0
     while done < nsteps:
         if need_kd:
-            sx, sy, nc = _top_forces(it0, n, rstart, tstart, tidx, pfx, pfy, pft)
-            _wall_update(sx, sy, nc, wall, par, mode)
+            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft)
+            _wall_update(sx, sy, nc, gam, wall, par, mode)
             nmove, nnan = _kick_drift(
                 nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par, xref, yref
             )
@@ -633,8 +641,8 @@ def _advance(
         done += 1
         sample = ts_every > 0 and step % ts_every == 0
         if done < nsteps and not sample:
-            sx, sy, nc = _top_forces(it0, n, rstart, tstart, tidx, pfx, pfy, pft)
-            _wall_update(sx, sy, nc, wall, par, mode)
+            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft)
+            _wall_update(sx, sy, nc, gam, wall, par, mode)
             nmove, nnan = _gather_kick_drift(
                 nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, x0top, wall, par,
                 rstart, tstart, tidx, pfx, pfy, pft, xref, yref,

@@ -16,14 +16,16 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
    ``g_p = P0 L_x / prep_compress_speed`` (unloaded, the wall comes down at that speed) until
    H stops decreasing: the mean H of the last block of length ``steady_block`` is below that of
    the block before by at most ``steady_tol_H`` (relative) (at most ``prep_max_time``).
-1. ``prep``: pressure control with the softened ``prep_g_p``, raised when needed to the
-   explicit-Euler stability bound ``2 k_n dt <n_c>`` (``<n_c>``: running average over 0.1 time
-   units of the number of contacts on the top wall; :func:`granflow.dem.kernels._wall_update`
-   mode 2), until the steady-state test below passes and ``|<P_w>/P0 - 1| <= prep_tol_P``
-   over the same blocks (at least ``prep_time``, at most ``prep_max_time``). With the paper's
-   g_p the wall relaxes over ~1e3 time units (and an unloaded wall moves ~2e-3 d per time
-   unit); these two stages take tens. ``prep_g_p`` trades speed against the H noise it leaves
-   (H noise^2 ~ L_x var(P_w) tau_c / (g_p dP_w/dH)); 100-300 leaves <P_w> within a few % of P0.
+1. ``prep``: pressure control with the softened ``prep_g_p``, with the wall law of
+   :func:`granflow.dem.kernels._wall_update` mode 2: the dashpot feedback of the wall contacts
+   is taken implicitly (explicitly it diverges once the contacts' summed gamma_n exceeds g_p,
+   i.e. for any g_p much below the paper's in a dense packing) and g_p is raised when needed to
+   the explicit-Euler stability bound ``2 k_n dt <n_c>`` (``<n_c>``: running average over 0.1
+   time units of the number of contacts on the top wall); both keep the fixed point
+   <P_w> = P0. It runs until the steady-state test below passes and
+   ``|<P_w>/P0 - 1| <= prep_tol_P`` over the same blocks (at least ``prep_time``, at most
+   ``prep_max_time``). With the paper's g_p an unloaded wall moves ~2e-3 d per time unit and
+   relaxes over ~1e3 time units near the steady state; these stages take tens.
 2. ``steady``: the paper's ``g_p`` with the explicit law ``dH/dt = (P_w - P0) L_x / g_p``;
    the steady-state test is applied at the end of every block (at least ``steady_min_time``,
    at most ``steady_max_time``). The time it passes is the steady-state time; if it never
@@ -360,7 +362,8 @@ class _Runner:
             sys_.set_g_p(cfg["prep_g_p"])
             self.info["phases"][phase].update(
                 g_p=cfg["prep_g_p"],
-                wall_law="g_eff = max(prep_g_p, 2 k_n dt <n_c top>), <.> over 0.1 time units",
+                wall_law="mode 2: implicit wall-contact damping, "
+                "g_eff = max(prep_g_p, 2 k_n dt <n_c top>), <.> over 0.1 time units",
             )
         elif phase in ("steady", "production"):
             self.sim.mode = 0
@@ -540,7 +543,7 @@ class _Runner:
             "parameters": self.cfg,
             "preparation": {
                 "protocol": "compress: g_p = P0 L_x / prep_compress_speed until <P_w> >= P0; "
-                "prep: softened prep_g_p (raised to the stability bound) until steady and "
+                "prep: softened prep_g_p (stabilised wall law) until steady and "
                 "<P_w> = P0; steady: paper's g_p until the steady-state test passes "
                 "(docs/dem.md)",
                 **self.info["phases"],

@@ -194,8 +194,8 @@ class System:
             Steps to take.
         mode : int
             Wall law (:func:`granflow.dem.kernels._wall_update`): 0 the paper's explicit
-            pressure control, 1 prescribed dH/dt, 2 the same law with g_p raised to the
-            stability bound when needed (preparation).
+            pressure control, 1 prescribed dH/dt, 2 the same law stabilised for a small g_p
+            (implicit wall-contact damping, g_p raised to the stability bound; preparation).
         ts_every : int
             Record a timeseries row at every step that is a multiple of it (0: never).
 
