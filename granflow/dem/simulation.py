@@ -222,6 +222,27 @@ def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
     }
 
 
+def _concat_parquet(items, dest) -> None:
+    """Stream Parquet files / DataFrames into one Parquet file (atomic, one chunk in memory)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    with atomic_path(dest) as tmp:
+        writer = None
+        try:
+            for item in items:
+                if isinstance(item, pd.DataFrame):
+                    table = pa.Table.from_pandas(item, preserve_index=False)
+                else:
+                    table = pq.read_table(item)
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table.cast(writer.schema))
+        finally:
+            if writer is not None:
+                writer.close()
+
+
 def _git_commit() -> str | None:
     try:
         out = subprocess.run(
@@ -518,12 +539,10 @@ class _Runner:
 
     def finish(self) -> Path:
         out = self.out
-        parts = [pd.read_parquet(self.ckdir / p) for p, _ in self.chunks]
-        conts = [pd.read_parquet(self.ckdir / c) for _, c in self.chunks]
-        parts += [p for p, _ in self.pending]
-        conts += [c for _, c in self.pending]
-        write_parquet_atomic(pd.concat(parts, ignore_index=True), out / schema.PARTICLES)
-        write_parquet_atomic(pd.concat(conts, ignore_index=True), out / schema.CONTACTS)
+        parts = [self.ckdir / p for p, _ in self.chunks] + [p for p, _ in self.pending]
+        conts = [self.ckdir / c for _, c in self.chunks] + [c for _, c in self.pending]
+        _concat_parquet(parts, out / schema.PARTICLES)
+        _concat_parquet(conts, out / schema.CONTACTS)
         write_parquet_atomic(timeseries_frame(self._stack(self.ts_prod)), out / schema.TIMESERIES)
         write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)), out / PREP_TIMESERIES)
         from granflow import __version__
