@@ -28,7 +28,7 @@ analysis:
 
 # per-rule threads and resources (mem_mb, runtime in minutes); the SLURM profile uses them
 resources:
-  simulate: {threads: 2, mem_mb: 4000, runtime: 2880}
+  simulate: {threads: 1, mem_mb: 4000, runtime: 2880}   # two runs at a time on 2 cores
   average: {threads: 2, mem_mb: 16000, runtime: 240}
   layering: {threads: 1, mem_mb: 8000, runtime: 60}
   tables: {threads: 1, mem_mb: 8000, runtime: 60}
