@@ -195,7 +195,7 @@ PARAMETERS: dict[str, tuple] = {
     "prep_g_p": (
         100.0,
         "sqrt(m P0)",
-        "softened g_p of the relaxation stage (raised to the bound 2 k_n dt <n_c> when needed)",
+        "softened g_p of the relaxation stage (stabilised wall law, see docs/dem.md)",
         _POS,
     ),
     "prep_tol_P": (
@@ -362,6 +362,12 @@ def _check_consistency(cfg: dict) -> None:
         raise ConfigError(
             f"parameter 'timeseries_interval' must be >= dt = {cfg['dt']:g}, got "
             f"{cfg['timeseries_interval']!r}"
+        )
+    if cfg["steady_block"] < 2 * cfg["timeseries_interval"]:
+        raise ConfigError(
+            f"parameter 'steady_block' must be >= 2 timeseries_interval = "
+            f"{2 * cfg['timeseries_interval']:g} (each block needs samples), got "
+            f"{cfg['steady_block']!r}"
         )
     if cfg["t_production"] < cfg["snapshot_interval"]:
         raise ConfigError(

@@ -51,6 +51,7 @@ BAD = [
     ({"t_production": 0.1, "snapshot_interval": 1.0}, "t_production"),
     ({"snapshot_interval": 1e-6}, "snapshot_interval"),
     ({"threads": 0}, "threads"),
+    ({"steady_block": 0.01}, "steady_block"),
     ({"init_spacing": 1.0}, "init_spacing"),
     ({"seed": -1}, "seed"),
     ({"V_top": "fast"}, "V_top"),

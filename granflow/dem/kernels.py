@@ -60,7 +60,7 @@ P_CELL = 11  # cell size >= 2 r_max + skin
 P_GNC = 12  # gamma_n = GNC * sqrt(k_n m_eff)
 P_OVLIM = 13  # blow-up: overlap > OVLIM * min(r_i, r_j)
 P_GP = 14  # g_p (mode 2)
-P_STAB = 15  # mode 2: g_eff >= STAB k_n dt <n_c>
+P_STAB = 15  # mode 2: g_eff >= STAB k_n dt <n_c> - <Gamma>
 P_NAVGR = 16  # mode 2: relaxation factor of the running average of n_c per step
 NPAR = 17
 
@@ -71,7 +71,8 @@ W_VH = 2
 W_PW = 3
 W_FSHEAR = 4
 W_NAVG = 5  # running average of the number of top-wall contacts
-NWALL = 6
+W_GAVG = 6  # running average of Gamma (summed gamma_n n_y^2 of the top-wall contacts)
+NWALL = 7
 
 # indices into the int64 counters ``ctr``
 C_STEP = 0
@@ -374,8 +375,9 @@ def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
     few contacts when g_p ~ 100), so it is taken implicitly, as an increment:
     ``v_H' (g + Gamma) = (P_w - P0) L_x + Gamma v_H`` (the Gamma terms sum to a boundary term
     over time). (b) Explicit Euler for H against the wall-contact stiffness ``n_c k_n / L_x`` is
-    stable while ``n_c k_n dt / g < 2``, so ``g = max(g_p, STAB k_n dt <n_c>)``, ``<n_c>`` a
-    running average (factor NAVGR per step) of the number of wall contacts.
+    stable while ``n_c k_n dt < 2 (g + Gamma)``, so ``g = max(g_p, STAB k_n dt <n_c> -
+    <Gamma>)`` with running averages ``<.>`` (factor NAVGR per step). For e_n = 0.5,
+    gamma_n ~ 100 >> k_n dt = 10 and the bound never binds; it matters for e_n close to 1.
     """
     L = par[P_LX]
     dt = par[P_DT]
@@ -384,12 +386,14 @@ def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
     wall[W_FSHEAR] = fxw
     navg = wall[W_NAVG] + (nc - wall[W_NAVG]) * par[P_NAVGR]
     wall[W_NAVG] = navg
+    gavg = wall[W_GAVG] + (gam - wall[W_GAVG]) * par[P_NAVGR]
+    wall[W_GAVG] = gavg
     if mode == 0:
         vh = (pw - par[P_P0]) * par[P_KH]
     elif mode == 1:
         vh = par[P_VCOMP]
     else:
-        g = max(par[P_GP], par[P_STAB] * par[P_KN] * dt * navg)
+        g = max(par[P_GP], par[P_STAB] * par[P_KN] * dt * navg - gavg)
         vh = ((pw - par[P_P0]) * L + gam * wall[W_VH]) / (g + gam)
     wall[W_VH] = vh
     wall[W_H] = wall[W_H] + vh * dt

@@ -20,8 +20,8 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
    :func:`granflow.dem.kernels._wall_update` mode 2: the dashpot feedback of the wall contacts
    is taken implicitly (explicitly it diverges once the contacts' summed gamma_n exceeds g_p,
    i.e. for any g_p much below the paper's in a dense packing) and g_p is raised when needed to
-   the explicit-Euler stability bound ``2 k_n dt <n_c>`` (``<n_c>``: running average over 0.1
-   time units of the number of contacts on the top wall); both keep the fixed point
+   the explicit-Euler stability bound ``2 k_n dt <n_c> - <Gamma>`` (running averages over 0.1
+   time units; it binds only for e_n close to 1); both keep the fixed point
    <P_w> = P0. It runs until the steady-state test below passes and
    ``|<P_w>/P0 - 1| <= prep_tol_P`` over the same blocks (at least ``prep_time``, at most
    ``prep_max_time``). With the paper's g_p an unloaded wall moves ~2e-3 d per time unit and
@@ -384,7 +384,7 @@ class _Runner:
             self.info["phases"][phase].update(
                 g_p=cfg["prep_g_p"],
                 wall_law="mode 2: implicit wall-contact damping, "
-                "g_eff = max(prep_g_p, 2 k_n dt <n_c top>), <.> over 0.1 time units",
+                "g_eff = max(prep_g_p, 2 k_n dt <n_c top> - <Gamma>), <.> over 0.1 time units",
             )
         elif phase in ("steady", "production"):
             self.sim.mode = 0

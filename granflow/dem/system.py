@@ -21,7 +21,7 @@ from granflow.dem import kernels as K
 ROW_WIDTH = 16
 #: capacity of the neighbour list, entries per disk (dense packings need about 3-4)
 LIST_CAPACITY = 8
-#: preparation wall law (mode 2): g_eff >= STABILITY_FACTOR * k_n * dt * <top-wall contacts>
+#: preparation wall law (mode 2): g_eff >= STABILITY_FACTOR k_n dt <top-wall contacts> - <Gamma>
 STABILITY_FACTOR = 2.0
 #: time constant of the running average of the number of top-wall contacts (time units)
 CONTACT_AVERAGE_TIME = 0.1
