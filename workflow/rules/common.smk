@@ -6,8 +6,8 @@ import sys
 from pathlib import Path
 
 R = config["results"]
-V_TOPS = [f"{v:g}" for v in config["V_top"]]
-SEEDS = [str(s) for s in config["seeds"]]
+V_TOPS = [f"{float(v):g}" for v in config["V_top"]]
+SEEDS = [str(int(s)) for s in config["seeds"]]
 AVG = config["average"]
 ANALYSIS = config["analysis"]
 RUN_FILES = ["run.json", "particles.parquet", "contacts.parquet", "timeseries.parquet"]

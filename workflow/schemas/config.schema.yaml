@@ -6,6 +6,11 @@ type: object
 additionalProperties: false
 definitions:
   positive_number: {type: number, exclusiveMinimum: 0}
+  # `--config 'V_top=[10]'` passes list items as strings: numeric strings are accepted
+  number_or_numeric_string:
+    anyOf:
+      - {type: number}
+      - {type: string, pattern: "^[-+]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$"}
   resources:
     type: object
     additionalProperties: false
@@ -23,13 +28,16 @@ properties:
     type: array
     minItems: 1
     uniqueItems: true
-    items: {type: number}
+    items: {$ref: "#/definitions/number_or_numeric_string"}
     description: top-wall velocities (d sqrt(P0/m))
   seeds:
     type: array
     minItems: 1
     uniqueItems: true
-    items: {type: integer, minimum: 0}
+    items:
+      anyOf:
+        - {type: integer, minimum: 0}
+        - {type: string, pattern: "^[0-9]+$"}
   simulate:
     type: object
     description: >
