@@ -187,7 +187,7 @@ def fig_layering(layering, v_top, zone=10.0):
     ):
         p = prof[(prof["y"] >= lo) & (prof["y"] <= hi)]
         ax.plot(p["y"], p["nu_line"], lw=0.8, label="lines")
-        ax.step(p["y"], p["nu_slice"], where="mid", label="slices (1 d)")
+        ax.plot(p["y"], p["nu_slice"], label="slices (1 d, sliding)")
         ax.plot(p["y"], p["nu_window"], lw=2, label="window")
         ax.set_xlabel(Y_LABEL)
         ax.set_title(f"{name} wall")
@@ -217,6 +217,8 @@ def fig_checks(checks, tolerances=None):
         if name in tolerances:
             target, tol = tolerances[name][:2]
             ax.axhspan(target - tol, target + tol, color="g", alpha=0.12)
+        if name.startswith("mismatch"):
+            ax.set_yscale("log")
         ax.set_title(name, fontsize="small")
         ax.set_xlabel("W / d")
     for ax in axes.flat[len(names) :]:
