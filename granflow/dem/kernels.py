@@ -1,19 +1,22 @@
 """Numba kernels of the DEM: neighbour list, contact forces, velocity Verlet, wall, diagnostics.
 
-All kernels are private (``_name``), take contiguous float64/int32 arrays and scalars, and write
-into preallocated outputs; :mod:`granflow.dem.state` allocates and calls them.
+All kernels are private (``_name``), take contiguous float64/int32/int64 arrays and scalars,
+and write into preallocated outputs; :class:`granflow.dem.system.System` allocates and calls
+them.
 
 Data layout
 -----------
-Disks are stored in one set of arrays, flowing disks first (``0 <= i < nf``), then the bottom
-wall (``nf <= i < it0``), then the top wall (``it0 <= i < n``). The index is the disk id.
+Disks: flowing first (``0 <= i < nf``), then the bottom wall (``nf <= i < it0``), then the top
+wall (``it0 <= i < n``); the index is the disk id. Per-disk data are rows (one cache line each,
+for the random accesses of the pair loop): ``P[i] = (x, y, vx, vy, omega, r, 1/m, 1/I)``
+(``1/m = 1/I = 0`` for wall disks), ``F[i] = (fx, fy, torque, 0)``; ``mass`` separately.
 
 Neighbour list: a Verlet half list in CSR form: the entries ``k`` of row ``i`` are
 ``rstart[i] <= k < rstart[i+1]``, with ``nbr[k] = j > i`` a disk whose centre is closer than
 ``r_i + r_j + skin`` (wall-wall pairs are left out; at most ``W`` per row); entry ``k`` carries
-the tangential spring ``hist[k]``, the normal damping ``gn[k]`` of the pair and, after each
-force evaluation, the force on ``i`` by ``j`` (``pfx[k], pfy[k]``) and its tangential component
-``pft[k]``. The transposed incidence ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the
+``EH[k] = (tangential spring, gamma_n of the pair)`` and, after each force evaluation,
+``PF[k] = (fx, fy, ft, 0)``: the force on ``i`` by ``j`` and its tangential component. The
+transposed incidence ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the
 entries where ``j`` is the second disk, in increasing ``k``. The list is rebuilt from a cell list
 when any disk moved more than ``skin/2`` since the last build; the tangential history is carried
 over by looking the pair up in the old row.
@@ -80,6 +83,11 @@ C_BUILDS = 1
 C_ERRSTEP = 2
 NCTR = 3
 
+# columns of P, F, EH, PF
+X, Y, VX, VY, OM, R, IM, II = 0, 1, 2, 3, 4, 5, 6, 7
+FX, FY, TQ = 0, 1, 2
+EHIST, EGN = 0, 1
+
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
 
@@ -106,17 +114,18 @@ def _min_image(dx, L, half):
 
 
 @jit
-def _cell_list(x, y, par, n):
-    """Counting sort of disks into cells; returns (cstart, citems, ncx, ncy, wx, ymin, ok)."""
+def _cell_list(P, par, n):
+    """Counting sort of disks into cells; returns (cstart, citems, cell, ncx, ncy, ok)."""
     L = par[P_LX]
     c = par[P_CELL]
     ymin = 1e300
     ymax = -1e300
     for i in range(n):
-        if y[i] < ymin:
-            ymin = y[i]
-        if y[i] > ymax:
-            ymax = y[i]
+        yi = P[i, Y]
+        if yi < ymin:
+            ymin = yi
+        if yi > ymax:
+            ymax = yi
     ok = True
     if not (ymax - ymin < 1e6):
         ok = False
@@ -129,12 +138,12 @@ def _cell_list(x, y, par, n):
     cell = np.empty(n, np.int64)
     cstart = np.zeros(ncell + 1, np.int64)
     for i in range(n):
-        cx = int(x[i] / wx)
+        cx = int(P[i, X] / wx)
         if cx >= ncx:
             cx = ncx - 1
         elif cx < 0:
             cx = 0
-        cy = int((y[i] - ymin) / c)
+        cy = int((P[i, Y] - ymin) / c)
         if cy >= ncy:
             cy = ncy - 1
         elif cy < 0:
@@ -150,20 +159,20 @@ def _cell_list(x, y, par, n):
         k = cell[i]
         citems[fill[k]] = i
         fill[k] += 1
-    return cstart, citems, cell, ncx, ncy, wx, ymin, ok
+    return cstart, citems, cell, ncx, ncy, ok
 
 
 @pjit
-def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, xref, yref):
+def _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref):
     """Rebuild the half list (history carried over) and its transpose; return a status code."""
-    n = x.shape[0]
+    n = P.shape[0]
     cap = nbr.shape[0]
     L = par[P_LX]
     half = 0.5 * L
     skin = par[P_SKIN]
     gnc = par[P_GNC]
     kn = par[P_KN]
-    cstart, citems, cell, ncx, ncy, wx, ymin, ok = _cell_list(x, y, par, n)
+    cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
     if not ok:
         return ERR_EXTENT
     tmp = np.empty(n * W, np.int32)
@@ -175,9 +184,9 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
             k0 = cell[i]
             cy0 = k0 // ncx
             cx0 = k0 - cy0 * ncx
-            xi = x[i]
-            yi = y[i]
-            ri = rad[i]
+            xi = P[i, X]
+            yi = P[i, Y]
+            ri = P[i, R]
             for ddy in range(-1, 2):
                 cy = cy0 + ddy
                 if cy < 0 or cy >= ncy:
@@ -193,9 +202,9 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
                         j = citems[a]
                         if j <= i:
                             continue
-                        dx = _min_image(x[j] - xi, L, half)
-                        dy = y[j] - yi
-                        rc = ri + rad[j] + skin
+                        dx = _min_image(P[j, X] - xi, L, half)
+                        dy = P[j, Y] - yi
+                        rc = ri + P[j, R] + skin
                         if dx * dx + dy * dy < rc * rc:
                             if c < W:
                                 tmp[i * W + c] = j
@@ -214,7 +223,7 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
     old_start = rstart.copy()
     old_m = old_start[n]
     old_nbr = nbr[:old_m].copy()
-    old_hist = hist[:old_m].copy()
+    old_hist = EH[:old_m, EHIST].copy()
     rstart[0] = 0
     for i in range(n):
         rstart[i + 1] = rstart[i] + tc[i]
@@ -231,13 +240,13 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
                 if old_nbr[ko] == j:
                     h = old_hist[ko]
                     break
-            hist[k] = h
+            EH[k, EHIST] = h
             if j >= nf:
                 meff = mi
             else:
                 mj = mass[j]
                 meff = mi * mj / (mi + mj)
-            gn[k] = gnc * math.sqrt(kn * meff)
+            EH[k, EGN] = gnc * math.sqrt(kn * meff)
     # transpose: counting sort of the entries by their second disk, in increasing k
     for i in range(n + 1):
         tstart[i] = 0
@@ -251,8 +260,8 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
         tidx[fill[j]] = k
         fill[j] += 1
     for i in range(n):
-        xref[i] = x[i]
-        yref[i] = y[i]
+        xref[i] = P[i, X]
+        yref[i] = P[i, Y]
     return OK
 
 
@@ -260,12 +269,12 @@ def _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, x
 
 
 @pjit
-def _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pft):
+def _pair_forces(P, par, rstart, nbr, EH, PF):
     """Contact force of every list entry (force ON i BY j); updates the tangential history.
 
     Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
     """
-    n = x.shape[0]
+    n = P.shape[0]
     L = par[P_LX]
     half = 0.5 * L
     dt = par[P_DT]
@@ -276,24 +285,24 @@ def _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pf
     ovlim = par[P_OVLIM]
     nbad = 0
     for i in prange(n):
-        xi = x[i]
-        yi = y[i]
-        vxi = vx[i]
-        vyi = vy[i]
-        ri = rad[i]
-        wri = om[i] * ri
+        xi = P[i, X]
+        yi = P[i, Y]
+        vxi = P[i, VX]
+        vyi = P[i, VY]
+        ri = P[i, R]
+        wri = P[i, OM] * ri
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = _min_image(x[j] - xi, L, half)
-            dy = y[j] - yi
-            rj = rad[j]
+            dx = _min_image(P[j, X] - xi, L, half)
+            dy = P[j, Y] - yi
+            rj = P[j, R]
             rs = ri + rj
             r2 = dx * dx + dy * dy
             if r2 >= rs * rs:
-                pfx[k] = 0.0
-                pfy[k] = 0.0
-                pft[k] = 0.0
-                hist[k] = 0.0
+                PF[k, 0] = 0.0
+                PF[k, 1] = 0.0
+                PF[k, 2] = 0.0
+                EH[k, EHIST] = 0.0
                 continue
             d = math.sqrt(r2)
             inv = 1.0 / d
@@ -302,12 +311,12 @@ def _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pf
             delta = rs - d
             if delta > ovlim * min(ri, rj):
                 nbad += 1
-            vrx = vxi - vx[j]
-            vry = vyi - vy[j]
+            vrx = vxi - P[j, VX]
+            vry = vyi - P[j, VY]
             vn = vrx * nx + vry * ny
-            vt = vry * nx - vrx * ny + wri + om[j] * rj
-            fn = kn * delta + gn[k] * vn
-            xi_t = hist[k] + vt * dt
+            vt = vry * nx - vrx * ny + wri + P[j, OM] * rj
+            fn = kn * delta + EH[k, EGN] * vn
+            xi_t = EH[k, EHIST] + vt * dt
             ft = -kt * xi_t - gt * vt
             lim = mu * abs(fn)
             if abs(ft) > lim:
@@ -316,33 +325,33 @@ def _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pf
                     xi_t = -(ft + gt * vt) / kt
                 else:
                     xi_t = 0.0
-            hist[k] = xi_t
-            pfx[k] = -fn * nx - ft * ny
-            pfy[k] = -fn * ny + ft * nx
-            pft[k] = ft
+            EH[k, EHIST] = xi_t
+            PF[k, 0] = -fn * nx - ft * ny
+            PF[k, 1] = -fn * ny + ft * nx
+            PF[k, 2] = ft
     return nbad
 
 
 @jit(inline="always")
-def _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft):
+def _gather_one(i, rstart, tstart, tidx, PF):
     """Total force and tangential-force sum on disk ``i`` (fixed summation order)."""
     sx = 0.0
     sy = 0.0
     st = 0.0
     for k in range(rstart[i], rstart[i + 1]):
-        sx += pfx[k]
-        sy += pfy[k]
-        st += pft[k]
+        sx += PF[k, 0]
+        sy += PF[k, 1]
+        st += PF[k, 2]
     for a in range(tstart[i], tstart[i + 1]):
         k = tidx[a]
-        sx -= pfx[k]
-        sy -= pfy[k]
-        st += pft[k]
+        sx -= PF[k, 0]
+        sy -= PF[k, 1]
+        st += PF[k, 2]
     return sx, sy, st
 
 
 @jit
-def _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft):
+def _top_forces(it0, n, rstart, tstart, tidx, EH, PF):
     """Force by the grains ON the top wall (sum over its disks), its number of contacts, and
     ``Gamma``, the sum over them of ``gamma_n n_y^2`` (``n_y^2`` from the force direction)."""
     sx = 0.0
@@ -350,15 +359,15 @@ def _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft):
     nc = 0
     gam = 0.0
     for i in range(it0, n):
-        fx, fy, _st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
+        fx, fy, _st = _gather_one(i, rstart, tstart, tidx, PF)
         sx += fx
         sy += fy
         for a in range(tstart[i], tstart[i + 1]):
             k = tidx[a]
-            f2 = pfx[k] * pfx[k] + pfy[k] * pfy[k]
+            f2 = PF[k, 0] * PF[k, 0] + PF[k, 1] * PF[k, 1]
             if f2 > 0.0:
                 nc += 1
-                gam += gn[k] * pfy[k] * pfy[k] / f2
+                gam += EH[k, EGN] * PF[k, 1] * PF[k, 1] / f2
     return sx, sy, nc, gam
 
 
@@ -406,46 +415,43 @@ def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
 
 
 @jit(inline="always")
-def _kick_drift_one(i, nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par):
-    """First half kick and drift of disk ``i`` (walls: prescribed); 1 if it needs a rebuild."""
+def _kick_drift_one(i, nf, it0, P, F, x0top, wall, par):
+    """First half kick and drift of disk ``i`` (wall disks: prescribed motion)."""
     dt = par[P_DT]
     h = 0.5 * dt
     L = par[P_LX]
     if i < nf:
-        vx[i] = vx[i] + h * inv_m[i] * fx[i]
-        vy[i] = vy[i] + h * inv_m[i] * fy[i]
-        om[i] = om[i] + h * inv_I[i] * tq[i]
-        xn = x[i] + dt * vx[i]
+        P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
+        P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
+        P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
+        xn = P[i, X] + dt * P[i, VX]
         if xn >= L:
             xn -= L
         elif xn < 0.0:
             xn += L
-        x[i] = xn
-        y[i] = y[i] + dt * vy[i]
+        P[i, X] = xn
+        P[i, Y] = P[i, Y] + dt * P[i, VY]
     elif i >= it0:
         xn = x0top[i - it0] + wall[W_SHIFT]
         if xn >= L:
             xn -= L
-        x[i] = xn
-        y[i] = wall[W_H]
-        vx[i] = par[P_VTOP]
-        vy[i] = wall[W_VH]
-        om[i] = 0.0
-    return 0
+        P[i, X] = xn
+        P[i, Y] = wall[W_H]
+        P[i, VX] = par[P_VTOP]
+        P[i, VY] = wall[W_VH]
+        P[i, OM] = 0.0
 
 
 @jit(inline="always")
-def _moved(i, x, y, xref, yref, par):
+def _moved(i, P, xref, yref, par):
     """1 if disk ``i`` moved more than skin/2 since the last build, 2 if not finite."""
     L = par[P_LX]
-    if not (abs(x[i]) < 1e12 and abs(y[i]) < 1e12):
+    x = P[i, X]
+    y = P[i, Y]
+    if not (abs(x) < 1e12 and abs(y) < 1e12):
         return 2
-    dx = x[i] - xref[i]
-    if dx > 0.5 * L:
-        dx -= L
-    elif dx < -0.5 * L:
-        dx += L
-    dy = y[i] - yref[i]
+    dx = _min_image(x - xref[i], L, 0.5 * L)
+    dy = y - yref[i]
     lim = 0.5 * par[P_SKIN]
     if dx * dx + dy * dy > lim * lim:
         return 1
@@ -453,14 +459,14 @@ def _moved(i, x, y, xref, yref, par):
 
 
 @pjit
-def _kick_drift(nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par, xref, yref):
+def _kick_drift(nf, it0, P, F, x0top, wall, par, xref, yref):
     """Half kick + drift of every disk; returns (disks beyond skin/2, non-finite disks)."""
-    n = x.shape[0]
+    n = P.shape[0]
     nmove = 0
     nnan = 0
     for i in prange(n):
-        _kick_drift_one(i, nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par)
-        m = _moved(i, x, y, xref, yref, par)
+        _kick_drift_one(i, nf, it0, P, F, x0top, wall, par)
+        m = _moved(i, P, xref, yref, par)
         if m == 1:
             nmove += 1
         elif m == 2:
@@ -468,45 +474,38 @@ def _kick_drift(nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall
     return nmove, nnan
 
 
+@jit(inline="always")
+def _gather_kick_one(i, nf, P, F, par, rstart, tstart, tidx, PF):
+    """Gather the forces on disk ``i``; second half kick if it is a flowing disk."""
+    h = 0.5 * par[P_DT]
+    sx, sy, st = _gather_one(i, rstart, tstart, tidx, PF)
+    F[i, FX] = sx
+    F[i, FY] = sy
+    F[i, TQ] = P[i, R] * st
+    if i < nf:
+        P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
+        P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
+        P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
+
+
 @pjit
-def _gather_kick(
-    nf, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, par, rstart, tstart, tidx, pfx, pfy, pft
-):
+def _gather_kick(nf, P, F, par, rstart, tstart, tidx, PF):
     """Gather the forces on every disk and apply the second half kick to the flowing ones."""
-    n = vx.shape[0]
-    h = 0.5 * par[P_DT]
+    n = P.shape[0]
     for i in prange(n):
-        sx, sy, st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
-        fx[i] = sx
-        fy[i] = sy
-        tq[i] = rad[i] * st
-        if i < nf:
-            vx[i] = vx[i] + h * inv_m[i] * fx[i]
-            vy[i] = vy[i] + h * inv_m[i] * fy[i]
-            om[i] = om[i] + h * inv_I[i] * tq[i]
+        _gather_kick_one(i, nf, P, F, par, rstart, tstart, tidx, PF)
 
 
 @pjit
-def _gather_kick_drift(
-    nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, x0top, wall, par,
-    rstart, tstart, tidx, pfx, pfy, pft, xref, yref,
-):  # fmt: skip
+def _gather_kick_drift(nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, xref, yref):
     """Fused second half kick of one step with first half kick and drift of the next."""
-    n = vx.shape[0]
-    h = 0.5 * par[P_DT]
+    n = P.shape[0]
     nmove = 0
     nnan = 0
     for i in prange(n):
-        sx, sy, st = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
-        fx[i] = sx
-        fy[i] = sy
-        tq[i] = rad[i] * st
-        if i < nf:
-            vx[i] = vx[i] + h * inv_m[i] * fx[i]
-            vy[i] = vy[i] + h * inv_m[i] * fy[i]
-            om[i] = om[i] + h * inv_I[i] * tq[i]
-        _kick_drift_one(i, nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par)
-        m = _moved(i, x, y, xref, yref, par)
+        _gather_kick_one(i, nf, P, F, par, rstart, tstart, tidx, PF)
+        _kick_drift_one(i, nf, it0, P, F, x0top, wall, par)
+        m = _moved(i, P, xref, yref, par)
         if m == 1:
             nmove += 1
         elif m == 2:
@@ -518,65 +517,64 @@ def _gather_kick_drift(
 
 
 @jit
-def _count_contacts(x, y, rad, par, rstart, nbr):
+def _count_contacts(P, par, rstart, nbr):
     """Number of list entries with positive overlap."""
-    n = x.shape[0]
+    n = P.shape[0]
     L = par[P_LX]
     half = 0.5 * L
     nc = 0
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = _min_image(x[j] - x[i], L, half)
-            dy = y[j] - y[i]
-            rs = rad[i] + rad[j]
+            dx = _min_image(P[j, X] - P[i, X], L, half)
+            dy = P[j, Y] - P[i, Y]
+            rs = P[i, R] + P[j, R]
             if dx * dx + dy * dy < rs * rs:
                 nc += 1
     return nc
 
 
 @jit
-def _sample(row, nf, it0, x, y, vx, vy, om, fx, fy, rad, mass, inv_I, par, wall, rstart, nbr, ctr):
+def _sample(row, nf, it0, P, F, mass, par, wall, rstart, nbr, ctr):
     """Write one timeseries row (columns TS_COLUMNS) for the current state."""
-    n = x.shape[0]
+    n = P.shape[0]
     ket = 0.0
     ker = 0.0
     for i in range(nf):
-        ket += 0.5 * mass[i] * (vx[i] * vx[i] + vy[i] * vy[i])
-        if inv_I[i] > 0.0:
-            ker += 0.5 * om[i] * om[i] / inv_I[i]
+        ket += 0.5 * mass[i] * (P[i, VX] * P[i, VX] + P[i, VY] * P[i, VY])
+        ker += 0.25 * mass[i] * P[i, R] * P[i, R] * P[i, OM] * P[i, OM]
     sx = 0.0
     sy = 0.0
     for i in range(it0, n):
-        sx += fx[i]
-        sy += fy[i]
+        sx += F[i, FX]
+        sy += F[i, FY]
     row[0] = ctr[C_STEP]
     row[1] = ctr[C_STEP] * par[P_DT]
     row[2] = wall[W_H]
     row[3] = sy / par[P_LX]
     row[4] = ket
     row[5] = ker
-    row[6] = _count_contacts(x, y, rad, par, rstart, nbr)
+    row[6] = _count_contacts(P, par, rstart, nbr)
     row[7] = sx
 
 
 @jit
-def _contacts(x, y, rad, par, rstart, nbr, pfx, pfy, pft, out_i, out_f):
+def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
     """Contacts (overlap > 0) of the current state, each once.
 
     ``out_i[c] = (p, q)``, ``out_f[c] = (fx, fy, lx, ly, fn, ft, overlap)``; returns the count
     (the outputs must hold every list entry).
     """
-    n = x.shape[0]
+    n = P.shape[0]
     L = par[P_LX]
     half = 0.5 * L
     c = 0
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = _min_image(x[j] - x[i], L, half)
-            dy = y[j] - y[i]
-            rs = rad[i] + rad[j]
+            dx = _min_image(P[j, X] - P[i, X], L, half)
+            dy = P[j, Y] - P[i, Y]
+            rs = P[i, R] + P[j, R]
             r2 = dx * dx + dy * dy
             if r2 >= rs * rs:
                 continue
@@ -585,12 +583,12 @@ def _contacts(x, y, rad, par, rstart, nbr, pfx, pfy, pft, out_i, out_f):
             ny = dy / d
             out_i[c, 0] = i
             out_i[c, 1] = j
-            out_f[c, 0] = pfx[k]
-            out_f[c, 1] = pfy[k]
+            out_f[c, 0] = PF[k, 0]
+            out_f[c, 1] = PF[k, 1]
             out_f[c, 2] = dx
             out_f[c, 3] = dy
-            out_f[c, 4] = -(pfx[k] * nx + pfy[k] * ny)
-            out_f[c, 5] = pft[k]
+            out_f[c, 4] = -(PF[k, 0] * nx + PF[k, 1] * ny)
+            out_f[c, 5] = PF[k, 2]
             out_f[c, 6] = rs - d
             c += 1
     return c
@@ -601,9 +599,8 @@ def _contacts(x, y, rad, par, rstart, nbr, pfx, pfy, pft, out_i, out_f):
 
 @jit
 def _advance(
-    nsteps, mode, nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, mass, inv_m, inv_I, x0top,
-    wall, par, ctr, W, rstart, nbr, hist, gn, pfx, pfy, pft, tstart, tidx, xref, yref,
-    ts_every, ts, nts,
+    nsteps, mode, nf, it0, P, F, mass, x0top, wall, par, ctr, W, rstart, nbr, EH, PF, tstart,
+    tidx, xref, yref, ts_every, ts, nts,
 ):  # fmt: skip
     """Advance up to ``nsteps`` steps; return (status, steps done, timeseries rows written).
 
@@ -612,7 +609,7 @@ def _advance(
     caller sizes the call). ``mode``: wall law of :func:`_wall_update`. On an error
     ``ctr[C_ERRSTEP]`` holds the step at which it was detected.
     """
-    n = x.shape[0]
+    n = P.shape[0]
     done = 0
     rows = 0
     need_kd = True
@@ -620,24 +617,20 @@ def _advance(
     nnan = 0
     while done < nsteps:
         if need_kd:
-            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft)
+            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, EH, PF)
             _wall_update(sx, sy, nc, gam, wall, par, mode)
-            nmove, nnan = _kick_drift(
-                nf, it0, x, y, vx, vy, om, fx, fy, tq, inv_m, inv_I, x0top, wall, par, xref, yref
-            )
+            nmove, nnan = _kick_drift(nf, it0, P, F, x0top, wall, par, xref, yref)
         step = ctr[C_STEP] + 1
         if nnan > 0:
             ctr[C_ERRSTEP] = step
             return ERR_NAN, done, rows
         if nmove > 0:
-            st = _rebuild(
-                x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, xref, yref
-            )
+            st = _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref)
             ctr[C_BUILDS] += 1
             if st != OK:
                 ctr[C_ERRSTEP] = step
                 return st, done, rows
-        nbad = _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pft)
+        nbad = _pair_forces(P, par, rstart, nbr, EH, PF)
         if nbad > 0:
             ctr[C_ERRSTEP] = step
             return ERR_OVERLAP, done, rows
@@ -645,44 +638,34 @@ def _advance(
         done += 1
         sample = ts_every > 0 and step % ts_every == 0
         if done < nsteps and not sample:
-            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, gn, pfx, pfy, pft)
+            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, EH, PF)
             _wall_update(sx, sy, nc, gam, wall, par, mode)
             nmove, nnan = _gather_kick_drift(
-                nf, it0, x, y, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, x0top, wall, par,
-                rstart, tstart, tidx, pfx, pfy, pft, xref, yref,
-            )  # fmt: skip
+                nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, xref, yref
+            )
             need_kd = False
         else:
-            _gather_kick(
-                nf, vx, vy, om, fx, fy, tq, rad, inv_m, inv_I, par, rstart, tstart, tidx,
-                pfx, pfy, pft,
-            )  # fmt: skip
+            _gather_kick(nf, P, F, par, rstart, tstart, tidx, PF)
             need_kd = True
             if sample and rows < nts:
-                _sample(
-                    ts[rows], nf, it0, x, y, vx, vy, om, fx, fy, rad, mass, inv_I, par, wall,
-                    rstart, nbr, ctr,
-                )  # fmt: skip
+                _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
                 rows += 1
     return OK, done, rows
 
 
 @jit
-def _init_forces(
-    nf, x, y, vx, vy, om, fx, fy, tq, rad, mass, par, W, rstart, nbr, hist, gn, pfx, pfy, pft,
-    tstart, tidx, xref, yref,
-):  # fmt: skip
+def _init_forces(nf, P, F, mass, par, W, rstart, nbr, EH, PF, tstart, tidx, xref, yref):
     """Build the list and compute F_0 (no kick); return a status code."""
-    st = _rebuild(x, y, rad, mass, nf, par, W, rstart, nbr, hist, gn, tstart, tidx, xref, yref)
+    st = _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref)
     if st != OK:
         return st
-    nbad = _pair_forces(x, y, vx, vy, om, rad, par, rstart, nbr, hist, gn, pfx, pfy, pft)
-    n = x.shape[0]
+    nbad = _pair_forces(P, par, rstart, nbr, EH, PF)
+    n = P.shape[0]
     for i in range(n):
-        sx, sy, s_t = _gather_one(i, rstart, tstart, tidx, pfx, pfy, pft)
-        fx[i] = sx
-        fy[i] = sy
-        tq[i] = rad[i] * s_t
+        sx, sy, s_t = _gather_one(i, rstart, tstart, tidx, PF)
+        F[i, FX] = sx
+        F[i, FY] = sy
+        F[i, TQ] = P[i, R] * s_t
     if nbad > 0:
         return ERR_OVERLAP
     return OK

@@ -43,9 +43,8 @@ _MESSAGES = {
 }
 
 _ARRAYS = (
-    "x", "y", "vx", "vy", "omega", "fx", "fy", "torque", "radius", "mass", "inv_m", "inv_I",
-    "x0top", "wall", "par", "ctr", "rstart", "nbr", "hist", "gn", "pfx", "pfy", "pft",
-    "tstart", "tidx", "xref", "yref",
+    "P", "F", "mass", "x0top", "wall", "par", "ctr", "rstart", "nbr", "EH", "PF", "tstart",
+    "tidx", "xref", "yref",
 )  # fmt: skip
 
 
@@ -72,43 +71,41 @@ class System:
         gamma_t, P0, g_p, V_top, dt, skin, H=None, overlap_limit=0.1, width=ROW_WIDTH,
     ):  # fmt: skip
         f64 = np.float64
-        self.x = np.ascontiguousarray(x, f64).copy()
-        n = self.x.shape[0]
-        self.y = np.ascontiguousarray(y, f64).copy()
-        self.vx = np.ascontiguousarray(vx, f64).copy()
-        self.vy = np.ascontiguousarray(vy, f64).copy()
-        self.omega = np.ascontiguousarray(omega, f64).copy()
-        self.radius = np.ascontiguousarray(radius, f64).copy()
-        self.mass = np.ascontiguousarray(mass, f64).copy()
-        for name in ("y", "vx", "vy", "omega", "radius", "mass"):
-            if getattr(self, name).shape != (n,):
+        cols = {}
+        for name, a in (("x", x), ("y", y), ("vx", vx), ("vy", vy), ("omega", omega),
+                        ("radius", radius), ("mass", mass)):  # fmt: skip
+            cols[name] = np.array(a, f64, ndmin=1)
+        n = cols["x"].shape[0]
+        for name, a in cols.items():
+            if a.shape != (n,):
                 raise ValueError(f"{name} must have shape ({n},)")
-        if np.any(self.radius <= 0) or np.any(self.mass <= 0):
+        if np.any(cols["radius"] <= 0) or np.any(cols["mass"] <= 0):
             raise ValueError("radius and mass must be positive")
         nf, nb = int(n_flow), int(n_bottom)
         if not (0 <= nf <= n and 0 <= nb <= n - nf):
             raise ValueError("n_flow and n_bottom do not fit the arrays")
         self.nf, self.nb, self.it0, self.n = nf, nb, nf + nb, n
         self.L_x = float(L_x)
-        self.x = np.mod(self.x, self.L_x)
-        self.x[self.x >= self.L_x] = 0.0
-        self.inv_m = np.zeros(n)
-        self.inv_m[:nf] = 1.0 / self.mass[:nf]
-        self.inv_I = np.zeros(n)
-        self.inv_I[:nf] = 2.0 / (self.mass[:nf] * self.radius[:nf] ** 2)
-        self.vx[nf:] = 0.0
-        self.vy[nf:] = 0.0
-        self.omega[nf:] = 0.0
-        self.vx[self.it0 :] = V_top
-        self.fx = np.zeros(n)
-        self.fy = np.zeros(n)
-        self.torque = np.zeros(n)
-        self.x0top = self.x[self.it0 :].copy()
+        self.P = np.zeros((n, 8))
+        self.F = np.zeros((n, 4))
+        self.mass = cols["mass"].copy()
+        xw = np.mod(cols["x"], self.L_x)
+        xw[xw >= self.L_x] = 0.0
+        self.P[:, K.X] = xw
+        self.P[:, K.Y] = cols["y"]
+        self.P[:nf, K.VX] = cols["vx"][:nf]
+        self.P[:nf, K.VY] = cols["vy"][:nf]
+        self.P[:nf, K.OM] = cols["omega"][:nf]
+        self.P[:, K.R] = cols["radius"]
+        self.P[:nf, K.IM] = 1.0 / self.mass[:nf]
+        self.P[:nf, K.II] = 2.0 / (self.mass[:nf] * cols["radius"][:nf] ** 2)
+        self.P[self.it0 :, K.VX] = V_top
+        self.x0top = self.P[self.it0 :, K.X].copy()
         self.wall = np.zeros(K.NWALL)
         if H is None:
-            H = float(self.y[self.it0]) if n > self.it0 else 0.0
+            H = float(self.P[self.it0, K.Y]) if n > self.it0 else 0.0
         self.wall[K.W_H] = H
-        self.y[self.it0 :] = H
+        self.P[self.it0 :, K.Y] = H
         self.par = np.zeros(K.NPAR)
         p = self.par
         p[K.P_DT] = dt
@@ -133,21 +130,35 @@ class System:
         cap = max(64, LIST_CAPACITY * n)
         self.rstart = np.zeros(n + 1, np.int64)
         self.nbr = np.zeros(cap, np.int32)
-        self.hist = np.zeros(cap)
-        self.gn = np.zeros(cap)
-        self.pfx = np.zeros(cap)
-        self.pfy = np.zeros(cap)
-        self.pft = np.zeros(cap)
+        self.EH = np.zeros((cap, 2))
+        self.PF = np.zeros((cap, 4))
         self.tstart = np.zeros(n + 1, np.int64)
         self.tidx = np.zeros(cap, np.int64)
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
-            nf, self.x, self.y, self.vx, self.vy, self.omega, self.fx, self.fy, self.torque,
-            self.radius, self.mass, self.par, self.W, self.rstart, self.nbr, self.hist, self.gn,
-            self.pfx, self.pfy, self.pft, self.tstart, self.tidx, self.xref, self.yref,
+            nf, self.P, self.F, self.mass, self.par, self.W, self.rstart, self.nbr, self.EH,
+            self.PF, self.tstart, self.tidx, self.xref, self.yref,
         )  # fmt: skip
         self._check(status)
+
+    # ------------------------------------------------------------------ views (read, write)
+    x = property(lambda self: self.P[:, K.X], doc="x in [0, L_x) (view of P)")
+    y = property(lambda self: self.P[:, K.Y], doc="y (view of P)")
+    vx = property(lambda self: self.P[:, K.VX], doc="x velocity (view of P)")
+    vy = property(lambda self: self.P[:, K.VY], doc="y velocity (view of P)")
+    omega = property(lambda self: self.P[:, K.OM], doc="angular velocity (view of P)")
+    radius = property(lambda self: self.P[:, K.R], doc="radius (view of P)")
+    inv_m = property(lambda self: self.P[:, K.IM], doc="1/m, 0 for wall disks (view of P)")
+    inv_I = property(lambda self: self.P[:, K.II], doc="1/I, 0 for wall disks (view of P)")
+    fx = property(lambda self: self.F[:, K.FX], doc="x force (view of F)")
+    fy = property(lambda self: self.F[:, K.FY], doc="y force (view of F)")
+    torque = property(lambda self: self.F[:, K.TQ], doc="torque (view of F)")
+    hist = property(lambda self: self.EH[:, K.EHIST], doc="tangential springs of the list")
+    gn = property(lambda self: self.EH[:, K.EGN], doc="gamma_n of the list entries")
+    pfx = property(lambda self: self.PF[:, 0], doc="x force of each list entry")
+    pfy = property(lambda self: self.PF[:, 1], doc="y force of each list entry")
+    pft = property(lambda self: self.PF[:, 2], doc="tangential force of each list entry")
 
     # ------------------------------------------------------------------ parameters
     def set_g_p(self, g_p: float) -> None:
@@ -213,11 +224,9 @@ class System:
         nts = nsteps // ts_every + 1 if ts_every > 0 else 0
         ts = np.zeros((max(nts, 1), len(K.TS_COLUMNS)))
         status, _done, rows = K._advance(
-            nsteps, int(mode), self.nf, self.it0, self.x, self.y, self.vx, self.vy, self.omega,
-            self.fx, self.fy, self.torque, self.radius, self.mass, self.inv_m, self.inv_I,
-            self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr, self.hist,
-            self.gn, self.pfx, self.pfy, self.pft, self.tstart, self.tidx, self.xref, self.yref,
-            int(ts_every), ts, nts,
+            nsteps, int(mode), self.nf, self.it0, self.P, self.F, self.mass, self.x0top,
+            self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr, self.EH, self.PF,
+            self.tstart, self.tidx, self.xref, self.yref, int(ts_every), ts, nts,
         )  # fmt: skip
         self._check(status)
         return ts[:rows]
@@ -257,10 +266,7 @@ class System:
         m = int(self.rstart[-1])
         out_i = np.empty((max(m, 1), 2), np.int32)
         out_f = np.empty((max(m, 1), 7))
-        c = K._contacts(
-            self.x, self.y, self.radius, self.par, self.rstart, self.nbr, self.pfx, self.pfy,
-            self.pft, out_i, out_f,
-        )  # fmt: skip
+        c = K._contacts(self.P, self.par, self.rstart, self.nbr, self.PF, out_i, out_f)
         return out_i[:c], out_f[:c]
 
     def neighbour_pairs(self) -> np.ndarray:
