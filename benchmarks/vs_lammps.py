@@ -646,8 +646,8 @@ def print_profile(prof: dict) -> None:
     print(
         f"\nprofile, {prof['threads']} thread(s): {prof['particles']} disks, {prof['steps']} "
         f"steps replayed kernel by kernel, {prof['builds']} list builds, "
-        f"{prof['list_entries_per_disk']:.2f} list entries and "
-        f"{prof['contacts_per_disk']:.2f} contacts per disk"
+        f"{prof['list_entries_per_disk']:.2f} list pairs per disk, coordination number "
+        f"{prof['contacts_per_disk']:.2f}"
     )
     for name, t in sorted(per.items(), key=lambda kv: -kv[1]):
         print(f"  {name:26s} {1e6 * t:8.1f} us/step  {100 * t / total:5.1f} %")
