@@ -42,6 +42,7 @@ def prepare(sim: Simulation, settle: float, log=print) -> None:
     log(f"compressed: t = {s.t:.2f}, H = {s.H:.2f}")
     # 2. softened pressure control, then the paper's g_p
     s.set_g_p(sim.config["prep_g_p"])
+    s.set_prep_law(sim.config["g_p"], sim.config["prep_filter_time"])
     s.advance(int(round(settle / dt)), mode=2)
     s.set_g_p(sim.config["g_p"])
     s.advance(int(round(2.0 / dt)), mode=0)

@@ -195,7 +195,13 @@ PARAMETERS: dict[str, tuple] = {
     "prep_g_p": (
         100.0,
         "sqrt(m P0)",
-        "softened g_p of the relaxation stage (stabilised wall law, see docs/dem.md)",
+        "softened g_p of the preparation (acts on the running mean of P_w, docs/dem.md)",
+        _POS,
+    ),
+    "prep_filter_time": (
+        1.0,
+        "sqrt(m/P0)",
+        "averaging time of the P_w mean that the softened g_p acts on",
         _POS,
     ),
     "prep_tol_P": (

@@ -62,9 +62,9 @@ P_VCOMP = 10  # prescribed dH/dt (mode 1)
 P_CELL = 11  # cell size >= 2 r_max + skin
 P_GNC = 12  # gamma_n = GNC * sqrt(k_n m_eff)
 P_OVLIM = 13  # blow-up: overlap > OVLIM * min(r_i, r_j)
-P_GP = 14  # g_p (mode 2)
-P_STAB = 15  # mode 2: g_eff >= STAB k_n dt <n_c> - <Gamma>
-P_NAVGR = 16  # mode 2: relaxation factor of the running average of n_c per step
+P_GP = 14  # g_p
+P_KHF = 15  # mode 2: L_x / g_p of the fast part (the paper's g_p)
+P_FILT = 16  # mode 2: dt / tau of the running mean of P_w
 NPAR = 17
 
 # indices into the float64 wall state ``wall``
@@ -73,9 +73,8 @@ W_SHIFT = 1
 W_VH = 2
 W_PW = 3
 W_FSHEAR = 4
-W_NAVG = 5  # running average of the number of top-wall contacts
-W_GAVG = 6  # running average of Gamma (summed gamma_n n_y^2 of the top-wall contacts)
-NWALL = 7
+W_PBAR = 5  # mode 2: running mean of P_w
+NWALL = 6
 
 # indices into the int64 counters ``ctr``
 C_STEP = 0
@@ -376,34 +375,31 @@ def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
     """Record P_w and the shear force, then move the top wall over one step.
 
     ``mode`` 0: the paper's law ``dH/dt = (P_w - P0) L_x / g_p`` (explicit Euler; stable for
-    the paper's g_p).
+    the paper's g_p: the wall-contact dashpots sum to Gamma ~ 0.2 g_p).
     ``mode`` 1: prescribed ``dH/dt = VCOMP``.
-    ``mode`` 2 (preparation, small g_p): the same law, stabilised in two ways that keep the
-    time-averaged fixed point <P_w> = P0. (a) P_w contains the dashpots of the wall contacts,
-    ``-Gamma v_H / L_x``; explicitly that feedback diverges once ``Gamma > g_p`` (already for a
-    few contacts when g_p ~ 100), so it is taken implicitly, as an increment:
-    ``v_H' (g + Gamma) = (P_w - P0) L_x + Gamma v_H`` (the Gamma terms sum to a boundary term
-    over time). (b) Explicit Euler for H against the wall-contact stiffness ``n_c k_n / L_x`` is
-    stable while ``n_c k_n dt < 2 (g + Gamma)``, so ``g = max(g_p, STAB k_n dt <n_c> -
-    <Gamma>)`` with running averages ``<.>`` (factor NAVGR per step). For e_n = 0.5,
-    gamma_n ~ 100 >> k_n dt = 10 and the bound never binds; it matters for e_n close to 1.
+    ``mode`` 2 (preparation): the same law split by time scale,
+    ``dH/dt = (Pbar - P0) L_x / g_soft + (P_w - Pbar) L_x / g_fast``, with ``Pbar`` the running
+    mean of P_w over ``tau`` (``dPbar/dt = (P_w - Pbar) / tau``), ``g_soft = g_p`` (small) and
+    ``g_fast`` the paper's g_p. Fluctuations (collisions, elastic waves) meet the paper's stiff
+    wall, so the collisional momentum exchange with the wall is that of production; the mean
+    moves the wall with the small g_soft. Both parts are stable (the fast one is the paper's
+    law; the slow one is a filtered, first-order-damped loop), and since <Pbar> = <P_w> the
+    fixed point is <P_w> = P0.
+    ``nc`` (contacts on the wall) and ``gam`` (their summed gamma_n n_y^2) are diagnostics.
     """
     L = par[P_LX]
     dt = par[P_DT]
     pw = fyw / L
     wall[W_PW] = pw
     wall[W_FSHEAR] = fxw
-    navg = wall[W_NAVG] + (nc - wall[W_NAVG]) * par[P_NAVGR]
-    wall[W_NAVG] = navg
-    gavg = wall[W_GAVG] + (gam - wall[W_GAVG]) * par[P_NAVGR]
-    wall[W_GAVG] = gavg
     if mode == 0:
         vh = (pw - par[P_P0]) * par[P_KH]
     elif mode == 1:
         vh = par[P_VCOMP]
     else:
-        g = max(par[P_GP], par[P_STAB] * par[P_KN] * dt * navg - gavg)
-        vh = ((pw - par[P_P0]) * L + gam * wall[W_VH]) / (g + gam)
+        pbar = wall[W_PBAR] + (pw - wall[W_PBAR]) * par[P_FILT]
+        wall[W_PBAR] = pbar
+        vh = (pbar - par[P_P0]) * par[P_KH] + (pw - pbar) * par[P_KHF]
     wall[W_VH] = vh
     wall[W_H] = wall[W_H] + vh * dt
     sh = wall[W_SHIFT] + par[P_VTOP] * dt

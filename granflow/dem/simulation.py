@@ -12,20 +12,19 @@ Public API
 
 Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
 ------------------------------------------------------------------------
-0. ``compress``: the loose lattice is compressed with the wall law below and
+0. ``compress``: the loose lattice is compressed with the preparation wall law below and
    ``g_p = P0 L_x / prep_compress_speed`` (unloaded, the wall comes down at that speed) until
    H stops decreasing: the mean H of the last block of length ``steady_block`` is below that of
    the block before by at most ``steady_tol_H`` (relative) (at most ``prep_max_time``).
-1. ``prep``: pressure control with the softened ``prep_g_p``, with the wall law of
-   :func:`granflow.dem.kernels._wall_update` mode 2: the dashpot feedback of the wall contacts
-   is taken implicitly (explicitly it diverges once the contacts' summed gamma_n exceeds g_p,
-   i.e. for any g_p much below the paper's in a dense packing) and g_p is raised when needed to
-   the explicit-Euler stability bound ``2 k_n dt <n_c> - <Gamma>`` (running averages over 0.1
-   time units; it binds only for e_n close to 1); both keep the fixed point
-   <P_w> = P0. It runs until the steady-state test below passes and
+1. ``prep``: the preparation wall law with the softened ``prep_g_p``
+   (:func:`granflow.dem.kernels._wall_update` mode 2): the running mean Pbar of P_w over
+   ``prep_filter_time`` moves the wall with the soft g_p, the fluctuations P_w - Pbar with the
+   paper's g_p, so collisions meet the same stiff wall as in production (a wall that is soft
+   for single collisions absorbs them and leaves a different, wrong H in collisional flows),
+   while the mean relaxes fast. It runs until the steady-state test below passes and
    ``|<P_w>/P0 - 1| <= prep_tol_P`` over the same blocks (at least ``prep_time``, at most
-   ``prep_max_time``). With the paper's g_p an unloaded wall moves ~2e-3 d per time unit and
-   relaxes over ~1e3 time units near the steady state; these stages take tens.
+   ``prep_max_time``). With the paper's g_p alone an unloaded wall moves ~2e-3 d per time unit
+   and relaxes over ~1e3 time units near the steady state.
 2. ``steady``: the paper's ``g_p`` with the explicit law ``dH/dt = (P_w - P0) L_x / g_p``;
    the steady-state test is applied at the end of every block (at least ``steady_min_time``,
    at most ``steady_max_time``). The time it passes is the steady-state time; if it never
@@ -373,18 +372,20 @@ class _Runner:
         self.phase = phase
         self.phase_start = sys_.step
         self.info["phases"][phase] = {"t_start": sys_.t, "H_start": sys_.H}
-        if phase == "compress":
+        law = (
+            "dH/dt = (Pbar - P0) L_x / g_p + (P_w - Pbar) L_x / g_p(paper), Pbar = running "
+            "mean of P_w over prep_filter_time"
+        )
+        if phase in ("compress", "prep"):
             self.sim.mode = 2
-            g = cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
+            if phase == "compress":
+                g = cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
+            else:
+                g = cfg["prep_g_p"]
             sys_.set_g_p(g)
-            self.info["phases"][phase].update(g_p=g)
-        elif phase == "prep":
-            self.sim.mode = 2
-            sys_.set_g_p(cfg["prep_g_p"])
+            sys_.set_prep_law(cfg["g_p"], cfg["prep_filter_time"])
             self.info["phases"][phase].update(
-                g_p=cfg["prep_g_p"],
-                wall_law="mode 2: implicit wall-contact damping, "
-                "g_eff = max(prep_g_p, 2 k_n dt <n_c top> - <Gamma>), <.> over 0.1 time units",
+                g_p=g, filter_time=cfg["prep_filter_time"], wall_law=law
             )
         elif phase in ("steady", "production"):
             self.sim.mode = 0
@@ -562,7 +563,8 @@ class _Runner:
             "parameters": self.cfg,
             "preparation": {
                 "protocol": "compress: g_p = P0 L_x / prep_compress_speed until <P_w> >= P0; "
-                "prep: softened prep_g_p (stabilised wall law) until steady and "
+                "prep: softened prep_g_p for the running mean of P_w, paper's g_p for its "
+                "fluctuations, until steady and "
                 "<P_w> = P0; steady: paper's g_p until the steady-state test passes "
                 "(docs/dem.md)",
                 **self.info["phases"],

@@ -21,10 +21,6 @@ from granflow.dem import kernels as K
 ROW_WIDTH = 16
 #: capacity of the neighbour list, entries per disk (dense packings need about 3-4)
 LIST_CAPACITY = 8
-#: preparation wall law (mode 2): g_eff >= STABILITY_FACTOR k_n dt <top-wall contacts> - <Gamma>
-STABILITY_FACTOR = 2.0
-#: time constant of the running average of the number of top-wall contacts (time units)
-CONTACT_AVERAGE_TIME = 0.1
 
 
 class BlowUpError(RuntimeError):
@@ -120,9 +116,8 @@ class System:
         p[K.P_GNC] = K.damping_coefficient_factor(e_n)
         p[K.P_OVLIM] = overlap_limit
         p[K.P_CELL] = 2.0 * float(self.radius.max()) + skin
-        p[K.P_STAB] = STABILITY_FACTOR
-        p[K.P_NAVGR] = min(1.0, dt / CONTACT_AVERAGE_TIME)
         self.set_g_p(g_p)
+        self.set_prep_law(g_p, 1.0)
         if self.L_x < 3 * p[K.P_CELL]:
             raise ValueError(f"L_x must be >= 3 (2 r_max + skin) = {3 * p[K.P_CELL]:g}")
         self.ctr = np.zeros(K.NCTR, np.int64)
@@ -166,6 +161,11 @@ class System:
         self.par[K.P_KH] = 0.0 if math.isinf(g_p) else self.L_x / float(g_p)
         self.par[K.P_GP] = float(g_p)
 
+    def set_prep_law(self, g_fast: float, tau: float) -> None:
+        """Mode 2: g_p seen by P_w fluctuations (the paper's) and the averaging time of P_w."""
+        self.par[K.P_KHF] = 0.0 if math.isinf(g_fast) else self.L_x / float(g_fast)
+        self.par[K.P_FILT] = min(1.0, self.par[K.P_DT] / float(tau))
+
     def set_compression_speed(self, v: float) -> None:
         """Prescribed dH/dt in ``mode=1``."""
         self.par[K.P_VCOMP] = v
@@ -205,8 +205,8 @@ class System:
             Steps to take.
         mode : int
             Wall law (:func:`granflow.dem.kernels._wall_update`): 0 the paper's explicit
-            pressure control, 1 prescribed dH/dt, 2 the same law stabilised for a small g_p
-            (implicit wall-contact damping, g_p raised to the stability bound; preparation).
+            pressure control, 1 prescribed dH/dt, 2 the preparation law: the mean of P_w moves the
+            wall with the current g_p, its fluctuations with the one of :meth:`set_prep_law`.
         ts_every : int
             Record a timeseries row at every step that is a multiple of it (0: never).
 
