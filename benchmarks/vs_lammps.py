@@ -305,6 +305,8 @@ def load_simulation(spec: dict):
 
 
 def time_granflow(spec: dict) -> dict:
+    import numba
+
     sim = load_simulation(spec)
     sim.advance(10)  # numba compile / cache load of every kernel on this path
     sim.advance(spec["settle"])
@@ -314,7 +316,6 @@ def time_granflow(spec: dict) -> dict:
     sim.advance(steps)
     wall = time.perf_counter() - t0
     busy, cpu = cpu_busy_seconds() - busy0, _now_cpu() - cpu0
-    import numba
 
     return {
         "code": "granflow",
@@ -325,6 +326,7 @@ def time_granflow(spec: dict) -> dict:
         "rate": sim.n_particles * steps / wall,
         "others": others_fraction(busy, cpu, wall),
         "builds": sim.system.n_builds - builds0,
+        "threading_layer": numba.threading_layer(),
         "H": sim.H,
         "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -495,6 +497,7 @@ def profile_granflow(spec: dict) -> dict:
     per_step["output (snapshot frames)"] = statistics.median(t_snap) / snap_every
     return {
         "threads": numba.get_num_threads(),
+        "threading_layer": numba.threading_layer(),
         "particles": s.n,
         "steps": steps,
         "builds": builds,
@@ -539,6 +542,8 @@ def run_granflow(workers: int, args, mode: str = "time") -> dict:
     env = dict(os.environ)
     env["NUMBA_NUM_THREADS"] = str(workers)
     env["OMP_NUM_THREADS"] = "1"
+    if args.threading_layer != "default":
+        env["NUMBA_THREADING_LAYER"] = args.threading_layer
     env.setdefault("PYTHONPATH", str(REPO))
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(spec)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=REPO)
@@ -556,9 +561,11 @@ def fmt_rate(r: float) -> str:
 
 def describe(res: dict) -> str:
     label = f"{res['code']:8s} {res['workers']} {'thread' if res['code'] == 'granflow' else 'rank'}"
+    extra = f", {res['threading_layer']}" if res["code"] == "granflow" else ""
     return (
         f"{label:18s} {fmt_rate(res['rate'])} particle-steps/s  ({res['particles']} particles x "
-        f"{res['steps']} steps in {res['seconds']:.2f} s, others {100 * res['others']:.0f} %)"
+        f"{res['steps']} steps in {res['seconds']:.2f} s, others {100 * res['others']:.0f} %"
+        f"{extra})"
     )
 
 
@@ -584,6 +591,12 @@ def main(argv=None) -> int:
     p.add_argument("--memory-only", action="store_true", help="only the paper-size memory run")
     p.add_argument(
         "--profile", action="store_true", help="only the granflow step profile (kernel by kernel)"
+    )
+    p.add_argument(
+        "--threading-layer",
+        default="default",
+        choices=["default", "omp", "workqueue", "tbb"],
+        help="NUMBA_THREADING_LAYER of the granflow runs [default: numba's choice]",
     )
     p.add_argument("--json", type=Path, help="also write every result to this JSON file")
     p.add_argument("--worker", help=argparse.SUPPRESS)
@@ -644,7 +657,8 @@ def print_profile(prof: dict) -> None:
     per = prof["per_step_s"]
     total = sum(per.values())
     print(
-        f"\nprofile, {prof['threads']} thread(s): {prof['particles']} disks, {prof['steps']} "
+        f"\nprofile, {prof['threads']} thread(s) ({prof['threading_layer']}): "
+        f"{prof['particles']} disks, {prof['steps']} "
         f"steps replayed kernel by kernel, {prof['builds']} list builds, "
         f"{prof['list_entries_per_disk']:.2f} list pairs per disk, coordination number "
         f"{prof['contacts_per_disk']:.2f}"
