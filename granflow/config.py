@@ -118,9 +118,9 @@ _NONNEG = Range(0.0, None)
 #: name -> (default, unit, description, check)
 PARAMETERS: dict[str, tuple] = {
     "N": (
-        2950,
+        2860,
         "-",
-        "number of flowing disks (walls excluded)",
+        "number of flowing disks, walls excluded (2860: H ~ 84 at V_top = 100)",
         Range(2, 10_000_000, integer=True),
     ),
     "L_x": (60.0, "d", "periodic length of the cell along x", Range(10.0, None)),
@@ -210,7 +210,7 @@ PARAMETERS: dict[str, tuple] = {
         "preparation needs |<P_w>/P0 - 1| <= this over the test blocks",
         _POS,
     ),
-    "prep_time": (10.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
+    "prep_time": (20.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
     "prep_max_time": (400.0, "sqrt(m/P0)", "maximum time of each preparation stage", _NONNEG),
     "steady_min_time": (
         10.0,
