@@ -2,9 +2,10 @@
 
 The cell is the one of ``../shared/bench/lammps/shear2d.in`` (issue 5): 4920 disks (4820 flowing
 + 2 x 50 wall disks), L_x = 60, dense (H about 84), sheared at V_top = 10 with the paper's
-pressure control. The packing is prepared quickly (prescribed compression of the lattice, then
-the softened preparation wall law of :mod:`granflow.dem.simulation`), then settled with the
-paper's g_p; after that the script times ``--steps`` steps at 1 and at 2 numba threads,
+pressure control. The packing is prepared quickly (prescribed compression of the lattice
+without shear, then the preparation wall law of :mod:`granflow.dem.simulation` with the shear
+on), then settled with the paper's g_p; after that the script times ``--steps`` steps at 1 and
+at 2 numba threads,
 alternating, ``--repeats`` times, and prints the median (min, max) particle-steps per second.
 
     .venv/bin/python benchmarks/dem_throughput.py [--steps 20000] [--repeats 3]
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from granflow._numba import set_threads
+from granflow.dem import kernels as K
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 
@@ -32,15 +34,16 @@ N_FLOW = 4820  # + 100 wall disks = 4920, the LAMMPS reference cell
 def prepare(sim: Simulation, settle: float, log=print) -> None:
     s = sim.system
     dt = s.dt
-    # 1. prescribed compression at 5 d per time unit until solid fraction 0.78
-    s.set_compression_speed(-5.0)
+    vtop = float(s.par[K.P_VTOP])
+    # 1. prescribed compression at 2 d per time unit, walls not sheared, to solid fraction 0.76
+    s.par[K.P_VTOP] = 0.0
+    s.set_compression_speed(-2.0)
     area = float(np.sum(np.pi * s.radius[: s.nf] ** 2))
-    while True:
-        ts = s.advance(1000, mode=1, ts_every=100)
-        if area / (s.L_x * s.H) > 0.78:
-            break
+    while area / (s.L_x * s.H) < 0.76:
+        s.advance(1000, mode=1)
     log(f"compressed: t = {s.t:.2f}, H = {s.H:.2f}")
-    # 2. softened pressure control, then the paper's g_p
+    # 2. shear with the preparation wall law (soft g_p on the mean P_w), then the paper's g_p
+    s.par[K.P_VTOP] = vtop
     s.set_g_p(sim.config["prep_g_p"])
     s.set_prep_law(sim.config["g_p"], sim.config["prep_filter_time"])
     s.advance(int(round(settle / dt)), mode=2)
