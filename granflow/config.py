@@ -193,7 +193,7 @@ PARAMETERS: dict[str, tuple] = {
         _POS,
     ),
     "prep_g_p": (
-        100.0,
+        300.0,
         "sqrt(m P0)",
         "softened g_p of the preparation (acts on the running mean of P_w, docs/dem.md)",
         _POS,
@@ -210,7 +210,7 @@ PARAMETERS: dict[str, tuple] = {
         "preparation needs |<P_w>/P0 - 1| <= this over the test blocks",
         _POS,
     ),
-    "prep_time": (20.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
+    "prep_time": (40.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
     "prep_max_time": (400.0, "sqrt(m/P0)", "maximum time of each preparation stage", _NONNEG),
     "steady_min_time": (
         10.0,
