@@ -11,18 +11,24 @@ simulate:
   progress: false
   L_x: 20
   N: 300
-  dt: 2.5e-4                  # 22 steps per shortest contact (the simulator allows >= 20)
+  dt: 1.0e-4                  # the paper's time step
+  g_p: 1000                   # softer than the paper's 31623: with 17 wall disks and 24 time
+                              # units of production the paper's wall would stay frozen at the
+                              # height the preparation left it, off P0 by the preparation's
+                              # +-20 % estimate of <P_w>; with g_p = 1000 it relaxes in a few
+                              # time units while H moves by ~0.01 d (std) in production
   init_fill: 1.0              # a denser start: less compression
   init_spacing: 1.2
   prep_compress_speed: 5
-  prep_time: 4
-  prep_max_time: 40
+  prep_g_p: 30                # faster relaxation: V_top = 100 must dilate from H ~ 20 to ~ 50
+  prep_time: 10
+  prep_max_time: 120
   steady_min_time: 2
   steady_max_time: 10
-  steady_block: 1             # steady-state test on 4 blocks of 1 time unit
+  steady_block: 2             # steady-state test on 4 blocks of 2 time units
   steady_nblocks: 4
-  t_production: 12
-  snapshot_interval: 0.046875 # 256 snapshots
+  t_production: 24
+  snapshot_interval: 0.09375  # 256 snapshots
 
 average:
   windows: [1, 2, 5]
