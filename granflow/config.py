@@ -237,7 +237,7 @@ PARAMETERS: dict[str, tuple] = {
         "max relative spread (max-min)/mean of block-mean kinetic energy",
         _POS,
     ),
-    "steady_tol_H": (0.005, "-", "max relative spread (max-min)/mean of block-mean H", _POS),
+    "steady_tol_H": (0.002, "-", "max relative spread (max-min)/mean of block-mean H", _POS),
     "progress": (True, "-", "show a progress bar", Choice((True, False))),
 }
 
