@@ -18,7 +18,7 @@ LAMMPS comes from PyPI (``lammps[mpi]``) in a benchmark environment outside the 
 when missing, and if that fails the LAMMPS side is skipped with a message.
 
     .venv/bin/python benchmarks/vs_lammps.py            # full: 3 repetitions x 20000 steps
-    .venv/bin/python benchmarks/vs_lammps.py --quick    # smoke check, about two minutes
+    .venv/bin/python benchmarks/vs_lammps.py --quick    # smoke check, a few minutes
     .venv/bin/python benchmarks/vs_lammps.py --skip-lammps --reps 1
     .venv/bin/python benchmarks/vs_lammps.py --memory-only   # peak RSS of a paper-size run
 
@@ -170,7 +170,12 @@ def run_lammps(lmp: dict, workers: int, args, workdir: Path) -> dict:
     if proc.returncode != 0 or not log.exists():
         tail = (proc.stdout + proc.stderr)[-2000:]
         raise RuntimeError(f"LAMMPS failed (rc {proc.returncode}) in {workdir}:\n{tail}")
-    loop, procs, steps, atoms = parse_production_loop(log.read_text())
+    text = log.read_text()
+    loop, procs, steps, atoms = parse_production_loop(text)
+    # own CPU time: LAMMPS's "% CPU use" of the production run (MPI ranks busy-wait, so the
+    # share they actually got is what tells whether others took CPU)
+    m = re.search(r"^([\d.]+)% CPU use with", text[text.rfind("PRODUCTION START") :], re.M)
+    own = procs * loop * (float(m.group(1)) / 100 if m else 1.0)
     busy = [cpu_busy_from_fields((workdir / f).read_text().split()) for f in ("stat.start",
             "stat.end")]  # fmt: skip
     return {
@@ -180,7 +185,7 @@ def run_lammps(lmp: dict, workers: int, args, workdir: Path) -> dict:
         "steps": steps,
         "seconds": loop,
         "rate": atoms * steps / loop,
-        "others": others_fraction(busy[1] - busy[0], procs * loop, loop),
+        "others": others_fraction(busy[1] - busy[0], own, loop),
         "wall_total": wall,
     }
 
