@@ -118,9 +118,9 @@ _NONNEG = Range(0.0, None)
 #: name -> (default, unit, description, check)
 PARAMETERS: dict[str, tuple] = {
     "N": (
-        2860,
+        2930,
         "-",
-        "number of flowing disks, walls excluded (2860: H ~ 84 at V_top = 100)",
+        "number of flowing disks, walls excluded (2930: H ~ 84 at V_top = 100)",
         Range(2, 10_000_000, integer=True),
     ),
     "L_x": (60.0, "d", "periodic length of the cell along x", Range(10.0, None)),
