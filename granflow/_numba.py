@@ -4,12 +4,6 @@ Every kernel in granflow is compiled through :func:`jit` (serial) or :func:`pjit
 (``parallel=True``)
 so that caching and floating-point semantics are uniform. ``fastmath`` is off: results must be
 reproducible and IEEE-exact across runs; set ``GRANFLOW_FASTMATH=1`` to experiment.
-
-The threading layer defaults to ``workqueue`` (numba's own pool) unless ``NUMBA_THREADING_LAYER``
-is set: with ``omp`` a 2-thread kernel call took 7.7 ms instead of 0.3 ms whenever another
-process held one of the 2 cores (measured by ``benchmarks/vs_lammps.py``, docs/performance.md),
-and these machines are shared. granflow never calls parallel kernels from several Python
-threads at once, which is the one thing ``workqueue`` does not support.
 """
 
 import os
@@ -17,9 +11,6 @@ import os
 import numba
 
 FASTMATH = os.environ.get("GRANFLOW_FASTMATH", "0") == "1"
-if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = "workqueue"
-
 OPTIONS = {"cache": True, "fastmath": FASTMATH, "nogil": True, "error_model": "numpy"}
 
 
