@@ -354,42 +354,26 @@ def _check_consistency(cfg: dict) -> None:
             f"parameter 'init_spacing' must be >= the largest diameter 1+polydispersity = {d_max:g}"
             f", got {cfg['init_spacing']!r}"
         )
-    if cfg["L_x"] < 3 * (d_max + cfg["skin"]):
-        raise ConfigError(
-            f"parameter 'L_x' must be >= 3 (d_max + skin) = {3 * (d_max + cfg['skin']):g}, "
-            f"got {cfg['L_x']!r}"
-        )
-    if cfg["snapshot_interval"] < cfg["dt"]:
-        raise ConfigError(
-            f"parameter 'snapshot_interval' must be >= dt = {cfg['dt']:g}, got "
-            f"{cfg['snapshot_interval']!r}"
-        )
-    if cfg["timeseries_interval"] < cfg["dt"]:
-        raise ConfigError(
-            f"parameter 'timeseries_interval' must be >= dt = {cfg['dt']:g}, got "
-            f"{cfg['timeseries_interval']!r}"
-        )
-    if cfg["steady_block"] < 2 * cfg["timeseries_interval"]:
-        raise ConfigError(
-            f"parameter 'steady_block' must be >= 2 timeseries_interval = "
-            f"{2 * cfg['timeseries_interval']:g} (each block needs samples), got "
-            f"{cfg['steady_block']!r}"
-        )
-    if cfg["t_production"] < cfg["snapshot_interval"]:
-        raise ConfigError(
-            f"parameter 't_production' must be >= snapshot_interval = {cfg['snapshot_interval']:g}"
-            f", got {cfg['t_production']!r}"
-        )
-    if cfg["prep_max_time"] < cfg["prep_time"]:
-        raise ConfigError(
-            f"parameter 'prep_max_time' must be >= prep_time = {cfg['prep_time']:g}, got "
-            f"{cfg['prep_max_time']!r}"
-        )
-    if cfg["steady_max_time"] < cfg["steady_min_time"]:
-        raise ConfigError(
-            f"parameter 'steady_max_time' must be >= steady_min_time = {cfg['steady_min_time']:g}"
-            f", got {cfg['steady_max_time']!r}"
-        )
+    # (name, lower bound, how the bound is written, why): one message shape for every pair
+    lower_bounds = (
+        ("L_x", 3 * (d_max + cfg["skin"]), "3 (d_max + skin)", ""),
+        ("snapshot_interval", cfg["dt"], "dt", ""),
+        ("timeseries_interval", cfg["dt"], "dt", ""),
+        (
+            "steady_block",
+            2 * cfg["timeseries_interval"],
+            "2 timeseries_interval",
+            " (each block needs samples)",
+        ),
+        ("t_production", cfg["snapshot_interval"], "snapshot_interval", ""),
+        ("prep_max_time", cfg["prep_time"], "prep_time", ""),
+        ("steady_max_time", cfg["steady_min_time"], "steady_min_time", ""),
+    )
+    for name, bound, bound_text, why in lower_bounds:
+        if cfg[name] < bound:
+            raise ConfigError(
+                f"parameter {name!r} must be >= {bound_text} = {bound:g}{why}, got {cfg[name]!r}"
+            )
     ncol, _ax, nrows = lattice_rows(cfg)
     ay = cfg["init_spacing"] * math.sqrt(3.0) / 2.0
     if cfg["H_init"] is not None:
