@@ -112,6 +112,12 @@ def _min_image(dx, L, half):
     return dx
 
 
+@jit(inline="always")
+def _branch(P, i, j, L, half):
+    """Branch x_j - x_i (minimum image in x) and the contact distance r_i + r_j."""
+    return _min_image(P[j, X] - P[i, X], L, half), P[j, Y] - P[i, Y], P[i, R] + P[j, R]
+
+
 @jit
 def _cell_list(P, par, n):
     """Counting sort of disks into cells; returns (cstart, citems, cell, ncx, ncy, ok)."""
@@ -521,10 +527,7 @@ def _count_contacts(P, par, rstart, nbr):
     nc = 0
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
-            j = nbr[k]
-            dx = _min_image(P[j, X] - P[i, X], L, half)
-            dy = P[j, Y] - P[i, Y]
-            rs = P[i, R] + P[j, R]
+            dx, dy, rs = _branch(P, i, nbr[k], L, half)
             if dx * dx + dy * dy < rs * rs:
                 nc += 1
     return nc
@@ -568,9 +571,7 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx = _min_image(P[j, X] - P[i, X], L, half)
-            dy = P[j, Y] - P[i, Y]
-            rs = P[i, R] + P[j, R]
+            dx, dy, rs = _branch(P, i, j, L, half)
             r2 = dx * dx + dy * dy
             if r2 >= rs * rs:
                 continue
