@@ -425,14 +425,15 @@ def profile_granflow(spec: dict) -> dict:
     pc = time.perf_counter
     names = ("wall update", "kick+drift+gather", "neighbour build", "pair forces+history")
     acc = dict.fromkeys(names, 0.0)
+    nth = numba.get_num_threads()
     tf = bind_kernel(K._top_forces, s)
     nret = len(K._top_forces(*tf))
     wu = bind_kernel(K._wall_update, s, skip=nret, mode=mode)
-    kd = bind_kernel(K._kick_drift, s)
-    gkd = bind_kernel(K._gather_kick_drift, s)
-    gk = bind_kernel(K._gather_kick, s)
-    rb = bind_kernel(K._rebuild, s)
-    pf = bind_kernel(K._pair_forces, s)
+    kd = bind_kernel(K._step_disks, s, nth=nth, gather=False, drift=True)
+    gkd = bind_kernel(K._step_disks, s, nth=nth, gather=True, drift=True)
+    gk = bind_kernel(K._step_disks, s, nth=nth, gather=True, drift=False)
+    rb = bind_kernel(K._rebuild, s, nth=nth)
+    pf = bind_kernel(K._pair_forces, s, nth=nth)
     ov = {}
     for key, a in (
         ("tf", tf), ("wu", (0.0,) * nret + wu), ("gkd", gkd), ("rb", rb), ("pf", pf)
@@ -444,7 +445,7 @@ def profile_granflow(spec: dict) -> dict:
         ov[key] = (pc() - t0) / 2000
     # the first half kick + drift (later ones are fused with the previous second half kick)
     K._wall_update(*K._top_forces(*tf), *wu)
-    nmove, _nnan = K._kick_drift(*kd)
+    nmove, _nnan = K._step_disks(*kd)
     steps = spec["steps"]
     builds = 0
     t_all = pc()
@@ -461,14 +462,14 @@ def profile_granflow(spec: dict) -> dict:
         acc["pair forces+history"] += pc() - t0 - ov["pf"]
         s.ctr[K.C_STEP] += 1
         if i == steps - 1:  # leave x, v, F of a whole step, as _advance does
-            K._gather_kick(*gk)
+            K._step_disks(*gk)
             break
         t0 = pc()
         ret = K._top_forces(*tf)
         t1 = pc()
         K._wall_update(*ret, *wu)
         t2 = pc()
-        nmove, _nnan = K._gather_kick_drift(*gkd)
+        nmove, _nnan = K._step_disks(*gkd)
         t3 = pc()
         acc["wall update"] += (t1 - t0 - ov["tf"]) + (t2 - t1 - ov["wu"])
         acc["kick+drift+gather"] += t3 - t2 - ov["gkd"]

@@ -2,7 +2,11 @@
 
 All kernels are private (``_name``), take contiguous float64/int32/int64 arrays and scalars,
 and write into preallocated outputs; :class:`granflow.dem.system.System` allocates and calls
-them.
+them. Every kernel that does per-disk or per-entry work has a serial body over an index range
+(``_name_range``/``_name_block``, plain loops LLVM compiles well) and, when ``nth > 1``, runs
+that body on ``nth`` equal ranges in a ``prange`` (``_name_par``): the per-element floating-point
+operations are the same whichever range an element falls in, so results do not depend on the
+number of threads.
 
 Data layout
 -----------
@@ -12,18 +16,21 @@ for the random accesses of the pair loop): ``P[i] = (x, y, vx, vy, omega, r, 1/m
 (``1/m = 1/I = 0`` for wall disks), ``F[i] = (fx, fy, torque, 0)``; ``mass`` separately.
 
 Neighbour list: a Verlet half list in CSR form: the entries ``k`` of row ``i`` are
-``rstart[i] <= k < rstart[i+1]``, with ``nbr[k] = j > i`` a disk whose centre is closer than
-``r_i + r_j + skin`` (wall-wall pairs are left out; at most ``W`` per row); entry ``k`` carries
-``EH[k] = (tangential spring, gamma_n of the pair)`` and, after each force evaluation,
-``PF[k] = (fx, fy, ft, 0)``: the force on ``i`` by ``j`` and its tangential component. The
-transposed incidence ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the
-entries where ``j`` is the second disk, in increasing ``k``. The list is rebuilt from a cell list
-when any disk moved more than ``skin/2`` since the last build; the tangential history is carried
+``rstart[i] <= k < rstart[i+1]``, with ``nbi[k] = i`` and ``nbr[k] = j > i`` a disk whose centre
+is closer than ``r_i + r_j + skin`` (wall-wall pairs are left out; at most ``W`` per row).
+Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
+``EH[0, k]`` the tangential spring, ``EH[1, k]`` gamma_n of the pair; after each force
+evaluation ``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential
+component. The transposed incidence ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries
+where ``j`` is the second disk, in increasing ``k``. The list is rebuilt from a cell list when
+any disk moved more than ``skin/2`` since the last build; the tangential history is carried
 over by looking the pair up in the old row.
 
-Forces are computed per entry in a ``prange`` over rows, then gathered per disk in a ``prange``
-over disks in the fixed order (own row, then transposed list): no races, and the floating-point
-sums do not depend on the number of threads, so runs are bit-identical for any ``threads``.
+Forces: the pair kernel works on blocks of ``PAIR_BLOCK`` entries: a gather pass copies the
+geometry and velocities of the two disks into block buffers, and the contact law runs on the
+buffers (branch-free, so LLVM vectorises it). The force on a disk is then gathered in increasing
+``k`` (transposed entries, then its own row): a fixed order, no races, and no dependence on the
+number of threads, so runs are bit-identical for any ``threads``.
 
 One step (velocity Verlet, forces from positions and half-step velocities, as in LAMMPS):
 ``v += F dt/2m; x += v dt`` (walls moved), list rebuilt if needed, pair forces, gather,
@@ -82,10 +89,13 @@ C_BUILDS = 1
 C_ERRSTEP = 2
 NCTR = 3
 
-# columns of P, F, EH, PF
+# columns of P and F, rows of EH
 X, Y, VX, VY, OM, R, IM, II = 0, 1, 2, 3, 4, 5, 6, 7
 FX, FY, TQ = 0, 1, 2
 EHIST, EGN = 0, 1
+
+#: entries per block of the vectorised contact law (block buffers stay in L1)
+PAIR_BLOCK = 256
 
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
@@ -99,6 +109,15 @@ def damping_coefficient_factor(e_n: float) -> float:
     return -2.0 * le / math.sqrt(math.pi**2 + le * le)
 
 
+# ----------------------------------------------------------------------------- ranges
+
+
+@jit(inline="always")
+def _chunk(c, nch, total):
+    """Bounds of chunk ``c`` of ``nch`` equal chunks of ``range(total)``."""
+    return total * c // nch, total * (c + 1) // nch
+
+
 # ----------------------------------------------------------------------------- neighbour list
 
 
@@ -110,12 +129,6 @@ def _min_image(dx, L, half):
     if dx < -half:
         return dx + L
     return dx
-
-
-@jit(inline="always")
-def _branch(P, i, j, L, half):
-    """Branch x_j - x_i (minimum image in x) and the contact distance r_i + r_j."""
-    return _min_image(P[j, X] - P[i, X], L, half), P[j, Y] - P[i, Y], P[i, R] + P[j, R]
 
 
 @jit
@@ -167,23 +180,15 @@ def _cell_list(P, par, n):
     return cstart, citems, cell, ncx, ncy, ok
 
 
-@pjit
-def _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref):
-    """Rebuild the half list (history carried over) and its transpose; return a status code."""
-    n = P.shape[0]
-    cap = nbr.shape[0]
+@jit
+def _rows_range(i0, i1, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc):
+    """Disks j > i within r_i + r_j + skin of each flowing disk i0 <= i < i1 into
+    ``tmp[i*W:(i+1)*W]`` (count in ``tc[i]``, capped at W); returns the number of rows over W."""
     L = par[P_LX]
     half = 0.5 * L
     skin = par[P_SKIN]
-    gnc = par[P_GNC]
-    kn = par[P_KN]
-    cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
-    if not ok:
-        return ERR_EXTENT
-    tmp = np.empty(n * W, np.int32)
-    tc = np.empty(n, np.int64)
     nover = 0
-    for i in prange(n):
+    for i in range(i0, i1):
         c = 0
         if i < nf:
             k0 = cell[i]
@@ -218,6 +223,74 @@ def _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref):
             nover += 1
             c = W
         tc[i] = c
+    return nover
+
+
+@pjit
+def _rows_par(nch, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc):
+    """:func:`_rows_range` on ``nch`` chunks of the disks in parallel."""
+    n = P.shape[0]
+    nover = 0
+    for c in prange(nch):
+        i0, i1 = _chunk(c, nch, n)
+        nover += _rows_range(i0, i1, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
+    return nover
+
+
+@jit
+def _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
+                old_hist):  # fmt: skip
+    """Entries of rows i0 <= i < i1 from ``tmp``: j, i, the carried-over spring and gamma_n."""
+    gnc = par[P_GNC]
+    kn = par[P_KN]
+    for i in range(i0, i1):
+        mi = mass[i]
+        o0 = old_start[i]
+        o1 = old_start[i + 1]
+        r0 = rstart[i]
+        for s in range(rstart[i + 1] - r0):
+            k = r0 + s
+            j = tmp[i * W + s]
+            nbr[k] = j
+            nbi[k] = i
+            h = 0.0
+            for ko in range(o0, o1):
+                if old_nbr[ko] == j:
+                    h = old_hist[ko]
+                    break
+            EH[EHIST, k] = h
+            if j >= nf:
+                meff = mi
+            else:
+                mj = mass[j]
+                meff = mi * mj / (mi + mj)
+            EH[EGN, k] = gnc * math.sqrt(kn * meff)
+
+
+@pjit
+def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr, old_hist):
+    """:func:`_fill_range` on ``nch`` chunks of the disks in parallel."""
+    n = mass.shape[0]
+    for c in prange(nch):
+        i0, i1 = _chunk(c, nch, n)
+        _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
+                    old_hist)  # fmt: skip
+
+
+@jit
+def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref):
+    """Rebuild the half list (history carried over) and its transpose; return a status code."""
+    n = P.shape[0]
+    cap = nbr.shape[0]
+    cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
+    if not ok:
+        return ERR_EXTENT
+    tmp = np.empty(n * W, np.int32)
+    tc = np.empty(n, np.int64)
+    if nth > 1:
+        nover = _rows_par(nth, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
+    else:
+        nover = _rows_range(0, n, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
     if nover > 0:
         return ERR_ROW_OVERFLOW
     m = 0
@@ -228,30 +301,15 @@ def _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref):
     old_start = rstart.copy()
     old_m = old_start[n]
     old_nbr = nbr[:old_m].copy()
-    old_hist = EH[:old_m, EHIST].copy()
+    old_hist = EH[EHIST, :old_m].copy()
     rstart[0] = 0
     for i in range(n):
         rstart[i + 1] = rstart[i] + tc[i]
-    for i in prange(n):
-        mi = mass[i]
-        o0 = old_start[i]
-        o1 = old_start[i + 1]
-        for s in range(tc[i]):
-            k = rstart[i] + s
-            j = tmp[i * W + s]
-            nbr[k] = j
-            h = 0.0
-            for ko in range(o0, o1):
-                if old_nbr[ko] == j:
-                    h = old_hist[ko]
-                    break
-            EH[k, EHIST] = h
-            if j >= nf:
-                meff = mi
-            else:
-                mj = mass[j]
-                meff = mi * mj / (mi + mj)
-            EH[k, EGN] = gnc * math.sqrt(kn * meff)
+    if nth > 1:
+        _fill_par(nth, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr, old_hist)
+    else:
+        _fill_range(0, n, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
+                    old_hist)  # fmt: skip
     # transpose: counting sort of the entries by their second disk, in increasing k
     for i in range(n + 1):
         tstart[i] = 0
@@ -273,111 +331,142 @@ def _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref):
 # ----------------------------------------------------------------------------- forces
 
 
-@pjit
-def _pair_forces(P, par, rstart, nbr, EH, PF):
-    """Contact force of every list entry (force ON i BY j); updates the tangential history.
+@jit
+def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
+    r"""Linear spring-dashpot normal force and Coulomb-truncated tangential spring of a block.
 
-    Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
+    Inputs per entry (1D, equal length): branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``,
+    ``rmin = min(r_i, r_j)``, relative velocity ``dvx, dvy`` (v_i - v_j), ``wsum = omega_i r_i +
+    omega_j r_j``, ``gn`` (gamma_n); ``hist`` (tangential spring) is updated in place (0 out of
+    contact); outputs ``fx, fy`` (force on i by j) and ``ft`` (its tangential component, 0 out of
+    contact). Branch-free so that LLVM vectorises the loop. Returns the number of contacts whose
+    overlap exceeds ``OVLIM * rmin``.
+
+    .. math::
+
+        f_n = k_n \delta + \gamma_n v_n, \quad
+        \xi_t \leftarrow \xi_t + v_t\,dt, \quad
+        f_t = -k_t \xi_t - \gamma_t v_t, \quad |f_t| \le \mu |f_n|
+
+    with ``v_n = (v_i - v_j) . n``, ``v_t = (v_i - v_j) . t + omega_i r_i + omega_j r_j``,
+    ``n`` from i to j, ``t = (-n_y, n_x)``; force on i ``-f_n n + f_t t``.
     """
-    n = P.shape[0]
-    L = par[P_LX]
-    half = 0.5 * L
     dt = par[P_DT]
     kn = par[P_KN]
     kt = par[P_KT]
     gt = par[P_GT]
     mu = par[P_MU]
     ovlim = par[P_OVLIM]
+    ikt = 1.0 / kt if kt > 0.0 else 0.0
     nbad = 0
-    for i in prange(n):
-        xi = P[i, X]
-        yi = P[i, Y]
-        vxi = P[i, VX]
-        vyi = P[i, VY]
-        ri = P[i, R]
-        wri = P[i, OM] * ri
-        for k in range(rstart[i], rstart[i + 1]):
-            j = nbr[k]
-            dx = _min_image(P[j, X] - xi, L, half)
-            dy = P[j, Y] - yi
-            rj = P[j, R]
-            rs = ri + rj
-            r2 = dx * dx + dy * dy
-            if r2 >= rs * rs:
-                PF[k, 0] = 0.0
-                PF[k, 1] = 0.0
-                PF[k, 2] = 0.0
-                EH[k, EHIST] = 0.0
-                continue
-            d = math.sqrt(r2)
-            inv = 1.0 / d
-            nx = dx * inv
-            ny = dy * inv
-            delta = rs - d
-            if delta > ovlim * min(ri, rj):
-                nbad += 1
-            vrx = vxi - P[j, VX]
-            vry = vyi - P[j, VY]
-            vn = vrx * nx + vry * ny
-            vt = vry * nx - vrx * ny + wri + P[j, OM] * rj
-            fn = kn * delta + EH[k, EGN] * vn
-            xi_t = EH[k, EHIST] + vt * dt
-            ft = -kt * xi_t - gt * vt
-            lim = mu * abs(fn)
-            if abs(ft) > lim:
-                ft = math.copysign(lim, ft)
-                if kt > 0.0:
-                    xi_t = -(ft + gt * vt) / kt
-                else:
-                    xi_t = 0.0
-            EH[k, EHIST] = xi_t
-            PF[k, 0] = -fn * nx - ft * ny
-            PF[k, 1] = -fn * ny + ft * nx
-            PF[k, 2] = ft
+    for c in range(dx.shape[0]):
+        ex = dx[c]
+        ey = dy[c]
+        r2 = ex * ex + ey * ey
+        on = 1.0 if r2 < rs[c] * rs[c] else 0.0
+        d = math.sqrt(r2)
+        inv = 1.0 / d
+        nx = ex * inv
+        ny = ey * inv
+        delta = rs[c] - d
+        nbad += 1 if delta > ovlim * rmin[c] else 0
+        vn = dvx[c] * nx + dvy[c] * ny
+        vt = dvy[c] * nx - dvx[c] * ny + wsum[c]
+        fn = (kn * delta + gn[c] * vn) * on
+        xi = (hist[c] + vt * dt) * on
+        ftrial = -kt * xi - gt * vt * on
+        lim = mu * abs(fn)
+        f = min(max(ftrial, -lim), lim)
+        hist[c] = xi if f == ftrial else -(f + gt * vt) * ikt
+        fx[c] = -fn * nx - f * ny
+        fy[c] = -fn * ny + f * nx
+        ft[c] = f
     return nbad
 
 
-@jit(inline="always")
-def _gather_one(i, rstart, tstart, tidx, PF):
-    """Total force and tangential-force sum on disk ``i`` (fixed summation order)."""
-    sx = 0.0
-    sy = 0.0
-    st = 0.0
-    for k in range(rstart[i], rstart[i + 1]):
-        sx += PF[k, 0]
-        sy += PF[k, 1]
-        st += PF[k, 2]
-    for a in range(tstart[i], tstart[i + 1]):
-        k = tidx[a]
-        sx -= PF[k, 0]
-        sy -= PF[k, 1]
-        st += PF[k, 2]
-    return sx, sy, st
+@jit
+def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF):
+    """Contact forces of the list entries k0 <= k < k1 (:func:`_contact_law` on blocks of
+    ``PAIR_BLOCK``); returns the overlap-limit count."""
+    L = par[P_LX]
+    half = 0.5 * L
+    nb = PAIR_BLOCK
+    bdx = np.empty(nb)
+    bdy = np.empty(nb)
+    brs = np.empty(nb)
+    brm = np.empty(nb)
+    bvx = np.empty(nb)
+    bvy = np.empty(nb)
+    bw = np.empty(nb)
+    nbad = 0
+    for b0 in range(k0, k1, nb):
+        b1 = min(b0 + nb, k1)
+        for k in range(b0, b1):
+            c = k - b0
+            i = nbi[k]
+            j = nbr[k]
+            bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
+            bdy[c] = P[j, Y] - P[i, Y]
+            ri = P[i, R]
+            rj = P[j, R]
+            brs[c] = ri + rj
+            brm[c] = min(ri, rj)
+            bvx[c] = P[i, VX] - P[j, VX]
+            bvy[c] = P[i, VY] - P[j, VY]
+            bw[c] = P[i, OM] * ri + P[j, OM] * rj
+        nk = b1 - b0
+        nbad += _contact_law(
+            bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
+            EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+        )  # fmt: skip
+    return nbad
+
+
+@pjit
+def _pair_par(nch, m, P, par, nbi, nbr, EH, PF):
+    """:func:`_pair_block` on ``nch`` equal chunks of the entries in parallel."""
+    nbad = 0
+    for c in prange(nch):
+        k0, k1 = _chunk(c, nch, m)
+        nbad += _pair_block(k0, k1, P, par, nbi, nbr, EH, PF)
+    return nbad
 
 
 @jit
-def _top_forces(it0, n, rstart, tstart, tidx, EH, PF):
-    """Force by the grains ON the top wall (sum over its disks), its number of contacts, and
-    ``Gamma``, the sum over them of ``gamma_n n_y^2`` (``n_y^2`` from the force direction)."""
+def _pair_forces(nth, P, par, rstart, nbi, nbr, EH, PF):
+    """Contact force of every list entry (force ON i BY j); updates the tangential history.
+
+    Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
+    """
+    m = rstart[P.shape[0]]
+    if nth > 1:
+        return _pair_par(nth, m, P, par, nbi, nbr, EH, PF)
+    return _pair_block(0, m, P, par, nbi, nbr, EH, PF)
+
+
+@jit
+def _top_forces(it0, n, rstart, tstart, tidx, PF):
+    """Force by the grains ON the top wall: the sum over its disks of the forces gathered as in
+    :func:`_step_range` (the same per-disk values, summed in disk order)."""
     sx = 0.0
     sy = 0.0
-    nc = 0
-    gam = 0.0
     for i in range(it0, n):
-        fx, fy, _st = _gather_one(i, rstart, tstart, tidx, PF)
-        sx += fx
-        sy += fy
+        fx = 0.0
+        fy = 0.0
         for a in range(tstart[i], tstart[i + 1]):
             k = tidx[a]
-            f2 = PF[k, 0] * PF[k, 0] + PF[k, 1] * PF[k, 1]
-            if f2 > 0.0:
-                nc += 1
-                gam += EH[k, EGN] * PF[k, 1] * PF[k, 1] / f2
-    return sx, sy, nc, gam
+            fx -= PF[0, k]
+            fy -= PF[1, k]
+        for k in range(rstart[i], rstart[i + 1]):
+            fx += PF[0, k]
+            fy += PF[1, k]
+        sx += fx
+        sy += fy
+    return sx, sy
 
 
 @jit
-def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
+def _wall_update(fxw, fyw, wall, par, mode):
     """Record P_w and the shear force, then move the top wall over one step.
 
     ``mode`` 0: the paper's law ``dH/dt = (P_w - P0) L_x / g_p`` (explicit Euler; stable for
@@ -391,7 +480,6 @@ def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
     moves the wall with the small g_soft. Both parts are stable (the fast one is the paper's
     law; the slow one is a filtered, first-order-damped loop), and since <Pbar> = <P_w> the
     fixed point is <P_w> = P0.
-    ``nc`` (contacts on the wall) and ``gam`` (their summed gamma_n n_y^2) are diagnostics.
     """
     L = par[P_LX]
     dt = par[P_DT]
@@ -416,103 +504,108 @@ def _wall_update(fxw, fyw, nc, gam, wall, par, mode):
     wall[W_SHIFT] = sh
 
 
-@jit(inline="always")
-def _kick_drift_one(i, nf, it0, P, F, x0top, wall, par):
-    """First half kick and drift of disk ``i`` (wall disks: prescribed motion)."""
+@jit
+def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
+                xref, yref):  # fmt: skip
+    """Disks i0 <= i < i1: gather the force in increasing entry ``k`` (transposed entries, then
+    the disk's own row) and apply the second half kick (``gather``); then the first half kick
+    and drift of the next step, wall disks moved as prescribed (``drift``). Returns (disks that
+    moved more than skin/2 since the last build, disks with a non-finite position).
+
+    Written as one loop without helper calls: numba reference-counts array arguments of calls
+    made inside a serial loop, which costs more than the loop body.
+    """
     dt = par[P_DT]
     h = 0.5 * dt
     L = par[P_LX]
-    if i < nf:
-        P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
-        P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
-        P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
-        xn = P[i, X] + dt * P[i, VX]
-        if xn >= L:
-            xn -= L
-        elif xn < 0.0:
-            xn += L
-        P[i, X] = xn
-        P[i, Y] = P[i, Y] + dt * P[i, VY]
-    elif i >= it0:
-        xn = x0top[i - it0] + wall[W_SHIFT]
-        if xn >= L:
-            xn -= L
-        P[i, X] = xn
-        P[i, Y] = wall[W_H]
-        P[i, VX] = par[P_VTOP]
-        P[i, VY] = wall[W_VH]
-        P[i, OM] = 0.0
-
-
-@jit(inline="always")
-def _moved(i, P, xref, yref, par):
-    """1 if disk ``i`` moved more than skin/2 since the last build, 2 if not finite."""
-    L = par[P_LX]
-    x = P[i, X]
-    y = P[i, Y]
-    if not (abs(x) < 1e12 and abs(y) < 1e12):
-        return 2
-    dx = _min_image(x - xref[i], L, 0.5 * L)
-    dy = y - yref[i]
+    half = 0.5 * L
     lim = 0.5 * par[P_SKIN]
-    if dx * dx + dy * dy > lim * lim:
-        return 1
-    return 0
-
-
-@pjit
-def _kick_drift(nf, it0, P, F, x0top, wall, par, xref, yref):
-    """Half kick + drift of every disk; returns (disks beyond skin/2, non-finite disks)."""
-    n = P.shape[0]
+    lim2 = lim * lim
+    shift = wall[W_SHIFT]
+    htop = wall[W_H]
+    vhtop = wall[W_VH]
+    vtop = par[P_VTOP]
     nmove = 0
     nnan = 0
-    for i in prange(n):
-        _kick_drift_one(i, nf, it0, P, F, x0top, wall, par)
-        m = _moved(i, P, xref, yref, par)
-        if m == 1:
-            nmove += 1
-        elif m == 2:
-            nnan += 1
+    for i in range(i0, i1):
+        if gather:
+            sx = 0.0
+            sy = 0.0
+            st = 0.0
+            for a in range(tstart[i], tstart[i + 1]):
+                k = tidx[a]
+                sx -= PF[0, k]
+                sy -= PF[1, k]
+                st += PF[2, k]
+            for k in range(rstart[i], rstart[i + 1]):
+                sx += PF[0, k]
+                sy += PF[1, k]
+                st += PF[2, k]
+            F[i, FX] = sx
+            F[i, FY] = sy
+            F[i, TQ] = P[i, R] * st
+            if i < nf:
+                P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
+                P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
+                P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
+        if drift:
+            if i < nf:
+                P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
+                P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
+                P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
+                xn = P[i, X] + dt * P[i, VX]
+                if xn >= L:
+                    xn -= L
+                elif xn < 0.0:
+                    xn += L
+                P[i, X] = xn
+                P[i, Y] = P[i, Y] + dt * P[i, VY]
+            elif i >= it0:
+                xn = x0top[i - it0] + shift
+                if xn >= L:
+                    xn -= L
+                P[i, X] = xn
+                P[i, Y] = htop
+                P[i, VX] = vtop
+                P[i, VY] = vhtop
+                P[i, OM] = 0.0
+            x = P[i, X]
+            y = P[i, Y]
+            if not (abs(x) < 1e12 and abs(y) < 1e12):
+                nnan += 1
+            else:
+                dx = _min_image(x - xref[i], L, half)
+                dy = y - yref[i]
+                if dx * dx + dy * dy > lim2:
+                    nmove += 1
     return nmove, nnan
 
 
-@jit(inline="always")
-def _gather_kick_one(i, nf, P, F, par, rstart, tstart, tidx, PF):
-    """Gather the forces on disk ``i``; second half kick if it is a flowing disk."""
-    h = 0.5 * par[P_DT]
-    sx, sy, st = _gather_one(i, rstart, tstart, tidx, PF)
-    F[i, FX] = sx
-    F[i, FY] = sy
-    F[i, TQ] = P[i, R] * st
-    if i < nf:
-        P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
-        P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
-        P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
-
-
 @pjit
-def _gather_kick(nf, P, F, par, rstart, tstart, tidx, PF):
-    """Gather the forces on every disk and apply the second half kick to the flowing ones."""
-    n = P.shape[0]
-    for i in prange(n):
-        _gather_kick_one(i, nf, P, F, par, rstart, tstart, tidx, PF)
-
-
-@pjit
-def _gather_kick_drift(nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, xref, yref):
-    """Fused second half kick of one step with first half kick and drift of the next."""
+def _step_par(nch, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, xref,
+              yref):  # fmt: skip
+    """:func:`_step_range` on ``nch`` chunks of the disks in parallel."""
     n = P.shape[0]
     nmove = 0
     nnan = 0
-    for i in prange(n):
-        _gather_kick_one(i, nf, P, F, par, rstart, tstart, tidx, PF)
-        _kick_drift_one(i, nf, it0, P, F, x0top, wall, par)
-        m = _moved(i, P, xref, yref, par)
-        if m == 1:
-            nmove += 1
-        elif m == 2:
-            nnan += 1
+    for c in prange(nch):
+        i0, i1 = _chunk(c, nch, n)
+        a, b = _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart,
+                           tstart, tidx, PF, xref, yref)  # fmt: skip
+        nmove += a
+        nnan += b
     return nmove, nnan
+
+
+@jit
+def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
+                xref, yref):  # fmt: skip
+    """The per-disk part of a step (:func:`_step_range`), in parallel when ``nth > 1``."""
+    if nth > 1:
+        return _step_par(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart,
+                         tidx, PF, xref, yref)  # fmt: skip
+    return _step_range(0, P.shape[0], gather, drift, nf, it0, P, F, x0top, wall, par, rstart,
+                       tstart, tidx, PF, xref, yref)  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- diagnostics
@@ -527,7 +620,10 @@ def _count_contacts(P, par, rstart, nbr):
     nc = 0
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
-            dx, dy, rs = _branch(P, i, nbr[k], L, half)
+            j = nbr[k]
+            dx = _min_image(P[j, X] - P[i, X], L, half)
+            dy = P[j, Y] - P[i, Y]
+            rs = P[i, R] + P[j, R]
             if dx * dx + dy * dy < rs * rs:
                 nc += 1
     return nc
@@ -571,7 +667,9 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
             j = nbr[k]
-            dx, dy, rs = _branch(P, i, j, L, half)
+            dx = _min_image(P[j, X] - P[i, X], L, half)
+            dy = P[j, Y] - P[i, Y]
+            rs = P[i, R] + P[j, R]
             r2 = dx * dx + dy * dy
             if r2 >= rs * rs:
                 continue
@@ -580,12 +678,12 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
             ny = dy / d
             out_i[c, 0] = i
             out_i[c, 1] = j
-            out_f[c, 0] = PF[k, 0]
-            out_f[c, 1] = PF[k, 1]
+            out_f[c, 0] = PF[0, k]
+            out_f[c, 1] = PF[1, k]
             out_f[c, 2] = dx
             out_f[c, 3] = dy
-            out_f[c, 4] = -(PF[k, 0] * nx + PF[k, 1] * ny)
-            out_f[c, 5] = PF[k, 2]
+            out_f[c, 4] = -(PF[0, k] * nx + PF[1, k] * ny)
+            out_f[c, 5] = PF[2, k]
             out_f[c, 6] = rs - d
             c += 1
     return c
@@ -596,15 +694,15 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
 
 @jit
 def _advance(
-    nsteps, mode, nf, it0, P, F, mass, x0top, wall, par, ctr, W, rstart, nbr, EH, PF, tstart,
-    tidx, xref, yref, ts_every, ts, nts,
+    nsteps, mode, nth, nf, it0, P, F, mass, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH, PF,
+    tstart, tidx, xref, yref, ts_every, ts, nts,
 ):  # fmt: skip
     """Advance up to ``nsteps`` steps; return (status, steps done, timeseries rows written).
 
     Starts from ``x_n, v_n, F_n`` and leaves ``x_{n+k}, v_{n+k}, F_{n+k}``. Every step whose
     number is a multiple of ``ts_every`` appends a row to ``ts`` (at most ``nts`` rows; the
-    caller sizes the call). ``mode``: wall law of :func:`_wall_update`. On an error
-    ``ctr[C_ERRSTEP]`` holds the step at which it was detected.
+    caller sizes the call). ``mode``: wall law of :func:`_wall_update`; ``nth``: threads (1:
+    serial kernels). On an error ``ctr[C_ERRSTEP]`` holds the step at which it was detected.
     """
     n = P.shape[0]
     done = 0
@@ -614,20 +712,21 @@ def _advance(
     nnan = 0
     while done < nsteps:
         if need_kd:
-            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, EH, PF)
-            _wall_update(sx, sy, nc, gam, wall, par, mode)
-            nmove, nnan = _kick_drift(nf, it0, P, F, x0top, wall, par, xref, yref)
+            sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
+            _wall_update(sx, sy, wall, par, mode)
+            nmove, nnan = _step_disks(nth, False, True, nf, it0, P, F, x0top, wall, par, rstart,
+                                      tstart, tidx, PF, xref, yref)  # fmt: skip
         step = ctr[C_STEP] + 1
         if nnan > 0:
             ctr[C_ERRSTEP] = step
             return ERR_NAN, done, rows
         if nmove > 0:
-            st = _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref)
+            st = _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref)
             ctr[C_BUILDS] += 1
             if st != OK:
                 ctr[C_ERRSTEP] = step
                 return st, done, rows
-        nbad = _pair_forces(P, par, rstart, nbr, EH, PF)
+        nbad = _pair_forces(nth, P, par, rstart, nbi, nbr, EH, PF)
         if nbad > 0:
             ctr[C_ERRSTEP] = step
             return ERR_OVERLAP, done, rows
@@ -635,14 +734,14 @@ def _advance(
         done += 1
         sample = ts_every > 0 and step % ts_every == 0
         if done < nsteps and not sample:
-            sx, sy, nc, gam = _top_forces(it0, n, rstart, tstart, tidx, EH, PF)
-            _wall_update(sx, sy, nc, gam, wall, par, mode)
-            nmove, nnan = _gather_kick_drift(
-                nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, xref, yref
-            )
+            sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
+            _wall_update(sx, sy, wall, par, mode)
+            nmove, nnan = _step_disks(nth, True, True, nf, it0, P, F, x0top, wall, par, rstart,
+                                      tstart, tidx, PF, xref, yref)  # fmt: skip
             need_kd = False
         else:
-            _gather_kick(nf, P, F, par, rstart, tstart, tidx, PF)
+            _step_disks(nth, True, False, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx,
+                        PF, xref, yref)  # fmt: skip
             need_kd = True
             if sample and rows < nts:
                 _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
@@ -651,18 +750,16 @@ def _advance(
 
 
 @jit
-def _init_forces(nf, P, F, mass, par, W, rstart, nbr, EH, PF, tstart, tidx, xref, yref):
+def _init_forces(nf, it0, P, F, mass, x0top, wall, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx,
+                 xref, yref):  # fmt: skip
     """Build the list and compute F_0 (no kick); return a status code."""
-    st = _rebuild(P, mass, nf, par, W, rstart, nbr, EH, tstart, tidx, xref, yref)
+    st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref)
     if st != OK:
         return st
-    nbad = _pair_forces(P, par, rstart, nbr, EH, PF)
-    n = P.shape[0]
-    for i in range(n):
-        sx, sy, s_t = _gather_one(i, rstart, tstart, tidx, PF)
-        F[i, FX] = sx
-        F[i, FY] = sy
-        F[i, TQ] = P[i, R] * s_t
+    nbad = _pair_forces(1, P, par, rstart, nbi, nbr, EH, PF)
+    # the gather of a step; nf = 0: no disk is kicked
+    _step_range(0, P.shape[0], True, False, 0, it0, P, F, x0top, wall, par, rstart, tstart, tidx,
+                PF, xref, yref)  # fmt: skip
     if nbad > 0:
         return ERR_OVERLAP
     return OK

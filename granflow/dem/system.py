@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from granflow.dem import kernels as K
@@ -39,7 +40,7 @@ _MESSAGES = {
 }
 
 _ARRAYS = (
-    "P", "F", "mass", "x0top", "wall", "par", "ctr", "rstart", "nbr", "EH", "PF", "tstart",
+    "P", "F", "mass", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF", "tstart",
     "tidx", "xref", "yref",
 )  # fmt: skip
 
@@ -125,15 +126,17 @@ class System:
         cap = max(64, LIST_CAPACITY * n)
         self.rstart = np.zeros(n + 1, np.int64)
         self.nbr = np.zeros(cap, np.int32)
-        self.EH = np.zeros((cap, 2))
-        self.PF = np.zeros((cap, 4))
+        self.nbi = np.zeros(cap, np.int32)
+        self.EH = np.zeros((2, cap))
+        self.PF = np.zeros((3, cap))
         self.tstart = np.zeros(n + 1, np.int64)
         self.tidx = np.zeros(cap, np.int64)
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
-            nf, self.P, self.F, self.mass, self.par, self.W, self.rstart, self.nbr, self.EH,
-            self.PF, self.tstart, self.tidx, self.xref, self.yref,
+            nf, self.it0, self.P, self.F, self.mass, self.x0top, self.wall, self.par, self.W,
+            self.rstart, self.nbr, self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.xref,
+            self.yref,
         )  # fmt: skip
         self._check(status)
 
@@ -149,11 +152,11 @@ class System:
     fx = property(lambda self: self.F[:, K.FX], doc="x force (view of F)")
     fy = property(lambda self: self.F[:, K.FY], doc="y force (view of F)")
     torque = property(lambda self: self.F[:, K.TQ], doc="torque (view of F)")
-    hist = property(lambda self: self.EH[:, K.EHIST], doc="tangential springs of the list")
-    gn = property(lambda self: self.EH[:, K.EGN], doc="gamma_n of the list entries")
-    pfx = property(lambda self: self.PF[:, 0], doc="x force of each list entry")
-    pfy = property(lambda self: self.PF[:, 1], doc="y force of each list entry")
-    pft = property(lambda self: self.PF[:, 2], doc="tangential force of each list entry")
+    hist = property(lambda self: self.EH[K.EHIST], doc="tangential springs of the list")
+    gn = property(lambda self: self.EH[K.EGN], doc="gamma_n of the list entries")
+    pfx = property(lambda self: self.PF[0], doc="x force of each list entry")
+    pfy = property(lambda self: self.PF[1], doc="y force of each list entry")
+    pft = property(lambda self: self.PF[2], doc="tangential force of each list entry")
 
     # ------------------------------------------------------------------ parameters
     def set_g_p(self, g_p: float) -> None:
@@ -224,9 +227,10 @@ class System:
         nts = nsteps // ts_every + 1 if ts_every > 0 else 0
         ts = np.zeros((max(nts, 1), len(K.TS_COLUMNS)))
         status, _done, rows = K._advance(
-            nsteps, int(mode), self.nf, self.it0, self.P, self.F, self.mass, self.x0top,
-            self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr, self.EH, self.PF,
-            self.tstart, self.tidx, self.xref, self.yref, int(ts_every), ts, nts,
+            nsteps, int(mode), numba.get_num_threads(), self.nf, self.it0, self.P, self.F,
+            self.mass, self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr,
+            self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.xref, self.yref,
+            int(ts_every), ts, nts,
         )  # fmt: skip
         self._check(status)
         return ts[:rows]
@@ -284,6 +288,12 @@ class System:
     @classmethod
     def from_state_dict(cls, d) -> System:
         """Rebuild a :class:`System` from :meth:`state_dict` output (no recomputation)."""
+        missing = [name for name in _ARRAYS if name not in d]
+        if missing:
+            raise ValueError(
+                f"state lacks {', '.join(missing)}: it was written by a granflow with another "
+                "DEM array layout; rerun from the configuration"
+            )
         self = cls.__new__(cls)
         for name in _ARRAYS:
             setattr(self, name, np.ascontiguousarray(d[name]).copy())
