@@ -96,6 +96,9 @@ EHIST, EGN = 0, 1
 
 #: entries per block of the vectorised contact law (block buffers stay in L1)
 PAIR_BLOCK = 256
+#: ranges per thread of the parallel kernels (numba's scheduler balances 2 threads poorly
+#: with one range each: 111 -> 85 us for the pair forces, vs 61 us with 4 each)
+CHUNKS_PER_THREAD = 4
 
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
@@ -288,7 +291,9 @@ def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref,
     tmp = np.empty(n * W, np.int32)
     tc = np.empty(n, np.int64)
     if nth > 1:
-        nover = _rows_par(nth, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
+        nover = _rows_par(
+            CHUNKS_PER_THREAD * nth, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc
+        )
     else:
         nover = _rows_range(0, n, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
     if nover > 0:
@@ -306,7 +311,21 @@ def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref,
     for i in range(n):
         rstart[i + 1] = rstart[i] + tc[i]
     if nth > 1:
-        _fill_par(nth, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr, old_hist)
+        _fill_par(
+            CHUNKS_PER_THREAD * nth,
+            nf,
+            mass,
+            par,
+            W,
+            tmp,
+            rstart,
+            nbr,
+            nbi,
+            EH,
+            old_start,
+            old_nbr,
+            old_hist,
+        )
     else:
         _fill_range(0, n, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
                     old_hist)  # fmt: skip
@@ -440,7 +459,7 @@ def _pair_forces(nth, P, par, rstart, nbi, nbr, EH, PF):
     """
     m = rstart[P.shape[0]]
     if nth > 1:
-        return _pair_par(nth, m, P, par, nbi, nbr, EH, PF)
+        return _pair_par(CHUNKS_PER_THREAD * nth, m, P, par, nbi, nbr, EH, PF)
     return _pair_block(0, m, P, par, nbi, nbr, EH, PF)
 
 
@@ -602,7 +621,8 @@ def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tst
                 xref, yref):  # fmt: skip
     """The per-disk part of a step (:func:`_step_range`), in parallel when ``nth > 1``."""
     if nth > 1:
-        return _step_par(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart,
+        nch = CHUNKS_PER_THREAD * nth
+        return _step_par(nch, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart,
                          tidx, PF, xref, yref)  # fmt: skip
     return _step_range(0, P.shape[0], gather, drift, nf, it0, P, F, x0top, wall, par, rstart,
                        tstart, tidx, PF, xref, yref)  # fmt: skip
