@@ -100,6 +100,11 @@ PAIR_BLOCK = 256
 #: with one range each: 111 -> 85 us for the pair forces, vs 61 us with 4 each)
 CHUNKS_PER_THREAD = 4
 
+# force modes of _step_range
+GATHER_NONE = 0
+GATHER_LIST = 1
+GATHER_DONE = 2
+
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
 
@@ -404,9 +409,14 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
 
 
 @jit
-def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF):
+def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF, F, scatter):
     """Contact forces of the list entries k0 <= k < k1 (:func:`_contact_law` on blocks of
-    ``PAIR_BLOCK``); returns the overlap-limit count."""
+    ``PAIR_BLOCK``); returns the overlap-limit count.
+
+    ``scatter`` (serial use only): also add each entry's force to ``F`` of both disks, in
+    increasing ``k`` (``F[:, TQ]`` receives the tangential-force sum, not yet the torque): the
+    order and operations of the gather of :func:`_step_range`, so either way gives the same bits.
+    """
     L = par[P_LX]
     half = 0.5 * L
     nb = PAIR_BLOCK
@@ -438,6 +448,19 @@ def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF):
             bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
             EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
         )  # fmt: skip
+        if scatter:
+            for k in range(b0, b1):
+                i = nbi[k]
+                j = nbr[k]
+                fx = PF[0, k]
+                fy = PF[1, k]
+                ft = PF[2, k]
+                F[i, FX] += fx
+                F[i, FY] += fy
+                F[i, TQ] += ft
+                F[j, FX] -= fx
+                F[j, FY] -= fy
+                F[j, TQ] += ft
     return nbad
 
 
@@ -447,20 +470,27 @@ def _pair_par(nch, m, P, par, nbi, nbr, EH, PF):
     nbad = 0
     for c in prange(nch):
         k0, k1 = _chunk(c, nch, m)
-        nbad += _pair_block(k0, k1, P, par, nbi, nbr, EH, PF)
+        nbad += _pair_block(k0, k1, P, par, nbi, nbr, EH, PF, PF, False)
     return nbad
 
 
 @jit
-def _pair_forces(nth, P, par, rstart, nbi, nbr, EH, PF):
+def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF):
     """Contact force of every list entry (force ON i BY j); updates the tangential history.
 
-    Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
+    With one thread the forces are also summed into ``F`` on the way (scatter); with more, the
+    per-disk sums are left to the gather of :func:`_step_range`. Returns the number of contacts
+    whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
     """
-    m = rstart[P.shape[0]]
+    n = P.shape[0]
+    m = rstart[n]
     if nth > 1:
         return _pair_par(CHUNKS_PER_THREAD * nth, m, P, par, nbi, nbr, EH, PF)
-    return _pair_block(0, m, P, par, nbi, nbr, EH, PF)
+    for i in range(n):
+        F[i, FX] = 0.0
+        F[i, FY] = 0.0
+        F[i, TQ] = 0.0
+    return _pair_block(0, m, P, par, nbi, nbr, EH, PF, F, True)
 
 
 @jit
@@ -526,10 +556,12 @@ def _wall_update(fxw, fyw, wall, par, mode):
 @jit
 def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
                 xref, yref):  # fmt: skip
-    """Disks i0 <= i < i1: gather the force in increasing entry ``k`` (transposed entries, then
-    the disk's own row) and apply the second half kick (``gather``); then the first half kick
-    and drift of the next step, wall disks moved as prescribed (``drift``). Returns (disks that
-    moved more than skin/2 since the last build, disks with a non-finite position).
+    """Disks i0 <= i < i1: the force (``gather``: ``GATHER_LIST`` sums the list entries in
+    increasing ``k``, transposed entries then the disk's own row; ``GATHER_DONE`` takes the sums
+    :func:`_pair_block` scattered into ``F``; ``GATHER_NONE`` skips this part), the torque and
+    the second half kick; then (``drift``) the first half kick and drift of the next step, wall
+    disks moved as prescribed. Returns (disks that moved more than skin/2 since the last build,
+    disks with a non-finite position).
 
     Written as one loop without helper calls: numba reference-counts array arguments of calls
     made inside a serial loop, which costs more than the loop body.
@@ -547,22 +579,25 @@ def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, 
     nmove = 0
     nnan = 0
     for i in range(i0, i1):
-        if gather:
-            sx = 0.0
-            sy = 0.0
-            st = 0.0
-            for a in range(tstart[i], tstart[i + 1]):
-                k = tidx[a]
-                sx -= PF[0, k]
-                sy -= PF[1, k]
-                st += PF[2, k]
-            for k in range(rstart[i], rstart[i + 1]):
-                sx += PF[0, k]
-                sy += PF[1, k]
-                st += PF[2, k]
-            F[i, FX] = sx
-            F[i, FY] = sy
-            F[i, TQ] = P[i, R] * st
+        if gather != GATHER_NONE:
+            if gather == GATHER_LIST:
+                sx = 0.0
+                sy = 0.0
+                st = 0.0
+                for a in range(tstart[i], tstart[i + 1]):
+                    k = tidx[a]
+                    sx -= PF[0, k]
+                    sy -= PF[1, k]
+                    st += PF[2, k]
+                for k in range(rstart[i], rstart[i + 1]):
+                    sx += PF[0, k]
+                    sy += PF[1, k]
+                    st += PF[2, k]
+                F[i, FX] = sx
+                F[i, FY] = sy
+                F[i, TQ] = P[i, R] * st
+            else:
+                F[i, TQ] = P[i, R] * F[i, TQ]
             if i < nf:
                 P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
                 P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
@@ -619,12 +654,19 @@ def _step_par(nch, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstar
 @jit
 def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
                 xref, yref):  # fmt: skip
-    """The per-disk part of a step (:func:`_step_range`), in parallel when ``nth > 1``."""
+    """The per-disk part of a step (:func:`_step_range`), in parallel when ``nth > 1``.
+
+    ``gather`` (bool): finish the forces of :func:`_pair_forces` (gathered from the list with
+    more than one thread, already scattered with one).
+    """
+    g = GATHER_NONE
+    if gather:
+        g = GATHER_LIST if nth > 1 else GATHER_DONE
     if nth > 1:
         nch = CHUNKS_PER_THREAD * nth
-        return _step_par(nch, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart,
+        return _step_par(nch, g, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart,
                          tidx, PF, xref, yref)  # fmt: skip
-    return _step_range(0, P.shape[0], gather, drift, nf, it0, P, F, x0top, wall, par, rstart,
+    return _step_range(0, P.shape[0], g, drift, nf, it0, P, F, x0top, wall, par, rstart,
                        tstart, tidx, PF, xref, yref)  # fmt: skip
 
 
@@ -746,7 +788,7 @@ def _advance(
             if st != OK:
                 ctr[C_ERRSTEP] = step
                 return st, done, rows
-        nbad = _pair_forces(nth, P, par, rstart, nbi, nbr, EH, PF)
+        nbad = _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF)
         if nbad > 0:
             ctr[C_ERRSTEP] = step
             return ERR_OVERLAP, done, rows
@@ -776,10 +818,10 @@ def _init_forces(nf, it0, P, F, mass, x0top, wall, par, W, rstart, nbr, nbi, EH,
     st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref)
     if st != OK:
         return st
-    nbad = _pair_forces(1, P, par, rstart, nbi, nbr, EH, PF)
-    # the gather of a step; nf = 0: no disk is kicked
-    _step_range(0, P.shape[0], True, False, 0, it0, P, F, x0top, wall, par, rstart, tstart, tidx,
-                PF, xref, yref)  # fmt: skip
+    nbad = _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF)
+    # the force part of a step; nf = 0: no disk is kicked
+    _step_range(0, P.shape[0], GATHER_DONE, False, 0, it0, P, F, x0top, wall, par, rstart,
+                tstart, tidx, PF, xref, yref)  # fmt: skip
     if nbad > 0:
         return ERR_OVERLAP
     return OK
