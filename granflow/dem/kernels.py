@@ -189,59 +189,81 @@ def _cell_list(P, par, n):
 
 
 @jit
-def _rows_range(i0, i1, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc):
-    """Disks j > i within r_i + r_j + skin of each flowing disk i0 <= i < i1 into
-    ``tmp[i*W:(i+1)*W]`` (count in ``tc[i]``, capped at W); returns the number of rows over W."""
+def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
+    """Rows of the disks in cells c0 <= c < c1: the disks j > i within r_i + r_j + skin of each
+    flowing disk i into ``tmp[i*W:(i+1)*W]`` (count in ``tc[i]``, capped at W; wall disks get
+    empty rows); returns the number of rows over W.
+
+    The candidates of a cell (its 3 x 3 neighbourhood, at most 256) are copied once into a buffer
+    shared by the disks of the cell, and the test is branch-free: short loops over single cells
+    and unpredictable branches cost more than the distance tests.
+    """
     L = par[P_LX]
     half = 0.5 * L
     skin = par[P_SKIN]
+    ncap = 256
+    cj = np.empty(ncap, np.int64)
+    cx_ = np.empty(ncap)
+    cy_ = np.empty(ncap)
+    cr_ = np.empty(ncap)
     nover = 0
-    for i in range(i0, i1):
-        c = 0
-        if i < nf:
-            k0 = cell[i]
-            cy0 = k0 // ncx
-            cx0 = k0 - cy0 * ncx
-            xi = P[i, X]
-            yi = P[i, Y]
-            ri = P[i, R]
-            for ddy in range(-1, 2):
-                cy = cy0 + ddy
-                if cy < 0 or cy >= ncy:
-                    continue
-                for ddx in range(-1, 2):
-                    cx = cx0 + ddx
-                    if cx < 0:
-                        cx += ncx
-                    elif cx >= ncx:
-                        cx -= ncx
-                    kc = cy * ncx + cx
-                    for a in range(cstart[kc], cstart[kc + 1]):
-                        j = citems[a]
-                        if j <= i:
-                            continue
-                        dx = _min_image(P[j, X] - xi, L, half)
-                        dy = P[j, Y] - yi
-                        rc = ri + P[j, R] + skin
-                        if dx * dx + dy * dy < rc * rc:
-                            if c < W:
-                                tmp[i * W + c] = j
-                            c += 1
-        if c > W:
-            nover += 1
-            c = W
-        tc[i] = c
+    for kc in range(c0, c1):
+        if cstart[kc] == cstart[kc + 1]:
+            continue
+        cy0 = kc // ncx
+        cx0 = kc - cy0 * ncx
+        nc = 0
+        for ddy in range(-1, 2):
+            cy = cy0 + ddy
+            if cy < 0 or cy >= ncy:
+                continue
+            for ddx in range(-1, 2):
+                cx = cx0 + ddx
+                if cx < 0:
+                    cx += ncx
+                elif cx >= ncx:
+                    cx -= ncx
+                k2 = cy * ncx + cx
+                for a in range(cstart[k2], cstart[k2 + 1]):
+                    if nc == ncap:  # impossible without huge overlaps: report as overflow
+                        return 1
+                    j = citems[a]
+                    cj[nc] = j
+                    cx_[nc] = P[j, X]
+                    cy_[nc] = P[j, Y]
+                    cr_[nc] = P[j, R] + skin
+                    nc += 1
+        for a in range(cstart[kc], cstart[kc + 1]):
+            i = citems[a]
+            c = 0
+            if i < nf:
+                xi = P[i, X]
+                yi = P[i, Y]
+                ri = P[i, R]
+                base = i * W
+                last = W - 1
+                for q in range(nc):
+                    j = cj[q]
+                    dx = _min_image(cx_[q] - xi, L, half)
+                    dy = cy_[q] - yi
+                    rc = ri + cr_[q]
+                    tmp[base + min(c, last)] = j
+                    c += 1 if (j > i) & (dx * dx + dy * dy < rc * rc) else 0
+            if c > W:
+                nover += 1
+                c = W
+            tc[i] = c
     return nover
 
 
 @pjit
-def _rows_par(nch, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc):
-    """:func:`_rows_range` on ``nch`` chunks of the disks in parallel."""
-    n = P.shape[0]
+def _rows_par(nch, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
+    """:func:`_rows_range` on ``nch`` chunks of the cells in parallel."""
+    ncell = cstart.shape[0] - 1
     nover = 0
     for c in prange(nch):
-        i0, i1 = _chunk(c, nch, n)
-        nover += _rows_range(i0, i1, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
+        c0, c1 = _chunk(c, nch, ncell)
+        nover += _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
     return nover
 
 
@@ -296,11 +318,10 @@ def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref,
     tmp = np.empty(n * W, np.int32)
     tc = np.empty(n, np.int64)
     if nth > 1:
-        nover = _rows_par(
-            CHUNKS_PER_THREAD * nth, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc
-        )
+        nover = _rows_par(CHUNKS_PER_THREAD * nth, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
     else:
-        nover = _rows_range(0, n, nf, P, par, cstart, citems, cell, ncx, ncy, W, tmp, tc)
+        ncell = cstart.shape[0] - 1
+        nover = _rows_range(0, ncell, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
     if nover > 0:
         return ERR_ROW_OVERFLOW
     m = 0
