@@ -511,7 +511,10 @@ def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF):
         F[i, FX] = 0.0
         F[i, FY] = 0.0
         F[i, TQ] = 0.0
-    return _pair_block(0, m, P, par, nbi, nbr, EH, PF, F, True)
+    nbad = _pair_block(0, m, P, par, nbi, nbr, EH, PF, F, True)
+    for i in range(n):
+        F[i, TQ] = P[i, R] * F[i, TQ]
+    return nbad
 
 
 @jit
@@ -578,14 +581,15 @@ def _wall_update(fxw, fyw, wall, par, mode):
 def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
                 xref, yref):  # fmt: skip
     """Disks i0 <= i < i1: the force (``gather``: ``GATHER_LIST`` sums the list entries in
-    increasing ``k``, transposed entries then the disk's own row; ``GATHER_DONE`` takes the sums
-    :func:`_pair_block` scattered into ``F``; ``GATHER_NONE`` skips this part), the torque and
+    increasing ``k``, transposed entries then the disk's own row; ``GATHER_DONE``: the forces
+    :func:`_pair_forces` scattered into ``F`` are complete; ``GATHER_NONE``: no new force) and
     the second half kick; then (``drift``) the first half kick and drift of the next step, wall
     disks moved as prescribed. Returns (disks that moved more than skin/2 since the last build,
     disks with a non-finite position).
 
-    Written as one loop without helper calls: numba reference-counts array arguments of calls
-    made inside a serial loop, which costs more than the loop body.
+    Plain loops without helper calls (numba reference-counts the array arguments of calls made
+    inside a serial loop, which costs more than the loop body), flowing and wall disks apart,
+    branch-free updates.
     """
     dt = par[P_DT]
     h = 0.5 * dt
@@ -593,66 +597,64 @@ def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, 
     half = 0.5 * L
     lim = 0.5 * par[P_SKIN]
     lim2 = lim * lim
-    shift = wall[W_SHIFT]
-    htop = wall[W_H]
-    vhtop = wall[W_VH]
-    vtop = par[P_VTOP]
     nmove = 0
     nnan = 0
-    for i in range(i0, i1):
-        if gather != GATHER_NONE:
-            if gather == GATHER_LIST:
-                sx = 0.0
-                sy = 0.0
-                st = 0.0
-                for a in range(tstart[i], tstart[i + 1]):
-                    k = tidx[a]
-                    sx -= PF[0, k]
-                    sy -= PF[1, k]
-                    st += PF[2, k]
-                for k in range(rstart[i], rstart[i + 1]):
-                    sx += PF[0, k]
-                    sy += PF[1, k]
-                    st += PF[2, k]
-                F[i, FX] = sx
-                F[i, FY] = sy
-                F[i, TQ] = P[i, R] * st
-            else:
-                F[i, TQ] = P[i, R] * F[i, TQ]
-            if i < nf:
-                P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
-                P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
-                P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
-        if drift:
-            if i < nf:
-                P[i, VX] = P[i, VX] + h * P[i, IM] * F[i, FX]
-                P[i, VY] = P[i, VY] + h * P[i, IM] * F[i, FY]
-                P[i, OM] = P[i, OM] + h * P[i, II] * F[i, TQ]
-                xn = P[i, X] + dt * P[i, VX]
-                if xn >= L:
-                    xn -= L
-                elif xn < 0.0:
-                    xn += L
-                P[i, X] = xn
-                P[i, Y] = P[i, Y] + dt * P[i, VY]
-            elif i >= it0:
-                xn = x0top[i - it0] + shift
-                if xn >= L:
-                    xn -= L
-                P[i, X] = xn
-                P[i, Y] = htop
-                P[i, VX] = vtop
-                P[i, VY] = vhtop
-                P[i, OM] = 0.0
-            x = P[i, X]
-            y = P[i, Y]
-            if not (abs(x) < 1e12 and abs(y) < 1e12):
-                nnan += 1
-            else:
-                dx = _min_image(x - xref[i], L, half)
-                dy = y - yref[i]
-                if dx * dx + dy * dy > lim2:
-                    nmove += 1
+    if gather == GATHER_LIST:
+        for i in range(i0, i1):
+            sx = 0.0
+            sy = 0.0
+            st = 0.0
+            for a in range(tstart[i], tstart[i + 1]):
+                k = tidx[a]
+                sx -= PF[0, k]
+                sy -= PF[1, k]
+                st += PF[2, k]
+            for k in range(rstart[i], rstart[i + 1]):
+                sx += PF[0, k]
+                sy += PF[1, k]
+                st += PF[2, k]
+            F[i, FX] = sx
+            F[i, FY] = sy
+            F[i, TQ] = P[i, R] * st
+    # one branch-free loop for every combination: a half kick times 0 adds exactly 0, and so
+    # does a drift over 0 * dt
+    c2 = 0.0 if gather == GATHER_NONE else 1.0
+    c1 = 1.0 if drift else 0.0
+    dt1 = c1 * dt
+    for i in range(i0, min(i1, nf)):
+        ax = h * P[i, IM] * F[i, FX]
+        ay = h * P[i, IM] * F[i, FY]
+        aw = h * P[i, II] * F[i, TQ]
+        vx = (P[i, VX] + c2 * ax) + c1 * ax
+        vy = (P[i, VY] + c2 * ay) + c1 * ay
+        P[i, OM] = (P[i, OM] + c2 * aw) + c1 * aw
+        xn = P[i, X] + dt1 * vx
+        xn = xn - L if xn >= L else xn
+        xn = xn + L if xn < 0.0 else xn
+        yn = P[i, Y] + dt1 * vy
+        P[i, VX] = vx
+        P[i, VY] = vy
+        P[i, X] = xn
+        P[i, Y] = yn
+        nnan += 0 if (abs(xn) < 1e12) & (abs(yn) < 1e12) else 1
+        dx = _min_image(xn - xref[i], L, half)
+        dy = yn - yref[i]
+        nmove += 1 if dx * dx + dy * dy > lim2 else 0
+    if not drift:
+        return 0, 0
+    shift = wall[W_SHIFT]
+    for i in range(max(i0, it0), i1):
+        xn = x0top[i - it0] + shift
+        xn = xn - L if xn >= L else xn
+        P[i, X] = xn
+        P[i, Y] = wall[W_H]
+        P[i, VX] = par[P_VTOP]
+        P[i, VY] = wall[W_VH]
+        P[i, OM] = 0.0
+        nnan += 0 if (abs(xn) < 1e12) & (abs(wall[W_H]) < 1e12) else 1
+        dx = _min_image(xn - xref[i], L, half)
+        dy = P[i, Y] - yref[i]
+        nmove += 1 if dx * dx + dy * dy > lim2 else 0
     return nmove, nnan
 
 
@@ -833,16 +835,11 @@ def _advance(
 
 
 @jit
-def _init_forces(nf, it0, P, F, mass, x0top, wall, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx,
-                 xref, yref):  # fmt: skip
+def _init_forces(nf, P, F, mass, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref):
     """Build the list and compute F_0 (no kick); return a status code."""
     st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref)
     if st != OK:
         return st
-    nbad = _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF)
-    # the force part of a step; nf = 0: no disk is kicked
-    _step_range(0, P.shape[0], GATHER_DONE, False, 0, it0, P, F, x0top, wall, par, rstart,
-                tstart, tidx, PF, xref, yref)  # fmt: skip
-    if nbad > 0:
+    if _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF) > 0:
         return ERR_OVERLAP
     return OK

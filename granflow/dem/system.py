@@ -134,9 +134,8 @@ class System:
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
-            nf, self.it0, self.P, self.F, self.mass, self.x0top, self.wall, self.par, self.W,
-            self.rstart, self.nbr, self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.xref,
-            self.yref,
+            nf, self.P, self.F, self.mass, self.par, self.W, self.rstart, self.nbr, self.nbi,
+            self.EH, self.PF, self.tstart, self.tidx, self.xref, self.yref,
         )  # fmt: skip
         self._check(status)
 
