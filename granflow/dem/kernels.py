@@ -96,14 +96,12 @@ EHIST, EGN = 0, 1
 
 #: entries per block of the vectorised contact law (block buffers stay in L1)
 PAIR_BLOCK = 256
-#: ranges per thread of the parallel kernels (numba's scheduler balances 2 threads poorly
-#: with one range each: 111 -> 85 us for the pair forces, vs 61 us with 4 each)
+#: ranges per thread of the parallel list build (numba's scheduler balances 2 threads poorly
+#: with one range each: 111 -> 85 us for a pair pass, vs 61 us with 4 each)
 CHUNKS_PER_THREAD = 4
-
-# force modes of _step_range
-GATHER_NONE = 0
-GATHER_LIST = 1
-GATHER_DONE = 2
+#: force ranges: the rows are split into this many ranges of about equal entry counts, whatever
+#: the number of threads, so that the order of every force sum is fixed (see _force_range)
+FORCE_RANGES = 8
 
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
@@ -308,8 +306,10 @@ def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_n
 
 
 @jit
-def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref):
-    """Rebuild the half list (history carried over) and its transpose; return a status code."""
+def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, rowner, xref,
+             yref):  # fmt: skip
+    """Rebuild the half list (history carried over), its transpose and the force ranges (rows
+    split into ``FORCE_RANGES`` spans of about equal entry counts); return a status code."""
     n = P.shape[0]
     cap = nbr.shape[0]
     cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
@@ -367,6 +367,17 @@ def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref,
         j = nbr[k]
         tidx[fill[j]] = k
         fill[j] += 1
+    nr = frng.shape[0] - 1
+    frng[0] = 0
+    i = 0
+    for r in range(1, nr):
+        while i < n and rstart[i] * nr < r * m:
+            i += 1
+        frng[r] = i
+    frng[nr] = n
+    for r in range(nr):
+        for i in range(frng[r], frng[r + 1]):
+            rowner[i] = r
     for i in range(n):
         xref[i] = P[i, X]
         yref[i] = P[i, Y]
@@ -430,14 +441,12 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
 
 
 @jit
-def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF, F, scatter):
+def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF, xtmp):
     """Contact forces of the list entries k0 <= k < k1 (:func:`_contact_law` on blocks of
-    ``PAIR_BLOCK``); returns the overlap-limit count.
-
-    ``scatter`` (serial use only): also add each entry's force to ``F`` of both disks, in
-    increasing ``k`` (``F[:, TQ]`` receives the tangential-force sum, not yet the torque): the
-    order and operations of the gather of :func:`_step_range`, so either way gives the same bits.
-    """
+    ``PAIR_BLOCK``), added to ``F`` of both disks in increasing ``k`` (``F[:, TQ]`` receives the
+    tangential-force sum, not yet the torque) when the second disk is below ``rend``; the other
+    entries are listed in ``xtmp`` (in increasing ``k``) for :func:`_step_range`. Returns
+    (number of overlaps above the limit, number of entries listed)."""
     L = par[P_LX]
     half = 0.5 * L
     nb = PAIR_BLOCK
@@ -449,6 +458,7 @@ def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF, F, scatter):
     bvy = np.empty(nb)
     bw = np.empty(nb)
     nbad = 0
+    nx = 0
     for b0 in range(k0, k1, nb):
         b1 = min(b0 + nb, k1)
         for k in range(b0, b1):
@@ -469,51 +479,84 @@ def _pair_block(k0, k1, P, par, nbi, nbr, EH, PF, F, scatter):
             bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
             EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
         )  # fmt: skip
-        if scatter:
-            for k in range(b0, b1):
-                i = nbi[k]
-                j = nbr[k]
-                fx = PF[0, k]
-                fy = PF[1, k]
-                ft = PF[2, k]
-                F[i, FX] += fx
-                F[i, FY] += fy
-                F[i, TQ] += ft
+        for k in range(b0, b1):
+            i = nbi[k]
+            j = nbr[k]
+            fx = PF[0, k]
+            fy = PF[1, k]
+            ft = PF[2, k]
+            F[i, FX] += fx
+            F[i, FY] += fy
+            F[i, TQ] += ft
+            if j < rend:
                 F[j, FX] -= fx
                 F[j, FY] -= fy
                 F[j, TQ] += ft
+            else:
+                xtmp[nx] = k
+                nx += 1
+    return nbad, nx
+
+
+@jit
+def _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff):
+    """Forces of force range ``r`` (disks ``frng[r] <= i < frng[r+1]`` and their rows).
+
+    Zeroes ``F`` of its disks, computes the entries of its rows (:func:`_pair_block`) and adds
+    every contribution that falls on its own disks; the entries whose second disk lies in a later
+    range are sorted by that range into ``xs`` (within this range's span of entries, increasing
+    ``k`` in each bucket; bucket of range ``q``: ``xoff[r, q] <= a < xoff[r, q+1]``). A range
+    writes only its own disks and entries, so ranges run in parallel without races; the
+    contributions across ranges are added by :func:`_step_range` in range order, so every force
+    sum has the same order for any number of threads.
+    """
+    i0 = frng[r]
+    i1 = frng[r + 1]
+    for i in range(i0, i1):
+        F[i, FX] = 0.0
+        F[i, FY] = 0.0
+        F[i, TQ] = 0.0
+    k0 = rstart[i0]
+    k1 = rstart[i1]
+    xtmp = np.empty(max(k1 - k0, 1), np.int64)
+    nbad, nx = _pair_block(k0, k1, i1, P, F, par, nbi, nbr, EH, PF, xtmp)
+    nr = frng.shape[0] - 1
+    cnt = np.zeros(nr + 1, np.int64)
+    for a in range(nx):
+        cnt[rowner[nbr[xtmp[a]]] + 1] += 1
+    xoff[r, 0] = k0
+    for q in range(nr):
+        xoff[r, q + 1] = xoff[r, q] + cnt[q + 1]
+    fill = xoff[r, :nr].copy()
+    for a in range(nx):
+        k = xtmp[a]
+        q = rowner[nbr[k]]
+        xs[fill[q]] = k
+        fill[q] += 1
     return nbad
 
 
 @pjit
-def _pair_par(nch, m, P, par, nbi, nbr, EH, PF):
-    """:func:`_pair_block` on ``nch`` equal chunks of the entries in parallel."""
+def _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff):
+    """:func:`_force_range` for every force range, in parallel."""
     nbad = 0
-    for c in prange(nch):
-        k0, k1 = _chunk(c, nch, m)
-        nbad += _pair_block(k0, k1, P, par, nbi, nbr, EH, PF, PF, False)
+    for r in prange(frng.shape[0] - 1):
+        nbad += _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
     return nbad
 
 
 @jit
-def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF):
-    """Contact force of every list entry (force ON i BY j); updates the tangential history.
+def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff):
+    """Contact force of every list entry (force ON i BY j, updates the tangential history) and
+    the within-range sums into ``F`` (:func:`_force_range`; ranges in parallel when ``nth > 1``).
 
-    With one thread the forces are also summed into ``F`` on the way (scatter); with more, the
-    per-disk sums are left to the gather of :func:`_step_range`. Returns the number of contacts
-    whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
+    Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
     """
-    n = P.shape[0]
-    m = rstart[n]
     if nth > 1:
-        return _pair_par(CHUNKS_PER_THREAD * nth, m, P, par, nbi, nbr, EH, PF)
-    for i in range(n):
-        F[i, FX] = 0.0
-        F[i, FY] = 0.0
-        F[i, TQ] = 0.0
-    nbad = _pair_block(0, m, P, par, nbi, nbr, EH, PF, F, True)
-    for i in range(n):
-        F[i, TQ] = P[i, R] * F[i, TQ]
+        return _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
+    nbad = 0
+    for r in range(frng.shape[0] - 1):
+        nbad += _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
     return nbad
 
 
@@ -578,11 +621,11 @@ def _wall_update(fxw, fyw, wall, par, mode):
 
 
 @jit
-def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
-                xref, yref):  # fmt: skip
-    """Disks i0 <= i < i1: the force (``gather``: ``GATHER_LIST`` sums the list entries in
-    increasing ``k``, transposed entries then the disk's own row; ``GATHER_DONE``: the forces
-    :func:`_pair_forces` scattered into ``F`` are complete; ``GATHER_NONE``: no new force) and
+def _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff, xref,
+                yref):  # fmt: skip
+    """Disks of force range ``r`` (``frng[r] <= i < frng[r+1]``): with ``gather``, complete
+    their forces (the contributions of the entries of earlier ranges, bucket by bucket in range
+    order, added to the within-range sums of :func:`_force_range`), form the torque and apply
     the second half kick; then (``drift``) the first half kick and drift of the next step, wall
     disks moved as prescribed. Returns (disks that moved more than skin/2 since the last build,
     disks with a non-finite position).
@@ -599,26 +642,21 @@ def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, 
     lim2 = lim * lim
     nmove = 0
     nnan = 0
-    if gather == GATHER_LIST:
+    i0 = frng[r]
+    i1 = frng[r + 1]
+    if gather:
+        for q in range(r):
+            for a in range(xoff[q, r], xoff[q, r + 1]):
+                k = xs[a]
+                j = nbr[k]
+                F[j, FX] -= PF[0, k]
+                F[j, FY] -= PF[1, k]
+                F[j, TQ] += PF[2, k]
         for i in range(i0, i1):
-            sx = 0.0
-            sy = 0.0
-            st = 0.0
-            for a in range(tstart[i], tstart[i + 1]):
-                k = tidx[a]
-                sx -= PF[0, k]
-                sy -= PF[1, k]
-                st += PF[2, k]
-            for k in range(rstart[i], rstart[i + 1]):
-                sx += PF[0, k]
-                sy += PF[1, k]
-                st += PF[2, k]
-            F[i, FX] = sx
-            F[i, FY] = sy
-            F[i, TQ] = P[i, R] * st
+            F[i, TQ] = P[i, R] * F[i, TQ]
     # one branch-free loop for every combination: a half kick times 0 adds exactly 0, and so
     # does a drift over 0 * dt
-    c2 = 0.0 if gather == GATHER_NONE else 1.0
+    c2 = 1.0 if gather else 0.0
     c1 = 1.0 if drift else 0.0
     dt1 = c1 * dt
     for i in range(i0, min(i1, nf)):
@@ -659,38 +697,34 @@ def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, 
 
 
 @pjit
-def _step_par(nch, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, xref,
-              yref):  # fmt: skip
-    """:func:`_step_range` on ``nch`` chunks of the disks in parallel."""
-    n = P.shape[0]
+def _step_par(gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff, xref, yref):
+    """:func:`_step_range` for every force range, in parallel."""
     nmove = 0
     nnan = 0
-    for c in prange(nch):
-        i0, i1 = _chunk(c, nch, n)
-        a, b = _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart,
-                           tstart, tidx, PF, xref, yref)  # fmt: skip
+    for r in prange(frng.shape[0] - 1):
+        a, b = _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs,
+                           xoff, xref, yref)  # fmt: skip
         nmove += a
         nnan += b
     return nmove, nnan
 
 
 @jit
-def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
+def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff,
                 xref, yref):  # fmt: skip
-    """The per-disk part of a step (:func:`_step_range`), in parallel when ``nth > 1``.
-
-    ``gather`` (bool): finish the forces of :func:`_pair_forces` (gathered from the list with
-    more than one thread, already scattered with one).
-    """
-    g = GATHER_NONE
-    if gather:
-        g = GATHER_LIST if nth > 1 else GATHER_DONE
+    """The per-disk part of a step (:func:`_step_range` for every force range), in parallel
+    when ``nth > 1``."""
     if nth > 1:
-        nch = CHUNKS_PER_THREAD * nth
-        return _step_par(nch, g, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart,
-                         tidx, PF, xref, yref)  # fmt: skip
-    return _step_range(0, P.shape[0], g, drift, nf, it0, P, F, x0top, wall, par, rstart,
-                       tstart, tidx, PF, xref, yref)  # fmt: skip
+        return _step_par(gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff,
+                         xref, yref)  # fmt: skip
+    nmove = 0
+    nnan = 0
+    for r in range(frng.shape[0] - 1):
+        a, b = _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs,
+                           xoff, xref, yref)  # fmt: skip
+        nmove += a
+        nnan += b
+    return nmove, nnan
 
 
 # ----------------------------------------------------------------------------- diagnostics
@@ -780,7 +814,7 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
 @jit
 def _advance(
     nsteps, mode, nth, nf, it0, P, F, mass, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH, PF,
-    tstart, tidx, xref, yref, ts_every, ts, nts,
+    tstart, tidx, frng, rowner, xs, xoff, xref, yref, ts_every, ts, nts,
 ):  # fmt: skip
     """Advance up to ``nsteps`` steps; return (status, steps done, timeseries rows written).
 
@@ -799,19 +833,20 @@ def _advance(
         if need_kd:
             sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
             _wall_update(sx, sy, wall, par, mode)
-            nmove, nnan = _step_disks(nth, False, True, nf, it0, P, F, x0top, wall, par, rstart,
-                                      tstart, tidx, PF, xref, yref)  # fmt: skip
+            nmove, nnan = _step_disks(nth, False, True, nf, it0, P, F, x0top, wall, par, nbr, PF,
+                                      frng, xs, xoff, xref, yref)  # fmt: skip
         step = ctr[C_STEP] + 1
         if nnan > 0:
             ctr[C_ERRSTEP] = step
             return ERR_NAN, done, rows
         if nmove > 0:
-            st = _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref)
+            st = _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng,
+                          rowner, xref, yref)  # fmt: skip
             ctr[C_BUILDS] += 1
             if st != OK:
                 ctr[C_ERRSTEP] = step
                 return st, done, rows
-        nbad = _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF)
+        nbad = _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
         if nbad > 0:
             ctr[C_ERRSTEP] = step
             return ERR_OVERLAP, done, rows
@@ -821,12 +856,12 @@ def _advance(
         if done < nsteps and not sample:
             sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
             _wall_update(sx, sy, wall, par, mode)
-            nmove, nnan = _step_disks(nth, True, True, nf, it0, P, F, x0top, wall, par, rstart,
-                                      tstart, tidx, PF, xref, yref)  # fmt: skip
+            nmove, nnan = _step_disks(nth, True, True, nf, it0, P, F, x0top, wall, par, nbr, PF,
+                                      frng, xs, xoff, xref, yref)  # fmt: skip
             need_kd = False
         else:
-            _step_disks(nth, True, False, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx,
-                        PF, xref, yref)  # fmt: skip
+            _step_disks(nth, True, False, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs,
+                        xoff, xref, yref)  # fmt: skip
             need_kd = True
             if sample and rows < nts:
                 _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
@@ -835,11 +870,17 @@ def _advance(
 
 
 @jit
-def _init_forces(nf, P, F, mass, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref):
+def _init_forces(nf, it0, P, F, mass, x0top, wall, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx,
+                 frng, rowner, xs, xoff, xref, yref):  # fmt: skip
     """Build the list and compute F_0 (no kick); return a status code."""
-    st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, xref, yref)
+    st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, rowner, xref,
+                  yref)  # fmt: skip
     if st != OK:
         return st
-    if _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF) > 0:
+    nbad = _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
+    # the force part of a step; nf = 0: no disk is kicked
+    _step_disks(1, True, False, 0, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff, xref,
+                yref)  # fmt: skip
+    if nbad > 0:
         return ERR_OVERLAP
     return OK
