@@ -4,9 +4,9 @@ All kernels are private (``_name``), take contiguous float64/int32/int64 arrays 
 and write into preallocated outputs; :class:`granflow.dem.system.System` allocates and calls
 them. Every kernel that does per-disk or per-entry work has a serial body over an index range
 (``_name_range``/``_name_block``, plain loops LLVM compiles well) and, when ``nth > 1``, runs
-that body on ``nth`` equal ranges in a ``prange`` (``_name_par``): the per-element floating-point
-operations are the same whichever range an element falls in, so results do not depend on the
-number of threads.
+that body on fixed ranges in a ``prange`` (``_name_par``); with ``nth = 1`` no parallel region is
+entered. The ranges and the order of every floating-point sum do not depend on ``nth``, so
+runs are bit-identical for any number of threads.
 
 Data layout
 -----------
@@ -22,22 +22,28 @@ Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
 ``EH[0, k]`` the tangential spring, ``EH[1, k]`` gamma_n of the pair; after each force
 evaluation ``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential
 component. The transposed incidence ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries
-where ``j`` is the second disk, in increasing ``k``. The list is rebuilt from a cell list when
-any disk moved more than ``skin/2`` since the last build; the tangential history is carried
-over by looking the pair up in the old row.
+where ``j`` is the second disk, in increasing ``k`` (used for the force on the top wall). The
+list is rebuilt from a cell list when any disk moved more than ``skin/2`` since the last build;
+the tangential history is carried over by looking the pair up in the old row.
+
+Force ranges: at each build the rows are split into ``FORCE_RANGES`` ranges of disks
+``frng[r] <= i < frng[r+1]`` with about equal entry counts (``rowner[i] = r``). Range ``r``
+computes the entries of its rows and adds each force to both disks when both are its own; an
+entry whose second disk belongs to a later range ``q`` is put in bucket ``(r, q)`` of ``xs``
+(``xoff[r, q] <= a < xoff[r, q+1]``, increasing ``k``), and the per-disk pass of range ``q`` adds
+the buckets of ranges ``0..q-1`` in that order. Every disk's force is therefore the same sequence
+of additions for any number of threads, and ranges never write each other's data.
 
 Forces: the pair kernel works on blocks of ``PAIR_BLOCK`` entries: a gather pass copies the
 geometry and velocities of the two disks into block buffers, and the contact law runs on the
-buffers (branch-free, so LLVM vectorises it). The force on a disk is then gathered in increasing
-``k`` (transposed entries, then its own row): a fixed order, no races, and no dependence on the
-number of threads, so runs are bit-identical for any ``threads``.
+buffers (branch-free, so LLVM vectorises it); the block's forces are then added to the disks.
 
 One step (velocity Verlet, forces from positions and half-step velocities, as in LAMMPS):
-``v += F dt/2m; x += v dt`` (walls moved), list rebuilt if needed, pair forces, gather,
-``v += F dt/2m``. Between kernel calls the state is ``x_n, v_n, F_n``. The final half kick of a
-step and the first half kick and drift of the next are fused into one pass over the disks when
-no diagnostics are due in between; the floating-point operations are the same either way, so the
-result does not depend on how the steps are split into calls.
+``v += F dt/2m; x += v dt`` (walls moved), list rebuilt if needed, pair forces (within-range
+sums), cross-range buckets, ``v += F dt/2m``. Between kernel calls the state is ``x_n, v_n,
+F_n``. The final half kick of a step and the first half kick and drift of the next are fused into
+one pass over the disks when no diagnostics are due in between; the floating-point operations
+are the same either way, so the result does not depend on how the steps are split into calls.
 """
 
 import math
