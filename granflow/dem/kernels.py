@@ -26,13 +26,14 @@ where ``j`` is the second disk, in increasing ``k`` (used for the force on the t
 list is rebuilt from a cell list when any disk moved more than ``skin/2`` since the last build;
 the tangential history is carried over by looking the pair up in the old row.
 
-Force ranges: at each build the rows are split into ``FORCE_RANGES`` ranges of disks
-``frng[r] <= i < frng[r+1]`` with about equal entry counts (``rowner[i] = r``). Range ``r``
-computes the entries of its rows and adds each force to both disks when both are its own; an
-entry whose second disk belongs to a later range ``q`` is put in bucket ``(r, q)`` of ``xs``
-(``xoff[r, q] <= a < xoff[r, q+1]``, increasing ``k``), and the per-disk pass of range ``q`` adds
-the buckets of ranges ``0..q-1`` in that order. Every disk's force is therefore the same sequence
-of additions for any number of threads, and ranges never write each other's data.
+Force sums: every disk's force is the sum of its entries in increasing ``k``. With one thread
+the pair kernel adds each entry to both disks as it goes. With more, the rows are split into
+``FORCE_RANGES`` ranges of disks ``frng[r] <= i < frng[r+1]`` (about equal entry counts, set at
+each build) that run in parallel, each adding only to its own disks; the disks that receive an
+entry from an earlier range (``bnd[bstart[r]:bstart[r+1]]``, a few per cent) get their sums
+redone from the list in the per-disk pass, in increasing ``k``. The same additions in the same
+order either way: runs are bit-identical for any number of threads, and ranges never write each
+other's data.
 
 Forces: the pair kernel works on blocks of ``PAIR_BLOCK`` entries: a gather pass copies the
 geometry and velocities of the two disks into block buffers, and the contact law runs on the
@@ -105,8 +106,8 @@ PAIR_BLOCK = 256
 #: ranges per thread of the parallel list build (numba's scheduler balances 2 threads poorly
 #: with one range each: 111 -> 85 us for a pair pass, vs 61 us with 4 each)
 CHUNKS_PER_THREAD = 4
-#: force ranges: the rows are split into this many ranges of about equal entry counts, whatever
-#: the number of threads, so that the order of every force sum is fixed (see _force_range)
+#: force ranges of the parallel force pass: rows split into this many ranges of about equal
+#: entry counts (4 per thread for 2 threads; more than 8 threads do not help)
 FORCE_RANGES = 8
 
 # timeseries columns written by _sample
@@ -312,10 +313,11 @@ def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_n
 
 
 @jit
-def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, rowner, xref,
-             yref):  # fmt: skip
-    """Rebuild the half list (history carried over), its transpose and the force ranges (rows
-    split into ``FORCE_RANGES`` spans of about equal entry counts); return a status code."""
+def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd, bstart,
+             xref, yref):  # fmt: skip
+    """Rebuild the half list (history carried over), its transpose, the force ranges (rows split
+    into ``FORCE_RANGES`` spans of about equal entry counts) and their boundary disks; return a
+    status code."""
     n = P.shape[0]
     cap = nbr.shape[0]
     cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
@@ -381,9 +383,15 @@ def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng,
             i += 1
         frng[r] = i
     frng[nr] = n
+    # boundary disks of each range: those with an entry from a row of an earlier range
+    nb = 0
     for r in range(nr):
-        for i in range(frng[r], frng[r + 1]):
-            rowner[i] = r
+        bstart[r] = nb
+        for j in range(frng[r], frng[r + 1]):
+            if tstart[j + 1] > tstart[j] and nbi[tidx[tstart[j]]] < frng[r]:
+                bnd[nb] = j
+                nb += 1
+    bstart[nr] = nb
     for i in range(n):
         xref[i] = P[i, X]
         yref[i] = P[i, Y]
@@ -447,12 +455,11 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
 
 
 @jit
-def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF, xtmp):
+def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF):
     """Contact forces of the list entries k0 <= k < k1 (:func:`_contact_law` on blocks of
-    ``PAIR_BLOCK``), added to ``F`` of both disks in increasing ``k`` (``F[:, TQ]`` receives the
-    tangential-force sum, not yet the torque) when the second disk is below ``rend``; the other
-    entries are listed in ``xtmp`` (in increasing ``k``) for :func:`_step_range`. Returns
-    (number of overlaps above the limit, number of entries listed)."""
+    ``PAIR_BLOCK``), added to ``F`` in increasing ``k``: to the first disk always, to the second
+    when it is below ``rend`` (``F[:, TQ]`` receives the tangential-force sum, not yet the
+    torque). Returns the number of overlaps above the limit."""
     L = par[P_LX]
     half = 0.5 * L
     nb = PAIR_BLOCK
@@ -464,7 +471,6 @@ def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF, xtmp):
     bvy = np.empty(nb)
     bw = np.empty(nb)
     nbad = 0
-    nx = 0
     for b0 in range(k0, k1, nb):
         b1 = min(b0 + nb, k1)
         for k in range(b0, b1):
@@ -498,72 +504,51 @@ def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF, xtmp):
                 F[j, FX] -= fx
                 F[j, FY] -= fy
                 F[j, TQ] += ft
-            else:
-                xtmp[nx] = k
-                nx += 1
-    return nbad, nx
+    return nbad
 
 
 @jit
-def _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff):
-    """Forces of force range ``r`` (disks ``frng[r] <= i < frng[r+1]`` and their rows).
-
-    Zeroes ``F`` of its disks, computes the entries of its rows (:func:`_pair_block`) and adds
-    every contribution that falls on its own disks; the entries whose second disk lies in a later
-    range are sorted by that range into ``xs`` (within this range's span of entries, increasing
-    ``k`` in each bucket; bucket of range ``q``: ``xoff[r, q] <= a < xoff[r, q+1]``). A range
-    writes only its own disks and entries, so ranges run in parallel without races; the
-    contributions across ranges are added by :func:`_step_range` in range order, so every force
-    sum has the same order for any number of threads.
-    """
+def _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng):
+    """Forces of force range ``r`` (disks ``frng[r] <= i < frng[r+1]`` and their rows): zeroes
+    ``F`` of its disks, computes the entries of its rows and adds every contribution that falls
+    on its own disks (:func:`_pair_block`). A range writes only its own disks and entries, so
+    ranges run in parallel without races."""
     i0 = frng[r]
     i1 = frng[r + 1]
     for i in range(i0, i1):
         F[i, FX] = 0.0
         F[i, FY] = 0.0
         F[i, TQ] = 0.0
-    k0 = rstart[i0]
-    k1 = rstart[i1]
-    xtmp = np.empty(max(k1 - k0, 1), np.int64)
-    nbad, nx = _pair_block(k0, k1, i1, P, F, par, nbi, nbr, EH, PF, xtmp)
-    nr = frng.shape[0] - 1
-    cnt = np.zeros(nr + 1, np.int64)
-    for a in range(nx):
-        cnt[rowner[nbr[xtmp[a]]] + 1] += 1
-    xoff[r, 0] = k0
-    for q in range(nr):
-        xoff[r, q + 1] = xoff[r, q] + cnt[q + 1]
-    fill = xoff[r, :nr].copy()
-    for a in range(nx):
-        k = xtmp[a]
-        q = rowner[nbr[k]]
-        xs[fill[q]] = k
-        fill[q] += 1
-    return nbad
+    return _pair_block(rstart[i0], rstart[i1], i1, P, F, par, nbi, nbr, EH, PF)
 
 
 @pjit
-def _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff):
+def _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng):
     """:func:`_force_range` for every force range, in parallel."""
     nbad = 0
     for r in prange(frng.shape[0] - 1):
-        nbad += _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
+        nbad += _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng)
     return nbad
 
 
 @jit
-def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff):
-    """Contact force of every list entry (force ON i BY j, updates the tangential history) and
-    the within-range sums into ``F`` (:func:`_force_range`; ranges in parallel when ``nth > 1``).
+def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng):
+    """Contact force of every list entry (force ON i BY j; updates the tangential history) and
+    its sums into ``F``.
 
-    Returns the number of contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
+    One thread: every contribution added in increasing ``k`` (Newton's third law on the way).
+    More: the force ranges in parallel (:func:`_force_range`); the disks that receive entries
+    from an earlier range get their sums redone in :func:`_step_range`. Returns the number of
+    contacts whose overlap exceeds ``OVLIM * min(r_i, r_j)``.
     """
+    n = P.shape[0]
     if nth > 1:
-        return _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
-    nbad = 0
-    for r in range(frng.shape[0] - 1):
-        nbad += _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
-    return nbad
+        return _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng)
+    for i in range(n):
+        F[i, FX] = 0.0
+        F[i, FY] = 0.0
+        F[i, TQ] = 0.0
+    return _pair_block(0, rstart[n], n, P, F, par, nbi, nbr, EH, PF)
 
 
 @jit
@@ -627,14 +612,14 @@ def _wall_update(fxw, fyw, wall, par, mode):
 
 
 @jit
-def _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff, xref,
-                yref):  # fmt: skip
-    """Disks of force range ``r`` (``frng[r] <= i < frng[r+1]``): with ``gather``, complete
-    their forces (the contributions of the entries of earlier ranges, bucket by bucket in range
-    order, added to the within-range sums of :func:`_force_range`), form the torque and apply
-    the second half kick; then (``drift``) the first half kick and drift of the next step, wall
-    disks moved as prescribed. Returns (disks that moved more than skin/2 since the last build,
-    disks with a non-finite position).
+def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
+                bnd, b0, b1, xref, yref):  # fmt: skip
+    """Disks i0 <= i < i1: with ``gather``, complete their forces (the disks ``bnd[b0:b1]``,
+    which receive entries of rows outside the range, get their sums redone from the list in
+    increasing ``k``: transposed entries, then their own row, the order of the 1-thread
+    scatter), form the torque and apply the second half kick; then (``drift``) the first half
+    kick and drift of the next step, wall disks moved as prescribed. Returns (disks that moved
+    more than skin/2 since the last build, disks with a non-finite position).
 
     Plain loops without helper calls (numba reference-counts the array arguments of calls made
     inside a serial loop, which costs more than the loop body), flowing and wall disks apart,
@@ -648,16 +633,24 @@ def _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng
     lim2 = lim * lim
     nmove = 0
     nnan = 0
-    i0 = frng[r]
-    i1 = frng[r + 1]
     if gather:
-        for q in range(r):
-            for a in range(xoff[q, r], xoff[q, r + 1]):
-                k = xs[a]
-                j = nbr[k]
-                F[j, FX] -= PF[0, k]
-                F[j, FY] -= PF[1, k]
-                F[j, TQ] += PF[2, k]
+        for b in range(b0, b1):
+            j = bnd[b]
+            sx = 0.0
+            sy = 0.0
+            st = 0.0
+            for a in range(tstart[j], tstart[j + 1]):
+                k = tidx[a]
+                sx -= PF[0, k]
+                sy -= PF[1, k]
+                st += PF[2, k]
+            for k in range(rstart[j], rstart[j + 1]):
+                sx += PF[0, k]
+                sy += PF[1, k]
+                st += PF[2, k]
+            F[j, FX] = sx
+            F[j, FY] = sy
+            F[j, TQ] = st
         for i in range(i0, i1):
             F[i, TQ] = P[i, R] * F[i, TQ]
     # one branch-free loop for every combination: a half kick times 0 adds exactly 0, and so
@@ -703,34 +696,30 @@ def _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng
 
 
 @pjit
-def _step_par(gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff, xref, yref):
+def _step_par(gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, frng,
+              bnd, bstart, xref, yref):  # fmt: skip
     """:func:`_step_range` for every force range, in parallel."""
     nmove = 0
     nnan = 0
     for r in prange(frng.shape[0] - 1):
-        a, b = _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs,
-                           xoff, xref, yref)  # fmt: skip
+        a, b = _step_range(frng[r], frng[r + 1], gather, drift, nf, it0, P, F, x0top, wall, par,
+                           rstart, tstart, tidx, PF, bnd, bstart[r], bstart[r + 1], xref,
+                           yref)  # fmt: skip
         nmove += a
         nnan += b
     return nmove, nnan
 
 
 @jit
-def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff,
-                xref, yref):  # fmt: skip
-    """The per-disk part of a step (:func:`_step_range` for every force range), in parallel
-    when ``nth > 1``."""
+def _step_disks(nth, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF,
+                frng, bnd, bstart, xref, yref):  # fmt: skip
+    """The per-disk part of a step (:func:`_step_range`): all disks at once with one thread, the
+    force ranges in parallel with more."""
     if nth > 1:
-        return _step_par(gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff,
-                         xref, yref)  # fmt: skip
-    nmove = 0
-    nnan = 0
-    for r in range(frng.shape[0] - 1):
-        a, b = _step_range(r, gather, drift, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs,
-                           xoff, xref, yref)  # fmt: skip
-        nmove += a
-        nnan += b
-    return nmove, nnan
+        return _step_par(gather, drift, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx,
+                         PF, frng, bnd, bstart, xref, yref)  # fmt: skip
+    return _step_range(0, P.shape[0], gather, drift, nf, it0, P, F, x0top, wall, par, rstart,
+                       tstart, tidx, PF, bnd, 0, 0, xref, yref)  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- diagnostics
@@ -820,7 +809,7 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
 @jit
 def _advance(
     nsteps, mode, nth, nf, it0, P, F, mass, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH, PF,
-    tstart, tidx, frng, rowner, xs, xoff, xref, yref, ts_every, ts, nts,
+    tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts,
 ):  # fmt: skip
     """Advance up to ``nsteps`` steps; return (status, steps done, timeseries rows written).
 
@@ -839,20 +828,21 @@ def _advance(
         if need_kd:
             sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
             _wall_update(sx, sy, wall, par, mode)
-            nmove, nnan = _step_disks(nth, False, True, nf, it0, P, F, x0top, wall, par, nbr, PF,
-                                      frng, xs, xoff, xref, yref)  # fmt: skip
+            nmove, nnan = _step_disks(nth, False, True, nf, it0, P, F, x0top, wall, par, rstart,
+                                      tstart, tidx, PF, frng, bnd, bstart, xref,
+                                      yref)  # fmt: skip
         step = ctr[C_STEP] + 1
         if nnan > 0:
             ctr[C_ERRSTEP] = step
             return ERR_NAN, done, rows
         if nmove > 0:
             st = _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng,
-                          rowner, xref, yref)  # fmt: skip
+                          bnd, bstart, xref, yref)  # fmt: skip
             ctr[C_BUILDS] += 1
             if st != OK:
                 ctr[C_ERRSTEP] = step
                 return st, done, rows
-        nbad = _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
+        nbad = _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng)
         if nbad > 0:
             ctr[C_ERRSTEP] = step
             return ERR_OVERLAP, done, rows
@@ -862,12 +852,13 @@ def _advance(
         if done < nsteps and not sample:
             sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
             _wall_update(sx, sy, wall, par, mode)
-            nmove, nnan = _step_disks(nth, True, True, nf, it0, P, F, x0top, wall, par, nbr, PF,
-                                      frng, xs, xoff, xref, yref)  # fmt: skip
+            nmove, nnan = _step_disks(nth, True, True, nf, it0, P, F, x0top, wall, par, rstart,
+                                      tstart, tidx, PF, frng, bnd, bstart, xref,
+                                      yref)  # fmt: skip
             need_kd = False
         else:
-            _step_disks(nth, True, False, nf, it0, P, F, x0top, wall, par, nbr, PF, frng, xs,
-                        xoff, xref, yref)  # fmt: skip
+            _step_disks(nth, True, False, nf, it0, P, F, x0top, wall, par, rstart, tstart, tidx,
+                        PF, frng, bnd, bstart, xref, yref)  # fmt: skip
             need_kd = True
             if sample and rows < nts:
                 _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
@@ -877,16 +868,16 @@ def _advance(
 
 @jit
 def _init_forces(nf, it0, P, F, mass, x0top, wall, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx,
-                 frng, rowner, xs, xoff, xref, yref):  # fmt: skip
+                 frng, bnd, bstart, xref, yref):  # fmt: skip
     """Build the list and compute F_0 (no kick); return a status code."""
-    st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, rowner, xref,
-                  yref)  # fmt: skip
+    st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd, bstart,
+                  xref, yref)  # fmt: skip
     if st != OK:
         return st
-    nbad = _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF, frng, rowner, xs, xoff)
+    nbad = _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF, frng)
     # the force part of a step; nf = 0: no disk is kicked
-    _step_disks(1, True, False, 0, it0, P, F, x0top, wall, par, nbr, PF, frng, xs, xoff, xref,
-                yref)  # fmt: skip
+    _step_disks(1, True, False, 0, it0, P, F, x0top, wall, par, rstart, tstart, tidx, PF, frng,
+                bnd, bstart, xref, yref)  # fmt: skip
     if nbad > 0:
         return ERR_OVERLAP
     return OK

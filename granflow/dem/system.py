@@ -41,7 +41,7 @@ _MESSAGES = {
 
 _ARRAYS = (
     "P", "F", "mass", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF", "tstart",
-    "tidx", "frng", "rowner", "xs", "xoff", "xref", "yref",
+    "tidx", "frng", "bnd", "bstart", "xref", "yref",
 )  # fmt: skip
 
 
@@ -132,15 +132,14 @@ class System:
         self.tstart = np.zeros(n + 1, np.int64)
         self.tidx = np.zeros(cap, np.int64)
         self.frng = np.zeros(K.FORCE_RANGES + 1, np.int64)
-        self.rowner = np.zeros(n, np.int32)
-        self.xs = np.zeros(cap, np.int64)
-        self.xoff = np.zeros((K.FORCE_RANGES, K.FORCE_RANGES + 1), np.int64)
+        self.bnd = np.zeros(n, np.int64)
+        self.bstart = np.zeros(K.FORCE_RANGES + 1, np.int64)
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
             nf, self.it0, self.P, self.F, self.mass, self.x0top, self.wall, self.par, self.W,
             self.rstart, self.nbr, self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng,
-            self.rowner, self.xs, self.xoff, self.xref, self.yref,
+            self.bnd, self.bstart, self.xref, self.yref,
         )  # fmt: skip
         self._check(status)
 
@@ -233,8 +232,8 @@ class System:
         status, _done, rows = K._advance(
             nsteps, int(mode), numba.get_num_threads(), self.nf, self.it0, self.P, self.F,
             self.mass, self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr,
-            self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng, self.rowner, self.xs,
-            self.xoff, self.xref, self.yref, int(ts_every), ts, nts,
+            self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng, self.bnd, self.bstart,
+            self.xref, self.yref, int(ts_every), ts, nts,
         )  # fmt: skip
         self._check(status)
         return ts[:rows]
