@@ -381,7 +381,7 @@ def memory_run(spec: dict) -> dict:
 
 
 #: kernel argument names that differ from the System attribute holding the array
-KERNEL_ALIASES = {"om": "omega", "rad": "radius", "tq": "torque"}
+KERNEL_ALIASES = {"om": "omega", "rad": "radius", "tq": "torque", "mass": "smass"}
 
 
 def bind_kernel(kernel, system, skip: int = 0, **extra) -> tuple:

@@ -20,7 +20,8 @@ def check_list(s):
     contacts = {tuple(p) for p in s.contacts()[0]}
     assert contacts == ref
     # the list holds every pair within r_i + r_j + skin at the build positions
-    ref_build = brute_force_pairs(s.xref, s.yref, s.radius, s.L_x, s.par[K.P_SKIN], s.nf)
+    xb, yb = s.build_positions()
+    ref_build = brute_force_pairs(xb, yb, s.radius, s.L_x, s.par[K.P_SKIN], s.nf)
     listed = {tuple(p) for p in s.neighbour_pairs()}
     assert listed == ref_build
 

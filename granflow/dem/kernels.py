@@ -273,24 +273,29 @@ def _rows_par(nch, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
 
 
 @jit
-def _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
+def _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start, old_nbr,
                 old_hist):  # fmt: skip
-    """Entries of rows i0 <= i < i1 from ``tmp``: j, i, the carried-over spring and gamma_n."""
+    """Entries of rows i0 <= i < i1 from ``tmp``: j, i, the carried-over spring and gamma_n.
+
+    The old list is in the slots before the re-sort (``perm[new slot] = old slot``): the pair's
+    old entry is in the old row of the smaller old slot."""
     gnc = par[P_GNC]
     kn = par[P_KN]
     for i in range(i0, i1):
         mi = mass[i]
-        o0 = old_start[i]
-        o1 = old_start[i + 1]
+        oi = perm[i]
         r0 = rstart[i]
         for s in range(rstart[i + 1] - r0):
             k = r0 + s
             j = tmp[i * W + s]
             nbr[k] = j
             nbi[k] = i
+            oj = perm[j]
+            orow = min(oi, oj)
+            ocol = max(oi, oj)
             h = 0.0
-            for ko in range(o0, o1):
-                if old_nbr[ko] == j:
+            for ko in range(old_start[orow], old_start[orow + 1]):
+                if old_nbr[ko] == ocol:
                     h = old_hist[ko]
                     break
             EH[EHIST, k] = h
@@ -303,26 +308,57 @@ def _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, 
 
 
 @pjit
-def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr, old_hist):
+def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start, old_nbr,
+              old_hist):  # fmt: skip
     """:func:`_fill_range` on ``nch`` chunks of the disks in parallel."""
     n = mass.shape[0]
     for c in prange(nch):
         i0, i1 = _chunk(c, nch, n)
-        _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
-                    old_hist)  # fmt: skip
+        _fill_range(i0, i1, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start,
+                    old_nbr, old_hist)  # fmt: skip
 
 
 @jit
-def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd, bstart,
-             xref, yref):  # fmt: skip
-    """Rebuild the half list (history carried over), its transpose, the force ranges (rows split
-    into ``FORCE_RANGES`` spans of about equal entry counts) and their boundary disks; return a
-    status code."""
+def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd,
+             bstart, xref, yref):  # fmt: skip
+    """Re-sort the flowing disks by cell, rebuild the half list (history carried over), its
+    transpose, the force ranges (rows split into ``FORCE_RANGES`` spans of about equal entry
+    counts) and their boundary disks; return a status code.
+
+    The sort keeps the slots of neighbours close (cells in rows of constant y), whatever the
+    mixing of the flow: locality for the pair loop and few boundary disks between force ranges.
+    ``ids[slot]`` follows the disks; wall disks keep their slots.
+    """
     n = P.shape[0]
     cap = nbr.shape[0]
     cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
     if not ok:
         return ERR_EXTENT
+    perm = np.empty(n, np.int64)  # new slot -> old slot
+    c = 0
+    for a in range(n):
+        if citems[a] < nf:
+            perm[c] = citems[a]
+            c += 1
+    for i in range(nf, n):
+        perm[i] = i
+    inv = np.empty(n, np.int64)
+    for i in range(n):
+        inv[perm[i]] = i
+    P_old = P[:nf].copy()
+    F_old = F[:nf].copy()
+    m_old = mass[:nf].copy()
+    id_old = ids[:nf].copy()
+    for i in range(nf):
+        o = perm[i]
+        for q in range(P.shape[1]):
+            P[i, q] = P_old[o, q]
+        for q in range(F.shape[1]):
+            F[i, q] = F_old[o, q]
+        mass[i] = m_old[o]
+        ids[i] = id_old[o]
+    for a in range(n):
+        citems[a] = inv[citems[a]]
     tmp = np.empty(n * W, np.int32)
     tc = np.empty(n, np.int64)
     if nth > 1:
@@ -345,23 +381,10 @@ def _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng,
     for i in range(n):
         rstart[i + 1] = rstart[i] + tc[i]
     if nth > 1:
-        _fill_par(
-            CHUNKS_PER_THREAD * nth,
-            nf,
-            mass,
-            par,
-            W,
-            tmp,
-            rstart,
-            nbr,
-            nbi,
-            EH,
-            old_start,
-            old_nbr,
-            old_hist,
-        )
+        _fill_par(CHUNKS_PER_THREAD * nth, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm,
+                  old_start, old_nbr, old_hist)  # fmt: skip
     else:
-        _fill_range(0, n, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, old_start, old_nbr,
+        _fill_range(0, n, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start, old_nbr,
                     old_hist)  # fmt: skip
     # transpose: counting sort of the entries by their second disk, in increasing k
     for i in range(n + 1):
@@ -808,8 +831,8 @@ def _contacts(P, par, rstart, nbr, PF, out_i, out_f):
 
 @jit
 def _advance(
-    nsteps, mode, nth, nf, it0, P, F, mass, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH, PF,
-    tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts,
+    nsteps, mode, nth, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH,
+    PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts,
 ):  # fmt: skip
     """Advance up to ``nsteps`` steps; return (status, steps done, timeseries rows written).
 
@@ -836,8 +859,8 @@ def _advance(
             ctr[C_ERRSTEP] = step
             return ERR_NAN, done, rows
         if nmove > 0:
-            st = _rebuild(nth, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng,
-                          bnd, bstart, xref, yref)  # fmt: skip
+            st = _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx,
+                          frng, bnd, bstart, xref, yref)  # fmt: skip
             ctr[C_BUILDS] += 1
             if st != OK:
                 ctr[C_ERRSTEP] = step
@@ -867,11 +890,11 @@ def _advance(
 
 
 @jit
-def _init_forces(nf, it0, P, F, mass, x0top, wall, par, W, rstart, nbr, nbi, EH, PF, tstart, tidx,
-                 frng, bnd, bstart, xref, yref):  # fmt: skip
+def _init_forces(nf, it0, P, F, mass, ids, x0top, wall, par, W, rstart, nbr, nbi, EH, PF, tstart,
+                 tidx, frng, bnd, bstart, xref, yref):  # fmt: skip
     """Build the list and compute F_0 (no kick); return a status code."""
-    st = _rebuild(1, P, mass, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd, bstart,
-                  xref, yref)  # fmt: skip
+    st = _rebuild(1, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd,
+                  bstart, xref, yref)  # fmt: skip
     if st != OK:
         return st
     nbad = _pair_forces(1, P, F, par, rstart, nbi, nbr, EH, PF, frng)

@@ -40,8 +40,8 @@ _MESSAGES = {
 }
 
 _ARRAYS = (
-    "P", "F", "mass", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF", "tstart",
-    "tidx", "frng", "bnd", "bstart", "xref", "yref",
+    "P", "F", "smass", "ids", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF",
+    "tstart", "tidx", "frng", "bnd", "bstart", "xref", "yref",
 )  # fmt: skip
 
 
@@ -85,7 +85,8 @@ class System:
         self.L_x = float(L_x)
         self.P = np.zeros((n, 8))
         self.F = np.zeros((n, 4))
-        self.mass = cols["mass"].copy()
+        self.smass = cols["mass"].copy()
+        self.ids = np.arange(n, dtype=np.int64)
         xw = np.mod(cols["x"], self.L_x)
         xw[xw >= self.L_x] = 0.0
         self.P[:, K.X] = xw
@@ -94,8 +95,8 @@ class System:
         self.P[:nf, K.VY] = cols["vy"][:nf]
         self.P[:nf, K.OM] = cols["omega"][:nf]
         self.P[:, K.R] = cols["radius"]
-        self.P[:nf, K.IM] = 1.0 / self.mass[:nf]
-        self.P[:nf, K.II] = 2.0 / (self.mass[:nf] * cols["radius"][:nf] ** 2)
+        self.P[:nf, K.IM] = 1.0 / self.smass[:nf]
+        self.P[:nf, K.II] = 2.0 / (self.smass[:nf] * cols["radius"][:nf] ** 2)
         self.P[self.it0 :, K.VX] = V_top
         self.x0top = self.P[self.it0 :, K.X].copy()
         self.wall = np.zeros(K.NWALL)
@@ -137,24 +138,44 @@ class System:
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
-            nf, self.it0, self.P, self.F, self.mass, self.x0top, self.wall, self.par, self.W,
+            nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top, self.wall, self.par,
+            self.W,
             self.rstart, self.nbr, self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng,
             self.bnd, self.bstart, self.xref, self.yref,
         )  # fmt: skip
         self._check(status)
 
-    # ------------------------------------------------------------------ views (read, write)
-    x = property(lambda self: self.P[:, K.X], doc="x in [0, L_x) (view of P)")
-    y = property(lambda self: self.P[:, K.Y], doc="y (view of P)")
-    vx = property(lambda self: self.P[:, K.VX], doc="x velocity (view of P)")
-    vy = property(lambda self: self.P[:, K.VY], doc="y velocity (view of P)")
-    omega = property(lambda self: self.P[:, K.OM], doc="angular velocity (view of P)")
-    radius = property(lambda self: self.P[:, K.R], doc="radius (view of P)")
-    inv_m = property(lambda self: self.P[:, K.IM], doc="1/m, 0 for wall disks (view of P)")
-    inv_I = property(lambda self: self.P[:, K.II], doc="1/I, 0 for wall disks (view of P)")
-    fx = property(lambda self: self.F[:, K.FX], doc="x force (view of F)")
-    fy = property(lambda self: self.F[:, K.FY], doc="y force (view of F)")
-    torque = property(lambda self: self.F[:, K.TQ], doc="torque (view of F)")
+    # ------------------------------------------------------------------ disk data by id
+    # The kernels keep the flowing disks sorted by cell (slots, re-sorted at every list build);
+    # these accessors return copies in disk-id order. ``ids[slot]`` is the id in a slot.
+    def slots(self) -> np.ndarray:
+        """Slot of every disk id, shape (n,)."""
+        slot = np.empty(self.n, np.int64)
+        slot[self.ids] = np.arange(self.n)
+        return slot
+
+    def _by_id(self, a, col):
+        return a[self.slots(), col]
+
+    x = property(lambda self: self._by_id(self.P, K.X), doc="x in [0, L_x), by id (copy)")
+    y = property(lambda self: self._by_id(self.P, K.Y), doc="y, by id (copy)")
+    vx = property(lambda self: self._by_id(self.P, K.VX), doc="x velocity, by id (copy)")
+    vy = property(lambda self: self._by_id(self.P, K.VY), doc="y velocity, by id (copy)")
+    omega = property(lambda self: self._by_id(self.P, K.OM), doc="angular velocity, by id")
+    radius = property(lambda self: self._by_id(self.P, K.R), doc="radius, by id (copy)")
+    inv_m = property(lambda self: self._by_id(self.P, K.IM), doc="1/m, 0 for wall disks, by id")
+    inv_I = property(lambda self: self._by_id(self.P, K.II), doc="1/I, 0 for wall disks, by id")
+    fx = property(lambda self: self._by_id(self.F, K.FX), doc="x force, by id (copy)")
+    fy = property(lambda self: self._by_id(self.F, K.FY), doc="y force, by id (copy)")
+    torque = property(lambda self: self._by_id(self.F, K.TQ), doc="torque, by id (copy)")
+    mass = property(lambda self: self.smass[self.slots()], doc="mass, by id (copy)")
+
+    def build_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (x, y) by id at the last list build."""
+        slot = self.slots()
+        return self.xref[slot], self.yref[slot]
+
+    # ------------------------------------------------------------------ list entries (slots)
     hist = property(lambda self: self.EH[K.EHIST], doc="tangential springs of the list")
     gn = property(lambda self: self.EH[K.EGN], doc="gamma_n of the list entries")
     pfx = property(lambda self: self.PF[0], doc="x force of each list entry")
@@ -231,7 +252,8 @@ class System:
         ts = np.zeros((max(nts, 1), len(K.TS_COLUMNS)))
         status, _done, rows = K._advance(
             nsteps, int(mode), numba.get_num_threads(), self.nf, self.it0, self.P, self.F,
-            self.mass, self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr,
+            self.smass, self.ids, self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart,
+            self.nbr,
             self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng, self.bnd, self.bstart,
             self.xref, self.yref, int(ts_every), ts, nts,
         )  # fmt: skip
@@ -274,12 +296,18 @@ class System:
         out_i = np.empty((max(m, 1), 2), np.int32)
         out_f = np.empty((max(m, 1), 7))
         c = K._contacts(self.P, self.par, self.rstart, self.nbr, self.PF, out_i, out_f)
-        return out_i[:c], out_f[:c]
+        pq, f = self.ids[out_i[:c]].astype(np.int32), out_f[:c]
+        # slots to ids: p < q again, the force on (and branch from) the other disk
+        swap = pq[:, 0] > pq[:, 1]
+        pq[swap] = pq[swap][:, ::-1]
+        f[swap, 0:4] *= -1.0
+        return pq, f
 
     def neighbour_pairs(self) -> np.ndarray:
-        """All (i, j), i < j, in the Verlet list, shape (m, 2)."""
+        """All pairs of disk ids (p, q), p < q, in the Verlet list, shape (m, 2)."""
         rows = np.repeat(np.arange(self.n), np.diff(self.rstart))
-        return np.column_stack([rows, self.nbr[: self.rstart[-1]]]).astype(np.int64)
+        pairs = self.ids[np.column_stack([rows, self.nbr[: self.rstart[-1]]])]
+        return np.sort(pairs, axis=1).astype(np.int64)
 
     # ------------------------------------------------------------------ checkpoint state
     def state_dict(self) -> dict:
@@ -301,6 +329,6 @@ class System:
         for name in _ARRAYS:
             setattr(self, name, np.ascontiguousarray(d[name]).copy())
         nf, nb, W = (int(v) for v in d["meta"])
-        self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.x.shape[0], W
+        self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.P.shape[0], W
         self.L_x = float(self.par[K.P_LX])
         return self
