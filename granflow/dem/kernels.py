@@ -11,9 +11,10 @@ runs are bit-identical for any number of threads.
 Data layout
 -----------
 Disks: flowing first (``0 <= i < nf``), then the bottom wall (``nf <= i < it0``), then the top
-wall (``it0 <= i < n``); the index is the disk id. Per-disk data are rows (one cache line each,
-for the random accesses of the pair loop): ``P[i] = (x, y, vx, vy, omega, r, 1/m, 1/I)``
-(``1/m = 1/I = 0`` for wall disks), ``F[i] = (fx, fy, torque, 0)``; ``mass`` separately.
+wall (``it0 <= i < n``). The index is a slot: the flowing disks are re-sorted by cell at every
+list build (:func:`_rebuild`), ``ids[slot]`` is the disk id. Per-disk data are rows (one cache
+line each, for the random accesses of the pair loop): ``P[i] = (x, y, vx, vy, omega, r, 1/m,
+1/I)`` (``1/m = 1/I = 0`` for wall disks), ``F[i] = (fx, fy, torque, 0)``; ``mass`` separately.
 
 Neighbour list: a Verlet half list in CSR form: the entries ``k`` of row ``i`` are
 ``rstart[i] <= k < rstart[i+1]``, with ``nbi[k] = i`` and ``nbr[k] = j > i`` a disk whose centre

@@ -5,6 +5,10 @@ validates and allocates, and calls them; :class:`granflow.dem.simulation.Simulat
 from a config. A :class:`System` can also be built directly from arrays (tests do this, e.g.
 a periodic box without walls, a binary collision).
 
+The kernels keep disks in *slots* (flowing disks re-sorted by cell at every list build,
+``ids[slot]`` their ids); every public accessor (``x``, ``vx``, ``fx``, ``mass``, ...,
+:meth:`System.contacts`, :meth:`System.neighbour_pairs`) speaks disk ids and returns copies.
+
 The complete state is :meth:`System.state_dict` (plain NumPy arrays and scalars): restoring it
 with :meth:`System.from_state_dict` continues bit-identically.
 """
