@@ -423,7 +423,12 @@ def profile_granflow(spec: dict) -> dict:
         return 0
 
     pc = time.perf_counter
-    names = ("wall update", "kick+drift+gather", "neighbour build", "pair forces+history")
+    names = (
+        "wall update",
+        "force completion+kicks+drift",
+        "neighbour build",
+        "pair forces+history+sums",
+    )
     acc = dict.fromkeys(names, 0.0)
     nth = numba.get_num_threads()
     tf = bind_kernel(K._top_forces, s)
@@ -459,7 +464,7 @@ def profile_granflow(spec: dict) -> dict:
                 raise RuntimeError(f"rebuild failed with status {st}")
         t0 = pc()
         K._pair_forces(*pf)
-        acc["pair forces+history"] += pc() - t0 - ov["pf"]
+        acc["pair forces+history+sums"] += pc() - t0 - ov["pf"]
         s.ctr[K.C_STEP] += 1
         if i == steps - 1:  # leave x, v, F of a whole step, as _advance does
             K._step_disks(*gk)
@@ -472,7 +477,7 @@ def profile_granflow(spec: dict) -> dict:
         nmove, _nnan = K._step_disks(*gkd)
         t3 = pc()
         acc["wall update"] += (t1 - t0 - ov["tf"]) + (t2 - t1 - ov["wu"])
-        acc["kick+drift+gather"] += t3 - t2 - ov["gkd"]
+        acc["force completion+kicks+drift"] += t3 - t2 - ov["gkd"]
     t_replay = pc() - t_all
     # the same number of steps in one _advance call, for comparison
     t0 = pc()
