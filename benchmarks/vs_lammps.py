@@ -675,8 +675,8 @@ def print_profile(prof: dict) -> None:
         f"{prof['contacts_per_disk']:.2f}"
     )
     for name, t in sorted(per.items(), key=lambda kv: -kv[1]):
-        print(f"  {name:26s} {1e6 * t:8.1f} us/step  {100 * t / total:5.1f} %")
-    print(f"  {'sum':26s} {1e6 * total:8.1f} us/step")
+        print(f"  {name:30s} {1e6 * t:8.1f} us/step  {100 * t / total:5.1f} %")
+    print(f"  {'sum':30s} {1e6 * total:8.1f} us/step")
     print(
         f"  one _advance call: {1e6 * prof['advance_s_per_step']:.1f} us/step "
         f"({prof['particles'] / prof['advance_s_per_step'] / 1e6:.2f} M particle-steps/s); "
