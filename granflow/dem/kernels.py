@@ -579,6 +579,8 @@ def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng):
 def _top_forces(it0, n, rstart, tstart, tidx, PF):
     """Force by the grains ON the top wall: the sum over its disks of the forces gathered as in
     :func:`_step_range` (the same per-disk values, summed in disk order)."""
+    # the per-disk sum is written out here and in _step_range rather than shared through a
+    # helper: numba reference-counts the array arguments of every call made inside a loop
     sx = 0.0
     sy = 0.0
     for i in range(it0, n):
