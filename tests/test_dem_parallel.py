@@ -2,12 +2,18 @@
 
 The kernels split disks and list entries into ``threads`` ranges but do the same floating-point
 operations per element, and every disk's force is summed in the same fixed order, so the
-documented tolerance is zero: the arrays must be equal, not close.
+documented tolerance is zero: the arrays must be equal, not close. Both parallel drivers are
+checked: one region with spin barriers (``_advance_par``, the default) and one region per phase
+(``_advance``, the fallback), and the fallback's trigger: threads that cannot run at once.
 """
 
 import numba
 import numpy as np
 import pytest
+
+from granflow.dem import kernels as K
+from granflow.dem import system as system_module
+from granflow.dem._sync import SYNC_SIZE
 
 from granflow._numba import set_threads
 from granflow.config import make_config
@@ -43,19 +49,84 @@ def dense_state():
     return sheared.state_dict()
 
 
-def run(state, threads, steps):
+def run(state, threads, steps, ts_every=0):
     set_threads(threads)
     try:
         s = System.from_state_dict(state)
-        s.advance(steps)
-        return s
+        ts = s.advance(steps, ts_every=ts_every)
+        return s, ts
     finally:
         set_threads(numba.config.NUMBA_NUM_THREADS)
 
 
-def test_two_threads_follow_the_one_thread_trajectory(dense_state):
-    one = run(dense_state, 1, 2000)
-    two = run(dense_state, 2, 2000)
+FIELDS = ("P", "F", "wall", "EH", "PF", "rstart", "nbr", "ctr", "ids")
+
+
+@pytest.fixture(scope="module")
+def one_thread(dense_state):
+    return run(dense_state, 1, 2000, ts_every=150)
+
+
+def test_two_threads_follow_the_one_thread_trajectory(dense_state, one_thread):
+    one, ts1 = one_thread
+    two, ts2 = run(dense_state, 2, 2000, ts_every=150)
+    assert system_module._ONE_REGION[0], "the one-region driver did not run"
     assert one.n_builds >= System.from_state_dict(dense_state).n_builds + 5  # list rebuilt
-    for name in ("P", "F", "wall", "EH", "PF", "rstart", "nbr", "ctr"):
+    for name in FIELDS:
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
+    assert len(ts1) == 2000 // 150
+    np.testing.assert_array_equal(ts2, ts1)
+
+
+def test_one_region_per_phase_fallback_gives_the_same_trajectory(
+    dense_state, one_thread, monkeypatch
+):
+    monkeypatch.setattr(system_module, "_ONE_REGION", [False])
+    one, ts1 = one_thread
+    two, ts2 = run(dense_state, 2, 2000, ts_every=150)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
+    np.testing.assert_array_equal(ts2, ts1)
+
+
+def test_threads_that_cannot_meet_leave_the_state_untouched(dense_state):
+    """``_advance_par`` for 2 threads on a 1-thread pool runs its two iterations one after the
+    other: the check-in must time out and give up before touching anything."""
+    s = System.from_state_dict(dense_state)
+    s._set_force_ranges(2)
+    before = s.state_dict()
+    out = np.array([K.NOT_RUN, 0, 0], np.int64)
+    ts = np.zeros((1, len(K.TS_COLUMNS)))
+    set_threads(1)
+    try:
+        K._advance_par(
+            10, 0, 2, s.nf, s.it0, s.P, s.F, s.smass, s.ids, s.x0top, s.wall, s.par, s.ctr,
+            s.W, s.rstart, s.nbr, s.nbi, s.EH, s.PF, s.tstart, s.tidx, s.frng, s.bnd, s.bstart,
+            s.xref, s.yref, 0, ts, 0, np.zeros(SYNC_SIZE, np.int64),
+            np.zeros(2 * K.RED_STRIDE, np.int64), out,
+        )  # fmt: skip
+    finally:
+        set_threads(numba.config.NUMBA_NUM_THREADS)
+    assert out[0] == K.NOT_RUN
+    after = s.state_dict()
+    for name in before:
+        np.testing.assert_array_equal(after[name], before[name], err_msg=name)
+
+
+def test_blow_up_with_two_threads_names_the_step(dense_state):
+    """A disk thrown into its neighbour at 1000 d per time unit: both drivers stop at the
+    same step with the same error."""
+    steps = {}
+    for one_region in (True, False):
+        state = {k: v.copy() for k, v in dense_state.items()}
+        s = System.from_state_dict(state)
+        state["P"][0, K.VX] = 1000.0
+        system_module._ONE_REGION[0] = one_region
+        try:
+            with pytest.raises(system_module.BlowUpError, match=r"step \d+") as exc:
+                run(state, 2, 2000)
+        finally:
+            system_module._ONE_REGION[0] = True
+        steps[one_region] = exc.value.step
+        assert s.step < exc.value.step < s.step + 2000
+    assert steps[True] == steps[False]

@@ -54,6 +54,7 @@ import numpy as np
 from numba import prange
 
 from granflow._numba import jit, pjit
+from granflow.dem._sync import CHECKIN_SPINS, S_STATUS, _barrier, _check_in
 
 # status codes returned by _advance
 OK = 0
@@ -320,6 +321,32 @@ def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start,
 
 
 @jit
+def _set_ranges(rstart, nbi, tstart, tidx, frng, bnd, bstart):
+    """Split the rows into ``frng.shape[0] - 1`` force ranges of about equal entry counts
+    (``frng``) and list each range's boundary disks, those with an entry from a row of an
+    earlier range (``bnd[bstart[r]:bstart[r+1]]``). Depends on the list only, so the range
+    count can change between list builds (one range per thread)."""
+    n = rstart.shape[0] - 1
+    m = rstart[n]
+    nr = frng.shape[0] - 1
+    frng[0] = 0
+    i = 0
+    for r in range(1, nr):
+        while i < n and rstart[i] * nr < r * m:
+            i += 1
+        frng[r] = i
+    frng[nr] = n
+    nb = 0
+    for r in range(nr):
+        bstart[r] = nb
+        for j in range(frng[r], frng[r + 1]):
+            if tstart[j + 1] > tstart[j] and nbi[tidx[tstart[j]]] < frng[r]:
+                bnd[nb] = j
+                nb += 1
+    bstart[nr] = nb
+
+
+@jit
 def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd,
              bstart, xref, yref):  # fmt: skip
     """Re-sort the flowing disks by cell, rebuild the half list (history carried over), its
@@ -399,23 +426,7 @@ def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tid
         j = nbr[k]
         tidx[fill[j]] = k
         fill[j] += 1
-    nr = frng.shape[0] - 1
-    frng[0] = 0
-    i = 0
-    for r in range(1, nr):
-        while i < n and rstart[i] * nr < r * m:
-            i += 1
-        frng[r] = i
-    frng[nr] = n
-    # boundary disks of each range: those with an entry from a row of an earlier range
-    nb = 0
-    for r in range(nr):
-        bstart[r] = nb
-        for j in range(frng[r], frng[r + 1]):
-            if tstart[j + 1] > tstart[j] and nbi[tidx[tstart[j]]] < frng[r]:
-                bnd[nb] = j
-                nb += 1
-    bstart[nr] = nb
+    _set_ranges(rstart, nbi, tstart, tidx, frng, bnd, bstart)
     for i in range(n):
         xref[i] = P[i, X]
         yref[i] = P[i, Y]
@@ -890,6 +901,135 @@ def _advance(
                 _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
                 rows += 1
     return OK, done, rows
+
+
+#: int64 words per thread in the reduction buffer of :func:`_advance_par` (own cache line)
+RED_STRIDE = 8
+# status of _advance_par when its threads could not all run at once (nothing was changed)
+NOT_RUN = -1
+
+
+@jit
+def _advance_thread(
+    t, nth, nsteps, mode, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi,
+    EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, out,
+):  # fmt: skip
+    """Thread ``t`` of :func:`_advance_par`: the steps of :func:`_advance` on force range ``t``
+    (``frng`` holds ``nth`` ranges), the phases separated by spin barriers.
+
+    Per step: forces of the range's rows (barrier), force completion + kicks + drift of the
+    range's disks (barrier); the list build, when due, by thread 0 alone between two barriers;
+    the top wall moved by thread ``nth - 1``, whose range holds the wall disks. Every decision
+    (rebuild, blow-up, end) comes from sums over all threads read after a barrier, so all
+    threads take the same path. Thread 0 writes ``ctr``, the timeseries and ``out = (status,
+    steps done, rows)``.
+    """
+    if not _check_in(sync, nth, CHECKIN_SPINS):
+        return
+    n = P.shape[0]
+    mover = nth - 1
+    rb = t * RED_STRIDE
+    step0 = ctr[C_STEP]
+    step = step0
+    done = 0
+    rows = 0
+    need_kd = True
+    nmove = 0
+    nnan = 0
+    status = OK
+    while done < nsteps:
+        step = step0 + done + 1
+        if need_kd:
+            if t == mover:
+                sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
+                _wall_update(sx, sy, wall, par, mode)
+            a, b = _step_range(frng[t], frng[t + 1], False, True, nf, it0, P, F, x0top, wall, par,
+                               rstart, tstart, tidx, PF, bnd, bstart[t], bstart[t + 1], xref,
+                               yref)  # fmt: skip
+            red[rb] = a
+            red[rb + 1] = b
+            _barrier(sync, nth)
+            nmove = 0
+            nnan = 0
+            for q in range(nth):
+                nmove += red[q * RED_STRIDE]
+                nnan += red[q * RED_STRIDE + 1]
+        if nnan > 0:
+            status = ERR_NAN
+            break
+        if nmove > 0:
+            if t == 0:
+                sync[S_STATUS] = _rebuild(1, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH,
+                                          tstart, tidx, frng, bnd, bstart, xref,
+                                          yref)  # fmt: skip
+                ctr[C_BUILDS] += 1
+            _barrier(sync, nth)
+            if sync[S_STATUS] != OK:
+                status = sync[S_STATUS]
+                break
+        red[rb + 2] = _force_range(t, P, F, par, rstart, nbi, nbr, EH, PF, frng)
+        _barrier(sync, nth)
+        nbad = 0
+        for q in range(nth):
+            nbad += red[q * RED_STRIDE + 2]
+        if nbad > 0:
+            status = ERR_OVERLAP
+            break
+        done += 1
+        if t == 0:
+            ctr[C_STEP] = step
+        sample = ts_every > 0 and step % ts_every == 0
+        if done < nsteps and not sample:
+            if t == mover:
+                sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
+                _wall_update(sx, sy, wall, par, mode)
+            a, b = _step_range(frng[t], frng[t + 1], True, True, nf, it0, P, F, x0top, wall, par,
+                               rstart, tstart, tidx, PF, bnd, bstart[t], bstart[t + 1], xref,
+                               yref)  # fmt: skip
+            red[rb] = a
+            red[rb + 1] = b
+            _barrier(sync, nth)
+            nmove = 0
+            nnan = 0
+            for q in range(nth):
+                nmove += red[q * RED_STRIDE]
+                nnan += red[q * RED_STRIDE + 1]
+            need_kd = False
+        else:
+            _step_range(frng[t], frng[t + 1], True, False, nf, it0, P, F, x0top, wall, par,
+                        rstart, tstart, tidx, PF, bnd, bstart[t], bstart[t + 1], xref,
+                        yref)  # fmt: skip
+            _barrier(sync, nth)
+            need_kd = True
+            if sample and rows < nts:
+                if t == 0:
+                    _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
+                rows += 1
+                _barrier(sync, nth)  # the row is read before the wall moves on
+    if t == 0:
+        if status != OK:
+            ctr[C_ERRSTEP] = step
+        out[0] = status
+        out[1] = done
+        out[2] = rows
+
+
+@pjit
+def _advance_par(
+    nsteps, mode, nth, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH,
+    PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, out,
+):  # fmt: skip
+    """:func:`_advance` with ``nth`` threads in one parallel region (:func:`_advance_thread`
+    each, one force range per thread, spin barriers between the phases) instead of two regions
+    per step. Same operations in the same order: the result is bit-identical to
+    :func:`_advance`. Needs ``numba.get_num_threads() == nth``, ``frng.shape[0] == nth + 1``,
+    ``sync`` zeros of :data:`granflow.dem._sync.SYNC_SIZE`, ``red`` of ``nth * RED_STRIDE`` and
+    ``out[0] = NOT_RUN``; ``out`` is left at ``NOT_RUN`` (and nothing changed) when the threads
+    could not all run at once."""
+    for t in prange(nth):
+        _advance_thread(t, nth, nsteps, mode, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W,
+                        rstart, nbr, nbi, EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref,
+                        ts_every, ts, nts, sync, red, out)  # fmt: skip
 
 
 @jit

@@ -21,11 +21,15 @@ import numba
 import numpy as np
 
 from granflow.dem import kernels as K
+from granflow.dem._sync import SYNC_SIZE
 
 #: most neighbours j > i of one disk within r_i + r_j + skin (more: list overflow error)
 ROW_WIDTH = 16
 #: capacity of the neighbour list, entries per disk (dense packings need about 3-4)
 LIST_CAPACITY = 8
+# False once the threading layer has failed to run the threads of _advance_par at once: then
+# every later call takes one region per phase (K._advance)
+_ONE_REGION = [True]
 
 
 class BlowUpError(RuntimeError):
@@ -136,9 +140,10 @@ class System:
         self.PF = np.zeros((3, cap))
         self.tstart = np.zeros(n + 1, np.int64)
         self.tidx = np.zeros(cap, np.int64)
-        self.frng = np.zeros(K.FORCE_RANGES + 1, np.int64)
+        # one force range per thread, resized by advance() to the thread count in use
+        self.frng = np.zeros(2, np.int64)
         self.bnd = np.zeros(n, np.int64)
-        self.bstart = np.zeros(K.FORCE_RANGES + 1, np.int64)
+        self.bstart = np.zeros(2, np.int64)
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
         status = K._init_forces(
@@ -254,15 +259,35 @@ class System:
         nsteps = int(nsteps)
         nts = nsteps // ts_every + 1 if ts_every > 0 else 0
         ts = np.zeros((max(nts, 1), len(K.TS_COLUMNS)))
-        status, _done, rows = K._advance(
-            nsteps, int(mode), numba.get_num_threads(), self.nf, self.it0, self.P, self.F,
-            self.smass, self.ids, self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart,
-            self.nbr,
-            self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng, self.bnd, self.bstart,
-            self.xref, self.yref, int(ts_every), ts, nts,
+        nth = numba.get_num_threads()
+        self._set_force_ranges(nth)
+        args = (
+            nsteps, int(mode), nth, self.nf, self.it0, self.P, self.F, self.smass, self.ids,
+            self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr, self.nbi,
+            self.EH, self.PF, self.tstart, self.tidx, self.frng, self.bnd, self.bstart, self.xref,
+            self.yref, int(ts_every), ts, nts,
         )  # fmt: skip
+        status = K.NOT_RUN
+        if nth > 1 and _ONE_REGION[0]:
+            out = np.array([K.NOT_RUN, 0, 0], np.int64)
+            K._advance_par(*args, np.zeros(SYNC_SIZE, np.int64),
+                           np.zeros(nth * K.RED_STRIDE, np.int64), out)  # fmt: skip
+            status, rows = int(out[0]), int(out[2])
+            if status == K.NOT_RUN:  # the threading layer ran the threads one after another
+                _ONE_REGION[0] = False
+        if status == K.NOT_RUN:
+            status, _done, rows = K._advance(*args)
         self._check(status)
         return ts[:rows]
+
+    def _set_force_ranges(self, nth: int) -> None:
+        """One force range per thread (:func:`granflow.dem.kernels._set_ranges`); the split
+        does not change the result, only which thread sums what."""
+        if self.frng.shape[0] != nth + 1:
+            self.frng = np.zeros(nth + 1, np.int64)
+            self.bstart = np.zeros(nth + 1, np.int64)
+            K._set_ranges(self.rstart, self.nbi, self.tstart, self.tidx, self.frng, self.bnd,
+                          self.bstart)  # fmt: skip
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic_energy(self) -> tuple[float, float]:
