@@ -11,12 +11,11 @@ import numba
 import numpy as np
 import pytest
 
+from granflow._numba import set_threads
+from granflow.config import make_config
 from granflow.dem import kernels as K
 from granflow.dem import system as system_module
 from granflow.dem._sync import SYNC_SIZE
-
-from granflow._numba import set_threads
-from granflow.config import make_config
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 

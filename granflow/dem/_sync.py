@@ -15,6 +15,9 @@ spinning threads (measured on the 2-core benchmark machine).
 on one thread (then a barrier would wait forever): it waits a bounded number of spins and all
 threads agree, through one compare-and-swap, on either "go" or "abort"; on abort no thread has
 touched the shared state and the caller falls back to one region per phase.
+
+:func:`_publish` / :func:`_wait_for` are a one-way signal (a thread waits for a step counter of
+another), for phases where only some threads depend on others.
 """
 
 import platform
@@ -135,3 +138,17 @@ def _check_in(sync, nth, spins):
             if waited > spins:
                 _compare_and_swap(sync, S_GO, 0, 2)
     return _atomic_load(sync, S_GO) == 1
+
+
+@jit
+def _publish(flags, idx, value):
+    """Make ``flags[idx] = value`` and everything this thread wrote before visible to threads
+    that :func:`_wait_for` it."""
+    _atomic_store(flags, idx, value)
+
+
+@jit
+def _wait_for(flags, idx, value):
+    """Spin until ``flags[idx] >= value`` (set by :func:`_publish` in another thread)."""
+    while _atomic_load(flags, idx) < value:
+        _cpu_relax()

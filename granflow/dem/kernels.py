@@ -54,7 +54,7 @@ import numpy as np
 from numba import prange
 
 from granflow._numba import jit, pjit
-from granflow.dem._sync import CHECKIN_SPINS, S_STATUS, _barrier, _check_in
+from granflow.dem._sync import CHECKIN_SPINS, S_STATUS, _barrier, _check_in, _publish, _wait_for
 
 # status codes returned by _advance
 OK = 0
@@ -108,9 +108,11 @@ PAIR_BLOCK = 256
 #: ranges per thread of the parallel list build (numba's scheduler balances 2 threads poorly
 #: with one range each: 111 -> 85 us for a pair pass, vs 61 us with 4 each)
 CHUNKS_PER_THREAD = 4
-#: force ranges of the parallel force pass: rows split into this many ranges of about equal
-#: entry counts (4 per thread for 2 threads; more than 8 threads do not help)
-FORCE_RANGES = 8
+#: relative cost of a list entry (force pass) and of a disk (force completion, kicks, drift)
+#: when the disks are split into force ranges, one per thread (measured on the benchmark cell:
+#: 12.6 ns per entry, 8.8 ns per disk)
+RANGE_ENTRY_COST = 4
+RANGE_DISK_COST = 3
 
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
@@ -321,18 +323,23 @@ def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start,
 
 
 @jit
-def _set_ranges(rstart, nbi, tstart, tidx, frng, bnd, bstart):
-    """Split the rows into ``frng.shape[0] - 1`` force ranges of about equal entry counts
-    (``frng``) and list each range's boundary disks, those with an entry from a row of an
-    earlier range (``bnd[bstart[r]:bstart[r+1]]``). Depends on the list only, so the range
-    count can change between list builds (one range per thread)."""
+def _set_ranges(nf, rstart, nbi, tstart, tidx, frng, bnd, bstart):
+    """Split the disks into ``frng.shape[0] - 1`` force ranges of about equal cost (``frng``;
+    cost ``RANGE_ENTRY_COST`` per list entry of the range's rows plus ``RANGE_DISK_COST`` per
+    disk; the wall disks, whose rows are empty, all in the last range) and list each range's
+    boundary disks, those with an entry from a row of an earlier range
+    (``bnd[bstart[r]:bstart[r+1]]``, increasing). Depends on the list only, so the range count
+    can change between list builds (one range per thread)."""
     n = rstart.shape[0] - 1
     m = rstart[n]
     nr = frng.shape[0] - 1
+    ce = RANGE_ENTRY_COST
+    cd = RANGE_DISK_COST
+    total = ce * m + cd * n
     frng[0] = 0
     i = 0
     for r in range(1, nr):
-        while i < n and rstart[i] * nr < r * m:
+        while i < nf and (ce * rstart[i] + cd * i) * nr < r * total:
             i += 1
         frng[r] = i
     frng[nr] = n
@@ -426,7 +433,7 @@ def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tid
         j = nbr[k]
         tidx[fill[j]] = k
         fill[j] += 1
-    _set_ranges(rstart, nbi, tstart, tidx, frng, bnd, bstart)
+    _set_ranges(nf, rstart, nbi, tstart, tidx, frng, bnd, bstart)
     for i in range(n):
         xref[i] = P[i, X]
         yref[i] = P[i, Y]
@@ -903,8 +910,10 @@ def _advance(
     return OK, done, rows
 
 
-#: int64 words per thread in the reduction buffer of :func:`_advance_par` (own cache line)
-RED_STRIDE = 8
+#: int64 words per thread in the reduction buffer of :func:`_advance_par` (own cache lines:
+#: two sets of reduction slots, used alternately, and the force-done signal)
+RED_STRIDE = 16
+R_FLAG = 8  # word of a thread's slots holding the last step whose forces it has finished
 # status of _advance_par when its threads could not all run at once (nothing was changed)
 NOT_RUN = -1
 
@@ -915,14 +924,20 @@ def _advance_thread(
     EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, out,
 ):  # fmt: skip
     """Thread ``t`` of :func:`_advance_par`: the steps of :func:`_advance` on force range ``t``
-    (``frng`` holds ``nth`` ranges), the phases separated by spin barriers.
+    (``frng`` holds ``nth`` ranges).
 
-    Per step: forces of the range's rows (barrier), force completion + kicks + drift of the
-    range's disks (barrier); the list build, when due, by thread 0 alone between two barriers;
-    the top wall moved by thread ``nth - 1``, whose range holds the wall disks. Every decision
-    (rebuild, blow-up, end) comes from sums over all threads read after a barrier, so all
-    threads take the same path. Thread 0 writes ``ctr``, the timeseries and ``out = (status,
-    steps done, rows)``.
+    Per step: forces of the range's rows; force completion, kicks and drift of the range's
+    flowing disks past its last boundary disk (their forces are complete); then, once every
+    earlier range has signalled its forces done (their rows hold the other entries on this
+    range's boundary disks), the same for the boundary disks and those before them, and the
+    wall disks; then one barrier, where the sums of the moved, non-finite and overlapping
+    counts are reduced. Waiting only for the boundary part absorbs most of the step-to-step
+    jitter of the two threads' force passes. The list build, when due, is done by
+    thread 0 alone between two barriers; the top wall is moved by thread ``nth - 1``, whose
+    range holds the wall disks. Every decision (rebuild, blow-up, end) comes from sums read
+    after a barrier, so all threads take the same path. The reduction slots alternate between
+    two sets, so a thread that runs ahead never overwrites sums another is still reading.
+    Thread 0 writes ``ctr``, the timeseries and ``out = (status, steps done, rows)``.
     """
     if not _check_in(sync, nth, CHECKIN_SPINS):
         return
@@ -933,6 +948,7 @@ def _advance_thread(
     step = step0
     done = 0
     rows = 0
+    phase = 0  # reductions so far: slot set phase & 1
     need_kd = True
     nmove = 0
     nnan = 0
@@ -946,14 +962,17 @@ def _advance_thread(
             a, b = _step_range(frng[t], frng[t + 1], False, True, nf, it0, P, F, x0top, wall, par,
                                rstart, tstart, tidx, PF, bnd, bstart[t], bstart[t + 1], xref,
                                yref)  # fmt: skip
-            red[rb] = a
-            red[rb + 1] = b
+            q0 = 4 * (phase & 1)
+            red[rb + q0] = a
+            red[rb + q0 + 1] = b
+            red[rb + q0 + 2] = 0
             _barrier(sync, nth)
             nmove = 0
             nnan = 0
             for q in range(nth):
-                nmove += red[q * RED_STRIDE]
-                nnan += red[q * RED_STRIDE + 1]
+                nmove += red[q * RED_STRIDE + q0]
+                nnan += red[q * RED_STRIDE + q0 + 1]
+            phase += 1
         if nnan > 0:
             status = ERR_NAN
             break
@@ -967,45 +986,61 @@ def _advance_thread(
             if sync[S_STATUS] != OK:
                 status = sync[S_STATUS]
                 break
-        red[rb + 2] = _force_range(t, P, F, par, rstart, nbi, nbr, EH, PF, frng)
+        nbad = _force_range(t, P, F, par, rstart, nbi, nbr, EH, PF, frng)
+        _publish(red, rb + R_FLAG, step)
+        sample = ts_every > 0 and step % ts_every == 0
+        drift = done + 1 < nsteps and not sample
+        # flowing disks past the last boundary disk first: their forces are complete
+        i0 = frng[t]
+        i1 = frng[t + 1]
+        b0 = bstart[t]
+        b1 = bstart[t + 1]
+        bf = b0
+        while bf < b1 and bnd[bf] < nf:
+            bf += 1
+        kb = bnd[bf - 1] + 1 if bf > b0 else i0
+        a, b = _step_range(kb, min(i1, nf), True, drift, nf, it0, P, F, x0top, wall, par,
+                           rstart, tstart, tidx, PF, bnd, bf, bf, xref, yref)  # fmt: skip
+        # then, once the earlier ranges' forces are done, the boundary disks before them
+        for q in range(t):
+            _wait_for(red, q * RED_STRIDE + R_FLAG, step)
+        a2, b2 = _step_range(i0, kb, True, drift, nf, it0, P, F, x0top, wall, par, rstart,
+                             tstart, tidx, PF, bnd, b0, bf, xref, yref)  # fmt: skip
+        a += a2
+        b += b2
+        if drift and t == mover:
+            sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
+            _wall_update(sx, sy, wall, par, mode)
+        if i1 > nf:  # the last range: the walls
+            a2, b2 = _step_range(nf, i1, True, drift, nf, it0, P, F, x0top, wall, par, rstart,
+                                 tstart, tidx, PF, bnd, bf, b1, xref, yref)  # fmt: skip
+            a += a2
+            b += b2
+        q0 = 4 * (phase & 1)
+        red[rb + q0] = a
+        red[rb + q0 + 1] = b
+        red[rb + q0 + 2] = nbad
         _barrier(sync, nth)
+        nmove = 0
+        nnan = 0
         nbad = 0
         for q in range(nth):
-            nbad += red[q * RED_STRIDE + 2]
+            nmove += red[q * RED_STRIDE + q0]
+            nnan += red[q * RED_STRIDE + q0 + 1]
+            nbad += red[q * RED_STRIDE + q0 + 2]
+        phase += 1
         if nbad > 0:
             status = ERR_OVERLAP
             break
         done += 1
         if t == 0:
             ctr[C_STEP] = step
-        sample = ts_every > 0 and step % ts_every == 0
-        if done < nsteps and not sample:
-            if t == mover:
-                sx, sy = _top_forces(it0, n, rstart, tstart, tidx, PF)
-                _wall_update(sx, sy, wall, par, mode)
-            a, b = _step_range(frng[t], frng[t + 1], True, True, nf, it0, P, F, x0top, wall, par,
-                               rstart, tstart, tidx, PF, bnd, bstart[t], bstart[t + 1], xref,
-                               yref)  # fmt: skip
-            red[rb] = a
-            red[rb + 1] = b
-            _barrier(sync, nth)
-            nmove = 0
-            nnan = 0
-            for q in range(nth):
-                nmove += red[q * RED_STRIDE]
-                nnan += red[q * RED_STRIDE + 1]
-            need_kd = False
-        else:
-            _step_range(frng[t], frng[t + 1], True, False, nf, it0, P, F, x0top, wall, par,
-                        rstart, tstart, tidx, PF, bnd, bstart[t], bstart[t + 1], xref,
-                        yref)  # fmt: skip
-            _barrier(sync, nth)
-            need_kd = True
-            if sample and rows < nts:
-                if t == 0:
-                    _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
-                rows += 1
-                _barrier(sync, nth)  # the row is read before the wall moves on
+        need_kd = not drift
+        if sample and rows < nts:
+            if t == 0:
+                _sample(ts[rows], nf, it0, P, F, mass, par, wall, rstart, nbr, ctr)
+            rows += 1
+            _barrier(sync, nth)  # the row is read before the wall moves on
     if t == 0:
         if status != OK:
             ctr[C_ERRSTEP] = step

@@ -286,8 +286,8 @@ class System:
         if self.frng.shape[0] != nth + 1:
             self.frng = np.zeros(nth + 1, np.int64)
             self.bstart = np.zeros(nth + 1, np.int64)
-            K._set_ranges(self.rstart, self.nbi, self.tstart, self.tidx, self.frng, self.bnd,
-                          self.bstart)  # fmt: skip
+            K._set_ranges(self.nf, self.rstart, self.nbi, self.tstart, self.tidx, self.frng,
+                          self.bnd, self.bstart)  # fmt: skip
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic_energy(self) -> tuple[float, float]:
