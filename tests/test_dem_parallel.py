@@ -102,7 +102,7 @@ def test_threads_that_cannot_meet_leave_the_state_untouched(dense_state):
             10, 0, 2, s.nf, s.it0, s.P, s.F, s.smass, s.ids, s.x0top, s.wall, s.par, s.ctr,
             s.W, s.rstart, s.nbr, s.nbi, s.EH, s.PF, s.tstart, s.tidx, s.frng, s.bnd, s.bstart,
             s.xref, s.yref, 0, ts, 0, np.zeros(SYNC_SIZE, np.int64),
-            np.zeros(2 * K.RED_STRIDE, np.int64), out,
+            np.zeros(2 * K.RED_STRIDE, np.int64), np.zeros(2 * 200, np.int64), out,
         )  # fmt: skip
     finally:
         set_threads(numba.config.NUMBA_NUM_THREADS)

@@ -54,7 +54,18 @@ import numpy as np
 from numba import prange
 
 from granflow._numba import jit, pjit
-from granflow.dem._sync import CHECKIN_SPINS, S_STATUS, _barrier, _check_in, _publish, _wait_for
+from granflow.dem._sync import (
+    CHECKIN_SPINS,
+    S_STATUS,
+    _atomic_load,
+    _atomic_store,
+    _barrier,
+    _check_in,
+    _compare_and_swap,
+    _cpu_relax,
+    _publish,
+    _wait_for,
+)
 
 # status codes returned by _advance
 OK = 0
@@ -564,6 +575,159 @@ def _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng):
     return _pair_block(rstart[i0], rstart[i1], i1, P, F, par, nbi, nbr, EH, PF)
 
 
+# claim word of a force range in the one-region driver: blocks [front, back) not yet taken,
+# tagged with the step (a thief never takes a block of another step's word)
+CLAIM_BITS = 20
+CLAIM_MASK = (1 << CLAIM_BITS) - 1
+TAG_SHIFT = 2 * CLAIM_BITS
+TAG_MASK = (1 << 23) - 1
+
+
+@jit(inline="always")
+def _claim_word(step, front, back):
+    return ((step & TAG_MASK) << TAG_SHIFT) | (back << CLAIM_BITS) | front
+
+
+@jit
+def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, bdone, boff):
+    """Forces of force range ``r`` by its owner thread, as :func:`_force_range`, but block by
+    block with claims: the owner takes blocks of ``PAIR_BLOCK`` entries from the front of the
+    claim word ``red[widx]``, other threads may take them from the back
+    (:func:`_force_steal`). The owner adds the stolen blocks' forces (once their flags
+    ``bdone[boff + b]`` show ``step``) after its own, so every disk still receives its entries
+    in increasing ``k``. Returns the number of overlaps above the limit in the owner's
+    blocks."""
+    L = par[P_LX]
+    half = 0.5 * L
+    i0 = frng[r]
+    i1 = frng[r + 1]
+    for i in range(i0, i1):
+        F[i, FX] = 0.0
+        F[i, FY] = 0.0
+        F[i, TQ] = 0.0
+    e0 = rstart[i0]
+    e1 = rstart[i1]
+    nb = PAIR_BLOCK
+    nblk = (e1 - e0 + nb - 1) // nb
+    _atomic_store(red, widx, _claim_word(step, 0, nblk))
+    bdx = np.empty(nb)
+    bdy = np.empty(nb)
+    brs = np.empty(nb)
+    brm = np.empty(nb)
+    bvx = np.empty(nb)
+    bvy = np.empty(nb)
+    bw = np.empty(nb)
+    nbad = 0
+    own = 0
+    while True:
+        v = _atomic_load(red, widx)
+        front = v & CLAIM_MASK
+        if front >= (v >> CLAIM_BITS) & CLAIM_MASK:
+            break
+        if not _compare_and_swap(red, widx, v, v + 1):
+            continue
+        own = front + 1
+        b0 = e0 + front * nb
+        b1 = min(b0 + nb, e1)
+        for k in range(b0, b1):
+            c = k - b0
+            i = nbi[k]
+            j = nbr[k]
+            bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
+            bdy[c] = P[j, Y] - P[i, Y]
+            ri = P[i, R]
+            rj = P[j, R]
+            brs[c] = ri + rj
+            brm[c] = min(ri, rj)
+            bvx[c] = P[i, VX] - P[j, VX]
+            bvy[c] = P[i, VY] - P[j, VY]
+            bw[c] = P[i, OM] * ri + P[j, OM] * rj
+        nk = b1 - b0
+        nbad += _contact_law(
+            bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
+            EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+        )  # fmt: skip
+        for k in range(b0, b1):
+            i = nbi[k]
+            j = nbr[k]
+            F[i, FX] += PF[0, k]
+            F[i, FY] += PF[1, k]
+            F[i, TQ] += PF[2, k]
+            if j < i1:
+                F[j, FX] -= PF[0, k]
+                F[j, FY] -= PF[1, k]
+                F[j, TQ] += PF[2, k]
+    for blk in range(own, nblk):  # stolen: computed elsewhere, added here in order
+        _wait_for(bdone, boff + blk, step)
+        b0 = e0 + blk * nb
+        for k in range(b0, min(b0 + nb, e1)):
+            i = nbi[k]
+            j = nbr[k]
+            F[i, FX] += PF[0, k]
+            F[i, FY] += PF[1, k]
+            F[i, TQ] += PF[2, k]
+            if j < i1:
+                F[j, FX] -= PF[0, k]
+                F[j, FY] -= PF[1, k]
+                F[j, TQ] += PF[2, k]
+    return nbad
+
+
+@jit
+def _force_steal(r, step, P, par, rstart, nbi, nbr, EH, PF, frng, red, widx, bdone, boff):
+    """Take blocks of force range ``r`` from the back of its claim word while there are any
+    (see :func:`_force_owner`): contact law only (``PF``, ``EH``), then the block's flag
+    ``bdone[boff + b] = step``. Returns (blocks taken, overlaps above the limit)."""
+    v = _atomic_load(red, widx)
+    if (v >> TAG_SHIFT) != (step & TAG_MASK) or (v & CLAIM_MASK) >= (v >> CLAIM_BITS) & CLAIM_MASK:
+        return 0, 0
+    L = par[P_LX]
+    half = 0.5 * L
+    e0 = rstart[frng[r]]
+    e1 = rstart[frng[r + 1]]
+    nb = PAIR_BLOCK
+    bdx = np.empty(nb)
+    bdy = np.empty(nb)
+    brs = np.empty(nb)
+    brm = np.empty(nb)
+    bvx = np.empty(nb)
+    bvy = np.empty(nb)
+    bw = np.empty(nb)
+    taken = 0
+    nbad = 0
+    while True:
+        v = _atomic_load(red, widx)
+        back = (v >> CLAIM_BITS) & CLAIM_MASK
+        if (v >> TAG_SHIFT) != (step & TAG_MASK) or (v & CLAIM_MASK) >= back:
+            break
+        if not _compare_and_swap(red, widx, v, v - (1 << CLAIM_BITS)):
+            continue
+        blk = back - 1
+        b0 = e0 + blk * nb
+        b1 = min(b0 + nb, e1)
+        for k in range(b0, b1):
+            c = k - b0
+            i = nbi[k]
+            j = nbr[k]
+            bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
+            bdy[c] = P[j, Y] - P[i, Y]
+            ri = P[i, R]
+            rj = P[j, R]
+            brs[c] = ri + rj
+            brm[c] = min(ri, rj)
+            bvx[c] = P[i, VX] - P[j, VX]
+            bvy[c] = P[i, VY] - P[j, VY]
+            bw[c] = P[i, OM] * ri + P[j, OM] * rj
+        nk = b1 - b0
+        nbad += _contact_law(
+            bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
+            EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+        )  # fmt: skip
+        _publish(bdone, boff + blk, step)
+        taken += 1
+    return taken, nbad
+
+
 @pjit
 def _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng):
     """:func:`_force_range` for every force range, in parallel."""
@@ -914,6 +1078,7 @@ def _advance(
 #: two sets of reduction slots, used alternately, and the force-done signal)
 RED_STRIDE = 16
 R_FLAG = 8  # word of a thread's slots holding the last step whose forces it has finished
+R_CLAIM = 9  # the claim word of the thread's force range (_force_owner)
 # status of _advance_par when its threads could not all run at once (nothing was changed)
 NOT_RUN = -1
 
@@ -921,7 +1086,8 @@ NOT_RUN = -1
 @jit
 def _advance_thread(
     t, nth, nsteps, mode, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi,
-    EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, out,
+    EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, bdone,
+    out,
 ):  # fmt: skip
     """Thread ``t`` of :func:`_advance_par`: the steps of :func:`_advance` on force range ``t``
     (``frng`` holds ``nth`` ranges).
@@ -944,6 +1110,7 @@ def _advance_thread(
     n = P.shape[0]
     mover = nth - 1
     rb = t * RED_STRIDE
+    maxb = bdone.shape[0] // nth
     step0 = ctr[C_STEP]
     step = step0
     done = 0
@@ -986,7 +1153,8 @@ def _advance_thread(
             if sync[S_STATUS] != OK:
                 status = sync[S_STATUS]
                 break
-        nbad = _force_range(t, P, F, par, rstart, nbi, nbr, EH, PF, frng)
+        nbad = _force_owner(t, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, rb + R_CLAIM,
+                            bdone, t * maxb)  # fmt: skip
         _publish(red, rb + R_FLAG, step)
         sample = ts_every > 0 and step % ts_every == 0
         drift = done + 1 < nsteps and not sample
@@ -1002,8 +1170,13 @@ def _advance_thread(
         a, b = _step_range(kb, min(i1, nf), True, drift, nf, it0, P, F, x0top, wall, par,
                            rstart, tstart, tidx, PF, bnd, bf, bf, xref, yref)  # fmt: skip
         # then, once the earlier ranges' forces are done, the boundary disks before them
-        for q in range(t):
-            _wait_for(red, q * RED_STRIDE + R_FLAG, step)
+        for q in range(t):  # while waiting, take blocks of that range
+            while _atomic_load(red, q * RED_STRIDE + R_FLAG) < step:
+                taken, nb2 = _force_steal(q, step, P, par, rstart, nbi, nbr, EH, PF, frng, red,
+                                          q * RED_STRIDE + R_CLAIM, bdone, q * maxb)  # fmt: skip
+                nbad += nb2
+                if taken == 0:
+                    _cpu_relax()
         a2, b2 = _step_range(i0, kb, True, drift, nf, it0, P, F, x0top, wall, par, rstart,
                              tstart, tidx, PF, bnd, b0, bf, xref, yref)  # fmt: skip
         a += a2
@@ -1016,6 +1189,10 @@ def _advance_thread(
                                  tstart, tidx, PF, bnd, bf, b1, xref, yref)  # fmt: skip
             a += a2
             b += b2
+        for q in range(t + 1, nth):  # help the later ranges still in their force pass
+            taken, nb2 = _force_steal(q, step, P, par, rstart, nbi, nbr, EH, PF, frng, red,
+                                      q * RED_STRIDE + R_CLAIM, bdone, q * maxb)  # fmt: skip
+            nbad += nb2
         q0 = 4 * (phase & 1)
         red[rb + q0] = a
         red[rb + q0 + 1] = b
@@ -1052,7 +1229,7 @@ def _advance_thread(
 @pjit
 def _advance_par(
     nsteps, mode, nth, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH,
-    PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, out,
+    PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, bdone, out,
 ):  # fmt: skip
     """:func:`_advance` with ``nth`` threads in one parallel region (:func:`_advance_thread`
     each, one force range per thread, spin barriers between the phases) instead of two regions
@@ -1064,7 +1241,7 @@ def _advance_par(
     for t in prange(nth):
         _advance_thread(t, nth, nsteps, mode, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W,
                         rstart, nbr, nbi, EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref,
-                        ts_every, ts, nts, sync, red, out)  # fmt: skip
+                        ts_every, ts, nts, sync, red, bdone, out)  # fmt: skip
 
 
 @jit

@@ -270,8 +270,10 @@ class System:
         status = K.NOT_RUN
         if nth > 1 and _ONE_REGION[0]:
             out = np.array([K.NOT_RUN, 0, 0], np.int64)
+            blocks = self.nbr.shape[0] // K.PAIR_BLOCK + 2  # per force range
             K._advance_par(*args, np.zeros(SYNC_SIZE, np.int64),
-                           np.zeros(nth * K.RED_STRIDE, np.int64), out)  # fmt: skip
+                           np.zeros(nth * K.RED_STRIDE, np.int64),
+                           np.zeros(nth * blocks, np.int64), out)  # fmt: skip
             status, rows = int(out[0]), int(out[2])
             if status == K.NOT_RUN:  # the threading layer ran the threads one after another
                 _ONE_REGION[0] = False
