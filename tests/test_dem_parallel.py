@@ -129,3 +129,32 @@ def test_blow_up_with_two_threads_names_the_step(dense_state):
         steps[one_region] = exc.value.step
         assert s.step < exc.value.step < s.step + 2000
     assert steps[True] == steps[False]
+
+
+def test_stolen_force_blocks_give_the_owner_the_same_sums(dense_state):
+    """Blocks taken by another thread (contact law only) and added by the owner afterwards
+    give bit for bit the forces, springs and sums of the owner doing every block itself."""
+    ref = System.from_state_dict(dense_state)
+    ref._set_force_ranges(1)
+    K._force_range(0, ref.P, ref.F, ref.par, ref.rstart, ref.nbi, ref.nbr, ref.EH, ref.PF, ref.frng)
+    s = System.from_state_dict(dense_state)
+    s._set_force_ranges(1)
+    nblk = -(-int(s.rstart[-1]) // K.PAIR_BLOCK)
+    assert nblk >= 4
+    step = 7
+    red = np.zeros(K.RED_STRIDE, np.int64)
+    red[K.R_CLAIM] = (step << K.TAG_SHIFT) | (nblk << K.CLAIM_BITS)
+    bdone = np.zeros(nblk + 2, np.int64)
+    # a thief of another step takes nothing
+    args = (s.P, s.par, s.rstart, s.nbi, s.nbr, s.EH, s.PF, s.frng, red, K.R_CLAIM, bdone, 0)
+    assert K._force_steal(0, step + 1, *args) == (0, 0)
+    # take all but the first two blocks, then let the owner do the rest and add them all
+    red[K.R_CLAIM] = (step << K.TAG_SHIFT) | (nblk << K.CLAIM_BITS) | 2
+    taken, nbad = K._force_steal(0, step, *args)
+    assert (taken, nbad) == (nblk - 2, 0)
+    assert (bdone[:nblk] == [0, 0] + [step] * (nblk - 2)).all()
+    red[K.R_CLAIM] = (step << K.TAG_SHIFT) | (2 << K.CLAIM_BITS)
+    K._force_owner(0, step, s.P, s.F, s.par, s.rstart, s.nbi, s.nbr, s.EH, s.PF, s.frng, red,
+                   K.R_CLAIM, bdone, 0, False)  # fmt: skip
+    for name in ("F", "EH", "PF"):
+        np.testing.assert_array_equal(getattr(s, name), getattr(ref, name), err_msg=name)

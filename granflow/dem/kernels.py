@@ -589,14 +589,16 @@ def _claim_word(step, front, back):
 
 
 @jit
-def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, bdone, boff):
+def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, bdone, boff,
+                 init):  # fmt: skip
     """Forces of force range ``r`` by its owner thread, as :func:`_force_range`, but block by
     block with claims: the owner takes blocks of ``PAIR_BLOCK`` entries from the front of the
     claim word ``red[widx]``, other threads may take them from the back
     (:func:`_force_steal`). The owner adds the stolen blocks' forces (once their flags
     ``bdone[boff + b]`` show ``step``) after its own, so every disk still receives its entries
-    in increasing ``k``. Returns the number of overlaps above the limit in the owner's
-    blocks."""
+    in increasing ``k``. ``init``: open the claim word for ``step`` with every block (False
+    only in tests that take blocks before the owner starts). Returns the number of overlaps
+    above the limit in the owner's blocks."""
     L = par[P_LX]
     half = 0.5 * L
     i0 = frng[r]
@@ -609,7 +611,8 @@ def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, 
     e1 = rstart[i1]
     nb = PAIR_BLOCK
     nblk = (e1 - e0 + nb - 1) // nb
-    _atomic_store(red, widx, _claim_word(step, 0, nblk))
+    if init:
+        _atomic_store(red, widx, _claim_word(step, 0, nblk))
     bdx = np.empty(nb)
     bdy = np.empty(nb)
     brs = np.empty(nb)
@@ -1154,7 +1157,7 @@ def _advance_thread(
                 status = sync[S_STATUS]
                 break
         nbad = _force_owner(t, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, rb + R_CLAIM,
-                            bdone, t * maxb)  # fmt: skip
+                            bdone, t * maxb, True)  # fmt: skip
         _publish(red, rb + R_FLAG, step)
         sample = ts_every > 0 and step % ts_every == 0
         drift = done + 1 < nsteps and not sample
