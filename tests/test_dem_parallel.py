@@ -15,7 +15,6 @@ from granflow._numba import set_threads
 from granflow.config import make_config
 from granflow.dem import kernels as K
 from granflow.dem import system as system_module
-from granflow.dem._sync import SYNC_SIZE
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 
@@ -77,6 +76,24 @@ def test_two_threads_follow_the_one_thread_trajectory(dense_state, one_thread):
     np.testing.assert_array_equal(ts2, ts1)
 
 
+def test_list_build_by_one_thread_in_the_region_gives_the_same_trajectory(
+    dense_state, one_thread, monkeypatch
+):
+    """More cells than the shared cell buffer holds: thread 0 builds the list alone."""
+    original = System._one_region_buffers
+
+    def small_cell_buffer(self, nth):
+        bufs = original(self, nth)
+        return bufs[:4] + (np.empty(8, np.int64),) + bufs[5:]
+
+    monkeypatch.setattr(System, "_one_region_buffers", small_cell_buffer)
+    one, ts1 = one_thread
+    two, ts2 = run(dense_state, 2, 2000, ts_every=150)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
+    np.testing.assert_array_equal(ts2, ts1)
+
+
 def test_one_region_per_phase_fallback_gives_the_same_trajectory(
     dense_state, one_thread, monkeypatch
 ):
@@ -94,15 +111,15 @@ def test_threads_that_cannot_meet_leave_the_state_untouched(dense_state):
     s = System.from_state_dict(dense_state)
     s._set_force_ranges(2)
     before = s.state_dict()
-    out = np.array([K.NOT_RUN, 0, 0], np.int64)
+    bufs = s._one_region_buffers(2)
+    out = bufs[3]
     ts = np.zeros((1, len(K.TS_COLUMNS)))
     set_threads(1)
     try:
         K._advance_par(
             10, 0, 2, s.nf, s.it0, s.P, s.F, s.smass, s.ids, s.x0top, s.wall, s.par, s.ctr,
             s.W, s.rstart, s.nbr, s.nbi, s.EH, s.PF, s.tstart, s.tidx, s.frng, s.bnd, s.bstart,
-            s.xref, s.yref, 0, ts, 0, np.zeros(SYNC_SIZE, np.int64),
-            np.zeros(2 * K.RED_STRIDE, np.int64), np.zeros(2 * 200, np.int64), out,
+            s.xref, s.yref, 0, ts, 0, *bufs,
         )  # fmt: skip
     finally:
         set_threads(numba.config.NUMBA_NUM_THREADS)

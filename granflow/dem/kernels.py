@@ -365,26 +365,20 @@ def _set_ranges(nf, rstart, nbi, tstart, tidx, frng, bnd, bstart):
 
 
 @jit
-def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd,
-             bstart, xref, yref):  # fmt: skip
-    """Re-sort the flowing disks by cell, rebuild the half list (history carried over), its
-    transpose, the force ranges (rows split into ``FORCE_RANGES`` spans of about equal entry
-    counts) and their boundary disks; return a status code.
-
-    The sort keeps the slots of neighbours close (cells in rows of constant y), whatever the
-    mixing of the flow: locality for the pair loop and few boundary disks between force ranges.
-    ``ids[slot]`` follows the disks; wall disks keep their slots.
-    """
+def _rebuild_begin(P, F, mass, ids, nf, par, rstart, nbr, EH, citems, perm, old_start, old_nbr,
+                   old_hist):  # fmt: skip
+    """First phase of a list build (serial): cell list, re-sort of the flowing disks by cell
+    (``perm[new slot] = old slot``; ``citems`` the cells' disks in new slots) and a copy of the
+    old list (``old_start``, ``old_nbr``, ``old_hist``: the rows, partners and springs).
+    Returns (status, cstart, ncx, ncy)."""
     n = P.shape[0]
-    cap = nbr.shape[0]
-    cstart, citems, cell, ncx, ncy, ok = _cell_list(P, par, n)
+    cstart, cit, cell, ncx, ncy, ok = _cell_list(P, par, n)
     if not ok:
-        return ERR_EXTENT
-    perm = np.empty(n, np.int64)  # new slot -> old slot
+        return ERR_EXTENT, cstart, ncx, ncy
     c = 0
     for a in range(n):
-        if citems[a] < nf:
-            perm[c] = citems[a]
+        if cit[a] < nf:
+            perm[c] = cit[a]
             c += 1
     for i in range(nf, n):
         perm[i] = i
@@ -404,34 +398,36 @@ def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tid
         mass[i] = m_old[o]
         ids[i] = id_old[o]
     for a in range(n):
-        citems[a] = inv[citems[a]]
-    tmp = np.empty(n * W, np.int32)
-    tc = np.empty(n, np.int64)
-    if nth > 1:
-        nover = _rows_par(CHUNKS_PER_THREAD * nth, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
-    else:
-        ncell = cstart.shape[0] - 1
-        nover = _rows_range(0, ncell, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
-    if nover > 0:
-        return ERR_ROW_OVERFLOW
+        citems[a] = inv[cit[a]]
+    for i in range(n + 1):
+        old_start[i] = rstart[i]
+    for k in range(rstart[n]):
+        old_nbr[k] = nbr[k]
+        old_hist[k] = EH[EHIST, k]
+    return OK, cstart, ncx, ncy
+
+
+@jit
+def _rebuild_starts(tc, rstart, cap):
+    """Row starts from the row lengths ``tc``; ERR_ROW_OVERFLOW if the list exceeds ``cap``."""
+    n = tc.shape[0]
     m = 0
     for i in range(n):
         m += tc[i]
     if m > cap:
         return ERR_ROW_OVERFLOW
-    old_start = rstart.copy()
-    old_m = old_start[n]
-    old_nbr = nbr[:old_m].copy()
-    old_hist = EH[EHIST, :old_m].copy()
     rstart[0] = 0
     for i in range(n):
         rstart[i + 1] = rstart[i] + tc[i]
-    if nth > 1:
-        _fill_par(CHUNKS_PER_THREAD * nth, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm,
-                  old_start, old_nbr, old_hist)  # fmt: skip
-    else:
-        _fill_range(0, n, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start, old_nbr,
-                    old_hist)  # fmt: skip
+    return OK
+
+
+@jit
+def _rebuild_end(nf, P, rstart, nbr, nbi, tstart, tidx, frng, bnd, bstart, xref, yref):
+    """Last phase of a list build (serial): the transpose, the force ranges and the reference
+    positions of the skin test."""
+    n = P.shape[0]
+    m = rstart[n]
     # transpose: counting sort of the entries by their second disk, in increasing k
     for i in range(n + 1):
         tstart[i] = 0
@@ -448,6 +444,49 @@ def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tid
     for i in range(n):
         xref[i] = P[i, X]
         yref[i] = P[i, Y]
+
+
+@jit
+def _rebuild(nth, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH, tstart, tidx, frng, bnd,
+             bstart, xref, yref):  # fmt: skip
+    """Re-sort the flowing disks by cell, rebuild the half list (history carried over), its
+    transpose, the force ranges and their boundary disks (:func:`_rebuild_begin`, rows,
+    :func:`_rebuild_starts`, :func:`_fill_range`, :func:`_rebuild_end`); return a status code.
+
+    The sort keeps the slots of neighbours close (cells in rows of constant y), whatever the
+    mixing of the flow: locality for the pair loop and few boundary disks between force ranges.
+    ``ids[slot]`` follows the disks; wall disks keep their slots.
+    """
+    n = P.shape[0]
+    cap = nbr.shape[0]
+    citems = np.empty(n, np.int64)
+    perm = np.empty(n, np.int64)
+    old_start = np.empty(n + 1, np.int64)
+    old_nbr = np.empty(rstart[n], np.int32)
+    old_hist = np.empty(rstart[n])
+    st, cstart, ncx, ncy = _rebuild_begin(P, F, mass, ids, nf, par, rstart, nbr, EH, citems, perm,
+                                          old_start, old_nbr, old_hist)  # fmt: skip
+    if st != OK:
+        return st
+    tmp = np.empty(n * W, np.int32)
+    tc = np.empty(n, np.int64)
+    if nth > 1:
+        nover = _rows_par(CHUNKS_PER_THREAD * nth, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
+    else:
+        ncell = cstart.shape[0] - 1
+        nover = _rows_range(0, ncell, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc)
+    if nover > 0:
+        return ERR_ROW_OVERFLOW
+    st = _rebuild_starts(tc, rstart, cap)
+    if st != OK:
+        return st
+    if nth > 1:
+        _fill_par(CHUNKS_PER_THREAD * nth, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm,
+                  old_start, old_nbr, old_hist)  # fmt: skip
+    else:
+        _fill_range(0, n, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start, old_nbr,
+                    old_hist)  # fmt: skip
+    _rebuild_end(nf, P, rstart, nbr, nbi, tstart, tidx, frng, bnd, bstart, xref, yref)
     return OK
 
 
@@ -1090,7 +1129,7 @@ NOT_RUN = -1
 def _advance_thread(
     t, nth, nsteps, mode, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi,
     EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, bdone,
-    out,
+    out, wcs, wci, wperm, wtc, wtmp, wos, won, woh, winfo,
 ):  # fmt: skip
     """Thread ``t`` of :func:`_advance_par`: the steps of :func:`_advance` on force range ``t``
     (``frng`` holds ``nth`` ranges).
@@ -1111,6 +1150,7 @@ def _advance_thread(
     if not _check_in(sync, nth, CHECKIN_SPINS):
         return
     n = P.shape[0]
+    cap = nbr.shape[0]
     mover = nth - 1
     rb = t * RED_STRIDE
     maxb = bdone.shape[0] // nth
@@ -1147,15 +1187,58 @@ def _advance_thread(
             status = ERR_NAN
             break
         if nmove > 0:
+            # the list build: sort and old-list copy by thread 0, rows and entries by all
+            # threads (cells and disks split in nth chunks), transpose and ranges by thread 0
             if t == 0:
-                sync[S_STATUS] = _rebuild(1, P, F, mass, ids, nf, par, W, rstart, nbr, nbi, EH,
-                                          tstart, tidx, frng, bnd, bstart, xref,
-                                          yref)  # fmt: skip
+                st, cst, ncx, ncy = _rebuild_begin(P, F, mass, ids, nf, par, rstart, nbr, EH,
+                                                   wci, wperm, wos, won, woh)  # fmt: skip
+                ncell = cst.shape[0] - 1
+                winfo[0] = ncx
+                winfo[1] = ncy
+                winfo[2] = ncell
+                winfo[3] = 1 if ncell < wcs.shape[0] else 0
+                if st == OK and winfo[3] == 1:
+                    for c in range(ncell + 1):
+                        wcs[c] = cst[c]
+                elif st == OK:  # more cells than the shared buffer holds: finish alone
+                    nover = _rows_range(0, ncell, nf, P, par, cst, wci, ncx, ncy, W, wtmp, wtc)
+                    st = ERR_ROW_OVERFLOW if nover > 0 else _rebuild_starts(wtc, rstart, cap)
+                    if st == OK:
+                        _fill_range(0, n, nf, mass, par, W, wtmp, rstart, nbr, nbi, EH, wperm,
+                                    wos, won, woh)  # fmt: skip
+                        _rebuild_end(nf, P, rstart, nbr, nbi, tstart, tidx, frng, bnd, bstart,
+                                     xref, yref)  # fmt: skip
+                sync[S_STATUS] = st
                 ctr[C_BUILDS] += 1
             _barrier(sync, nth)
             if sync[S_STATUS] != OK:
                 status = sync[S_STATUS]
                 break
+            if winfo[3] == 1:
+                c0, c1 = _chunk(t, nth, winfo[2])
+                q0 = 4 * (phase & 1)
+                red[rb + q0 + 3] = _rows_range(c0, c1, nf, P, par, wcs, wci, winfo[0], winfo[1],
+                                               W, wtmp, wtc)  # fmt: skip
+                _barrier(sync, nth)
+                nover = 0
+                for q in range(nth):
+                    nover += red[q * RED_STRIDE + q0 + 3]
+                phase += 1
+                if t == 0:
+                    sync[S_STATUS] = (ERR_ROW_OVERFLOW if nover > 0
+                                      else _rebuild_starts(wtc, rstart, cap))  # fmt: skip
+                _barrier(sync, nth)
+                if sync[S_STATUS] != OK:
+                    status = sync[S_STATUS]
+                    break
+                d0, d1 = _chunk(t, nth, n)
+                _fill_range(d0, d1, nf, mass, par, W, wtmp, rstart, nbr, nbi, EH, wperm, wos, won,
+                            woh)  # fmt: skip
+                _barrier(sync, nth)
+                if t == 0:
+                    _rebuild_end(nf, P, rstart, nbr, nbi, tstart, tidx, frng, bnd, bstart, xref,
+                                 yref)  # fmt: skip
+                _barrier(sync, nth)
         nbad = _force_owner(t, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, rb + R_CLAIM,
                             bdone, t * maxb, True)  # fmt: skip
         _publish(red, rb + R_FLAG, step)
@@ -1233,6 +1316,7 @@ def _advance_thread(
 def _advance_par(
     nsteps, mode, nth, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W, rstart, nbr, nbi, EH,
     PF, tstart, tidx, frng, bnd, bstart, xref, yref, ts_every, ts, nts, sync, red, bdone, out,
+    wcs, wci, wperm, wtc, wtmp, wos, won, woh, winfo,
 ):  # fmt: skip
     """:func:`_advance` with ``nth`` threads in one parallel region (:func:`_advance_thread`
     each, one force range per thread, spin barriers between the phases) instead of two regions
@@ -1244,7 +1328,8 @@ def _advance_par(
     for t in prange(nth):
         _advance_thread(t, nth, nsteps, mode, nf, it0, P, F, mass, ids, x0top, wall, par, ctr, W,
                         rstart, nbr, nbi, EH, PF, tstart, tidx, frng, bnd, bstart, xref, yref,
-                        ts_every, ts, nts, sync, red, bdone, out)  # fmt: skip
+                        ts_every, ts, nts, sync, red, bdone, out, wcs, wci, wperm, wtc, wtmp,
+                        wos, won, woh, winfo)  # fmt: skip
 
 
 @jit

@@ -269,11 +269,9 @@ class System:
         )  # fmt: skip
         status = K.NOT_RUN
         if nth > 1 and _ONE_REGION[0]:
-            out = np.array([K.NOT_RUN, 0, 0], np.int64)
-            blocks = self.nbr.shape[0] // K.PAIR_BLOCK + 2  # per force range
-            K._advance_par(*args, np.zeros(SYNC_SIZE, np.int64),
-                           np.zeros(nth * K.RED_STRIDE, np.int64),
-                           np.zeros(nth * blocks, np.int64), out)  # fmt: skip
+            bufs = self._one_region_buffers(nth)
+            out = bufs[3]
+            K._advance_par(*args, *bufs)
             status, rows = int(out[0]), int(out[2])
             if status == K.NOT_RUN:  # the threading layer ran the threads one after another
                 _ONE_REGION[0] = False
@@ -281,6 +279,34 @@ class System:
             status, _done, rows = K._advance(*args)
         self._check(status)
         return ts[:rows]
+
+    def _one_region_buffers(self, nth: int) -> tuple:
+        """Fresh synchronisation arrays and the list-build workspace of
+        :func:`granflow.dem.kernels._advance_par` (its last arguments, in order)."""
+        n, cap = self.n, self.nbr.shape[0]
+        ws = getattr(self, "_workspace", None)
+        if ws is None or ws[1].shape[0] != n or ws[6].shape[0] != cap:
+            i64 = np.int64
+            ws = (
+                np.empty(max(1024, 4 * n), i64),  # cell starts (more cells: serial build)
+                np.empty(n, i64),  # cell items
+                np.empty(n, i64),  # permutation
+                np.empty(n, i64),  # row lengths
+                np.empty(n * self.W, np.int32),  # rows
+                np.empty(n + 1, i64),  # old row starts
+                np.empty(cap, np.int32),  # old partners
+                np.empty(cap),  # old springs
+                np.zeros(8, i64),  # cell-grid info
+            )
+            self._workspace = ws
+        blocks = cap // K.PAIR_BLOCK + 2  # per force range
+        return (
+            np.zeros(SYNC_SIZE, np.int64),
+            np.zeros(nth * K.RED_STRIDE, np.int64),
+            np.zeros(nth * blocks, np.int64),
+            np.array([K.NOT_RUN, 0, 0], np.int64),
+            *ws,
+        )
 
     def _set_force_ranges(self, nth: int) -> None:
         """One force range per thread (:func:`granflow.dem.kernels._set_ranges`); the split
