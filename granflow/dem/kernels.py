@@ -28,13 +28,13 @@ list is rebuilt from a cell list when any disk moved more than ``skin/2`` since 
 the tangential history is carried over by looking the pair up in the old row.
 
 Force sums: every disk's force is the sum of its entries in increasing ``k``. With one thread
-the pair kernel adds each entry to both disks as it goes. With more, the rows are split into
-``FORCE_RANGES`` ranges of disks ``frng[r] <= i < frng[r+1]`` (about equal entry counts, set at
-each build) that run in parallel, each adding only to its own disks; the disks that receive an
-entry from an earlier range (``bnd[bstart[r]:bstart[r+1]]``, a few per cent) get their sums
-redone from the list in the per-disk pass, in increasing ``k``. The same additions in the same
-order either way: runs are bit-identical for any number of threads, and ranges never write each
-other's data.
+the pair kernel adds each entry to both disks as it goes. With more, the disks are split into
+one force range per thread, ``frng[r] <= i < frng[r+1]`` (about equal cost of entries and disks,
+set at each build), each adding only to its own disks; the disks that receive an entry from an
+earlier range (``bnd[bstart[r]:bstart[r+1]]``, a few per cent) get their sums redone from the
+list in the per-disk pass, in increasing ``k``. The same additions in the same order either
+way: runs are bit-identical for any number of threads, and ranges never write each other's
+disks.
 
 Forces: the pair kernel works on blocks of ``PAIR_BLOCK`` entries: a gather pass copies the
 geometry and velocities of the two disks into block buffers, and the contact law runs on the
@@ -42,10 +42,15 @@ buffers (branch-free, so LLVM vectorises it); the block's forces are then added 
 
 One step (velocity Verlet, forces from positions and half-step velocities, as in LAMMPS):
 ``v += F dt/2m; x += v dt`` (walls moved), list rebuilt if needed, pair forces (within-range
-sums), cross-range buckets, ``v += F dt/2m``. Between kernel calls the state is ``x_n, v_n,
-F_n``. The final half kick of a step and the first half kick and drift of the next are fused into
+sums), boundary re-sums, ``v += F dt/2m``. Between kernel calls the state is ``x_n, v_n, F_n``.
+The final half kick of a step and the first half kick and drift of the next are fused into
 one pass over the disks when no diagnostics are due in between; the floating-point operations
 are the same either way, so the result does not depend on how the steps are split into calls.
+
+Drivers: :func:`_advance` (one thread, or one parallel region per phase) and, for several
+threads, :func:`_advance_par`: one parallel region for the whole call, its threads meeting at
+spin barriers (:mod:`granflow.dem._sync`) once per step; a thread that waits takes blocks of
+contact-law work from the back of a late range. Both give the 1-thread result bit for bit.
 """
 
 import math
