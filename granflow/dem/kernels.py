@@ -1145,9 +1145,12 @@ def _advance_thread(
     range's boundary disks), the same for the boundary disks and those before them, and the
     wall disks; then one barrier, where the sums of the moved, non-finite and overlapping
     counts are reduced. Waiting only for the boundary part absorbs most of the step-to-step
-    jitter of the two threads' force passes. The list build, when due, is done by
-    thread 0 alone between two barriers; the top wall is moved by thread ``nth - 1``, whose
-    range holds the wall disks. Every decision (rebuild, blow-up, end) comes from sums read
+    jitter of the two threads' force passes, and a thread that waits takes blocks of force
+    work from the back of the range it waits for (:func:`_force_steal`); before the barrier,
+    a thread that is done helps the later ranges the same way. The list build, when due, runs
+    in phases between barriers: sort and old-list copy by thread 0, rows and entries by all
+    threads, transpose and ranges by thread 0. The top wall is moved by thread ``nth - 1``,
+    whose range holds the wall disks. Every decision (rebuild, blow-up, end) comes from sums read
     after a barrier, so all threads take the same path. The reduction slots alternate between
     two sets, so a thread that runs ahead never overwrites sums another is still reading.
     Thread 0 writes ``ctr``, the timeseries and ``out = (status, steps done, rows)``.
