@@ -479,10 +479,23 @@ def profile_granflow(spec: dict) -> dict:
         acc["wall update"] += (t1 - t0 - ov["tf"]) + (t2 - t1 - ov["wu"])
         acc["force completion+kicks+drift"] += t3 - t2 - ov["gkd"]
     t_replay = pc() - t_all
-    # the same number of steps in one _advance call, for comparison
-    t0 = pc()
-    sim.advance(steps)
-    t_advance = pc() - t0
+    # the same number of steps in one call of each driver, for comparison: one parallel region
+    # per phase (_advance, the replayed path) and, with threads, one region per call
+    # (_advance_par, the default), alternated twice from the same state
+    from granflow.dem import system as system_module
+
+    state = s.state_dict()
+    drivers = {"advance": [], "advance_par": []}
+    for _ in range(2):
+        for name in drivers if nth > 1 else ("advance",):
+            sim.system = type(s).from_state_dict(state)
+            system_module._ONE_REGION[0] = name == "advance_par"
+            t0 = pc()
+            sim.advance(steps)
+            drivers[name].append(pc() - t0)
+    system_module._ONE_REGION[0] = True
+    t_advance = min(drivers["advance"])
+    t_advance_par = min(drivers["advance_par"]) if drivers["advance_par"] else None
     # output: a timeseries row (kernel _sample) and a snapshot (particles + contacts frames)
     cfg = sim.config
     ts_every = max(1, int(round(cfg["timeseries_interval"] / cfg["dt"])))
@@ -518,6 +531,7 @@ def profile_granflow(spec: dict) -> dict:
         "call_overhead_s": sum(ov.values()),
         "replay_s_per_step": t_replay / steps,
         "advance_s_per_step": t_advance / steps,
+        "advance_par_s_per_step": None if t_advance_par is None else t_advance_par / steps,
         "ts_every": ts_every,
         "snap_every": snap_every,
     }
@@ -684,6 +698,12 @@ def print_profile(prof: dict) -> None:
         f"{1e6 * prof['call_overhead_s']:.1f} us/step of Python->numba call overhead; "
         f"output every {prof['ts_every']} (timeseries) and {prof['snap_every']} (snapshot) steps"
     )
+    par = prof.get("advance_par_s_per_step")
+    if par:
+        print(
+            f"  one _advance_par call (one parallel region, the default with threads): "
+            f"{1e6 * par:.1f} us/step ({prof['particles'] / par / 1e6:.2f} M particle-steps/s)"
+        )
 
 
 def summarize(results: list[dict], workers: list[int]) -> int:
