@@ -11,7 +11,8 @@ steps) and then LAMMPS (serial, or ``mpirun -np 2``; the "Loop time" of its prod
 so the two codes alternate and see the same machine. Speeds are particle-steps per second
 (all particles, walls included, times steps, over the timed seconds). During every timed loop
 ``/proc/stat`` is read before and after, and the CPU time that other processes used is printed
-("others"), because the machines are shared.
+("others"; of it, "steal" is the time the hypervisor gave to other guests), because the
+machines are shared.
 
 LAMMPS comes from PyPI (``lammps[mpi]``) in a benchmark environment outside the repository
 (``--bench-dir``, default ``$GRANFLOW_BENCH_DIR`` or ``/tmp/granflow-bench``); it is created
@@ -60,6 +61,15 @@ def cpu_busy_seconds() -> float:
     except OSError:
         return float("nan")
     return cpu_busy_from_fields(fields)
+
+
+def cpu_steal_seconds() -> float:
+    """CPU seconds the hypervisor gave to other guests since boot (``steal``, /proc/stat)."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+    except OSError:
+        return float("nan")
+    return int(fields[8]) / CLK_TCK
 
 
 def cpu_busy_from_fields(fields) -> float:
@@ -176,8 +186,9 @@ def run_lammps(lmp: dict, workers: int, args, workdir: Path) -> dict:
     # share they actually got is what tells whether others took CPU)
     m = re.search(r"^([\d.]+)% CPU use with", text[text.rfind("PRODUCTION START") :], re.M)
     own = procs * loop * (float(m.group(1)) / 100 if m else 1.0)
-    busy = [cpu_busy_from_fields((workdir / f).read_text().split()) for f in ("stat.start",
-            "stat.end")]  # fmt: skip
+    stat = [(workdir / f).read_text().split() for f in ("stat.start", "stat.end")]
+    busy = [cpu_busy_from_fields(fields) for fields in stat]
+    steal = (int(stat[1][8]) - int(stat[0][8])) / CLK_TCK
     return {
         "code": "lammps",
         "workers": procs,
@@ -186,6 +197,7 @@ def run_lammps(lmp: dict, workers: int, args, workdir: Path) -> dict:
         "seconds": loop,
         "rate": atoms * steps / loop,
         "others": others_fraction(busy[1] - busy[0], own, loop),
+        "steal": others_fraction(steal, 0.0, loop),
         "wall_total": wall,
     }
 
@@ -317,10 +329,12 @@ def time_granflow(spec: dict) -> dict:
     sim.advance(spec["settle"])
     steps = spec["steps"]
     builds0 = sim.system.n_builds
+    steal0 = cpu_steal_seconds()
     busy0, cpu0, t0 = cpu_busy_seconds(), _now_cpu(), time.perf_counter()
     sim.advance(steps)
     wall = time.perf_counter() - t0
     busy, cpu = cpu_busy_seconds() - busy0, _now_cpu() - cpu0
+    steal = cpu_steal_seconds() - steal0
 
     return {
         "code": "granflow",
@@ -330,6 +344,7 @@ def time_granflow(spec: dict) -> dict:
         "seconds": wall,
         "rate": sim.n_particles * steps / wall,
         "others": others_fraction(busy, cpu, wall),
+        "steal": others_fraction(steal, 0.0, wall),
         "builds": sim.system.n_builds - builds0,
         "threading_layer": numba.threading_layer(),
         "H": sim.H,
@@ -590,7 +605,7 @@ def describe(res: dict) -> str:
     return (
         f"{label:18s} {fmt_rate(res['rate'])} particle-steps/s  ({res['particles']} particles x "
         f"{res['steps']} steps in {res['seconds']:.2f} s, others {100 * res['others']:.0f} %"
-        f"{extra})"
+        f" (steal {100 * res.get('steal', float('nan')):.0f} %){extra})"
     )
 
 
