@@ -68,7 +68,7 @@ def one_thread(dense_state):
 def test_two_threads_follow_the_one_thread_trajectory(dense_state, one_thread):
     one, ts1 = one_thread
     two, ts2 = run(dense_state, 2, 2000, ts_every=150)
-    assert system_module._ONE_REGION[0], "the one-region driver did not run"
+    assert system_module._ONE_REGION == [True, 0], "the one-region driver did not run"
     assert one.n_builds >= System.from_state_dict(dense_state).n_builds + 5  # list rebuilt
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
@@ -97,7 +97,7 @@ def test_list_build_by_one_thread_in_the_region_gives_the_same_trajectory(
 def test_one_region_per_phase_fallback_gives_the_same_trajectory(
     dense_state, one_thread, monkeypatch
 ):
-    monkeypatch.setattr(system_module, "_ONE_REGION", [False])
+    monkeypatch.setattr(system_module, "_ONE_REGION", [False, 0])
     one, ts1 = one_thread
     two, ts2 = run(dense_state, 2, 2000, ts_every=150)
     for name in FIELDS:

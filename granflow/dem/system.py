@@ -27,9 +27,12 @@ from granflow.dem._sync import SYNC_SIZE
 ROW_WIDTH = 16
 #: capacity of the neighbour list, entries per disk (dense packings need about 3-4)
 LIST_CAPACITY = 8
-# False once the threading layer has failed to run the threads of _advance_par at once: then
-# every later call takes one region per phase (K._advance)
-_ONE_REGION = [True]
+# [0]: use the one-region driver (K._advance_par) with threads; [1]: its check-ins that failed
+# in a row (the threading layer did not run the threads at once: that call took one region per
+# phase, K._advance, instead). After 3 failures in a row every later call takes K._advance.
+_ONE_REGION = [True, 0]
+#: failed check-ins in a row after which the one-region driver is no longer tried
+CHECKIN_FAILURES_MAX = 3
 
 
 class BlowUpError(RuntimeError):
@@ -268,13 +271,13 @@ class System:
             self.yref, int(ts_every), ts, nts,
         )  # fmt: skip
         status = K.NOT_RUN
-        if nth > 1 and _ONE_REGION[0]:
+        if nth > 1 and _ONE_REGION[0] and _ONE_REGION[1] < CHECKIN_FAILURES_MAX:
             bufs = self._one_region_buffers(nth)
             out = bufs[3]
             K._advance_par(*args, *bufs)
             status, rows = int(out[0]), int(out[2])
-            if status == K.NOT_RUN:  # the threading layer ran the threads one after another
-                _ONE_REGION[0] = False
+            # NOT_RUN: the threads did not all start in time (nothing changed): per-phase now
+            _ONE_REGION[1] = _ONE_REGION[1] + 1 if status == K.NOT_RUN else 0
         if status == K.NOT_RUN:
             status, _done, rows = K._advance(*args)
         self._check(status)
