@@ -552,55 +552,73 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
 
 
 @jit
-def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF):
-    """Contact forces of the list entries k0 <= k < k1 (:func:`_contact_law` on blocks of
-    ``PAIR_BLOCK``), added to ``F`` in increasing ``k``: to the first disk always, to the second
-    when it is below ``rend`` (``F[:, TQ]`` receives the tangential-force sum, not yet the
-    torque). Returns the number of overlaps above the limit."""
+def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
+    """Contact law of the list entries b0 <= k < b1 (at most ``PAIR_BLOCK``): the two disks'
+    geometry and velocities gathered into the rows of ``buf`` (shape (7, PAIR_BLOCK)), then
+    :func:`_contact_law` on them, writing ``EH`` and ``PF``. Returns the number of overlaps
+    above the limit. Called once per block: the call's reference counting is amortised over
+    the block."""
     L = par[P_LX]
     half = 0.5 * L
+    bdx = buf[0]
+    bdy = buf[1]
+    brs = buf[2]
+    brm = buf[3]
+    bvx = buf[4]
+    bvy = buf[5]
+    bw = buf[6]
+    for k in range(b0, b1):
+        c = k - b0
+        i = nbi[k]
+        j = nbr[k]
+        bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
+        bdy[c] = P[j, Y] - P[i, Y]
+        ri = P[i, R]
+        rj = P[j, R]
+        brs[c] = ri + rj
+        brm[c] = min(ri, rj)
+        bvx[c] = P[i, VX] - P[j, VX]
+        bvy[c] = P[i, VY] - P[j, VY]
+        bw[c] = P[i, OM] * ri + P[j, OM] * rj
+    nk = b1 - b0
+    return _contact_law(
+        bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
+        EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+    )  # fmt: skip
+
+
+@jit
+def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
+    """Add the forces of the entries b0 <= k < b1 to ``F`` in increasing ``k``: to the first
+    disk always, to the second when it is below ``rend`` (Newton's third law; ``F[:, TQ]``
+    receives the tangential-force sum, not yet the torque)."""
+    for k in range(b0, b1):
+        i = nbi[k]
+        j = nbr[k]
+        fx = PF[0, k]
+        fy = PF[1, k]
+        ft = PF[2, k]
+        F[i, FX] += fx
+        F[i, FY] += fy
+        F[i, TQ] += ft
+        if j < rend:
+            F[j, FX] -= fx
+            F[j, FY] -= fy
+            F[j, TQ] += ft
+
+
+@jit
+def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF):
+    """Contact forces of the list entries k0 <= k < k1 (:func:`_law_block` on blocks of
+    ``PAIR_BLOCK``), added to ``F`` in increasing ``k`` (:func:`_scatter_block`). Returns the
+    number of overlaps above the limit."""
     nb = PAIR_BLOCK
-    bdx = np.empty(nb)
-    bdy = np.empty(nb)
-    brs = np.empty(nb)
-    brm = np.empty(nb)
-    bvx = np.empty(nb)
-    bvy = np.empty(nb)
-    bw = np.empty(nb)
+    buf = np.empty((7, nb))
     nbad = 0
     for b0 in range(k0, k1, nb):
         b1 = min(b0 + nb, k1)
-        for k in range(b0, b1):
-            c = k - b0
-            i = nbi[k]
-            j = nbr[k]
-            bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
-            bdy[c] = P[j, Y] - P[i, Y]
-            ri = P[i, R]
-            rj = P[j, R]
-            brs[c] = ri + rj
-            brm[c] = min(ri, rj)
-            bvx[c] = P[i, VX] - P[j, VX]
-            bvy[c] = P[i, VY] - P[j, VY]
-            bw[c] = P[i, OM] * ri + P[j, OM] * rj
-        nk = b1 - b0
-        nbad += _contact_law(
-            bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
-            EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
-        )  # fmt: skip
-        for k in range(b0, b1):
-            i = nbi[k]
-            j = nbr[k]
-            fx = PF[0, k]
-            fy = PF[1, k]
-            ft = PF[2, k]
-            F[i, FX] += fx
-            F[i, FY] += fy
-            F[i, TQ] += ft
-            if j < rend:
-                F[j, FX] -= fx
-                F[j, FY] -= fy
-                F[j, TQ] += ft
+        nbad += _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
+        _scatter_block(b0, b1, rend, F, nbi, nbr, PF)
     return nbad
 
 
@@ -643,8 +661,6 @@ def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, 
     in increasing ``k``. ``init``: open the claim word for ``step`` with every block (False
     only in tests that take blocks before the owner starts). Returns the number of overlaps
     above the limit in the owner's blocks."""
-    L = par[P_LX]
-    half = 0.5 * L
     i0 = frng[r]
     i1 = frng[r + 1]
     for i in range(i0, i1):
@@ -657,13 +673,7 @@ def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, 
     nblk = (e1 - e0 + nb - 1) // nb
     if init:
         _atomic_store(red, widx, _claim_word(step, 0, nblk))
-    bdx = np.empty(nb)
-    bdy = np.empty(nb)
-    brs = np.empty(nb)
-    brm = np.empty(nb)
-    bvx = np.empty(nb)
-    bvy = np.empty(nb)
-    bw = np.empty(nb)
+    buf = np.empty((7, nb))
     nbad = 0
     own = 0
     while True:
@@ -676,47 +686,12 @@ def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, 
         own = front + 1
         b0 = e0 + front * nb
         b1 = min(b0 + nb, e1)
-        for k in range(b0, b1):
-            c = k - b0
-            i = nbi[k]
-            j = nbr[k]
-            bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
-            bdy[c] = P[j, Y] - P[i, Y]
-            ri = P[i, R]
-            rj = P[j, R]
-            brs[c] = ri + rj
-            brm[c] = min(ri, rj)
-            bvx[c] = P[i, VX] - P[j, VX]
-            bvy[c] = P[i, VY] - P[j, VY]
-            bw[c] = P[i, OM] * ri + P[j, OM] * rj
-        nk = b1 - b0
-        nbad += _contact_law(
-            bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
-            EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
-        )  # fmt: skip
-        for k in range(b0, b1):
-            i = nbi[k]
-            j = nbr[k]
-            F[i, FX] += PF[0, k]
-            F[i, FY] += PF[1, k]
-            F[i, TQ] += PF[2, k]
-            if j < i1:
-                F[j, FX] -= PF[0, k]
-                F[j, FY] -= PF[1, k]
-                F[j, TQ] += PF[2, k]
+        nbad += _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
+        _scatter_block(b0, b1, i1, F, nbi, nbr, PF)
     for blk in range(own, nblk):  # stolen: computed elsewhere, added here in order
         _wait_for(bdone, boff + blk, step)
         b0 = e0 + blk * nb
-        for k in range(b0, min(b0 + nb, e1)):
-            i = nbi[k]
-            j = nbr[k]
-            F[i, FX] += PF[0, k]
-            F[i, FY] += PF[1, k]
-            F[i, TQ] += PF[2, k]
-            if j < i1:
-                F[j, FX] -= PF[0, k]
-                F[j, FY] -= PF[1, k]
-                F[j, TQ] += PF[2, k]
+        _scatter_block(b0, min(b0 + nb, e1), i1, F, nbi, nbr, PF)
     return nbad
 
 
@@ -728,18 +703,10 @@ def _force_steal(r, step, P, par, rstart, nbi, nbr, EH, PF, frng, red, widx, bdo
     v = _atomic_load(red, widx)
     if (v >> TAG_SHIFT) != (step & TAG_MASK) or (v & CLAIM_MASK) >= (v >> CLAIM_BITS) & CLAIM_MASK:
         return 0, 0
-    L = par[P_LX]
-    half = 0.5 * L
     e0 = rstart[frng[r]]
     e1 = rstart[frng[r + 1]]
     nb = PAIR_BLOCK
-    bdx = np.empty(nb)
-    bdy = np.empty(nb)
-    brs = np.empty(nb)
-    brm = np.empty(nb)
-    bvx = np.empty(nb)
-    bvy = np.empty(nb)
-    bw = np.empty(nb)
+    buf = np.empty((7, nb))
     taken = 0
     nbad = 0
     while True:
@@ -751,25 +718,7 @@ def _force_steal(r, step, P, par, rstart, nbi, nbr, EH, PF, frng, red, widx, bdo
             continue
         blk = back - 1
         b0 = e0 + blk * nb
-        b1 = min(b0 + nb, e1)
-        for k in range(b0, b1):
-            c = k - b0
-            i = nbi[k]
-            j = nbr[k]
-            bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
-            bdy[c] = P[j, Y] - P[i, Y]
-            ri = P[i, R]
-            rj = P[j, R]
-            brs[c] = ri + rj
-            brm[c] = min(ri, rj)
-            bvx[c] = P[i, VX] - P[j, VX]
-            bvy[c] = P[i, VY] - P[j, VY]
-            bw[c] = P[i, OM] * ri + P[j, OM] * rj
-        nk = b1 - b0
-        nbad += _contact_law(
-            bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
-            EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
-        )  # fmt: skip
+        nbad += _law_block(b0, min(b0 + nb, e1), P, par, nbi, nbr, EH, PF, buf)
         _publish(bdone, boff + blk, step)
         taken += 1
     return taken, nbad
