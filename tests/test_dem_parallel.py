@@ -175,3 +175,36 @@ def test_stolen_force_blocks_give_the_owner_the_same_sums(dense_state):
                    K.R_CLAIM, bdone, 0, False)  # fmt: skip
     for name in ("F", "EH", "PF"):
         np.testing.assert_array_equal(getattr(s, name), getattr(ref, name), err_msg=name)
+
+
+def test_failed_check_ins_fall_back_and_give_up_after_three(dense_state, monkeypatch):
+    """A one-region call whose threads do not start (out stays NOT_RUN) is redone by the
+    per-phase driver; after CHECKIN_FAILURES_MAX such calls in a row it is no longer tried, and
+    a successful call resets the count."""
+    calls = []
+
+    def never_starts(*args):
+        calls.append(1)  # leaves out[0] == NOT_RUN and the state untouched
+
+    monkeypatch.setattr(system_module, "_ONE_REGION", [True, 0])
+    monkeypatch.setattr(K, "_advance_par", never_starts)
+    ref, _ = run(dense_state, 1, 30)
+    set_threads(2)
+    try:
+        s = System.from_state_dict(dense_state)
+        for _ in range(3):
+            s.advance(10)
+        assert len(calls) == system_module.CHECKIN_FAILURES_MAX
+        assert system_module._ONE_REGION[1] == system_module.CHECKIN_FAILURES_MAX
+        s2 = System.from_state_dict(dense_state)
+        s2.advance(30)
+        assert len(calls) == system_module.CHECKIN_FAILURES_MAX  # given up: not called again
+    finally:
+        set_threads(numba.config.NUMBA_NUM_THREADS)
+    for name in FIELDS:  # the per-phase driver did every step
+        np.testing.assert_array_equal(getattr(s, name), getattr(ref, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(s2, name), getattr(ref, name), err_msg=name)
+    monkeypatch.undo()
+    monkeypatch.setattr(system_module, "_ONE_REGION", [True, 2])
+    run(dense_state, 2, 10)
+    assert system_module._ONE_REGION == [True, 0]  # a call that ran resets the count

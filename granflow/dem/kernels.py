@@ -623,6 +623,15 @@ def _pair_block(k0, k1, rend, P, F, par, nbi, nbr, EH, PF):
 
 
 @jit
+def _zero_forces(i0, i1, F):
+    """F[i] = 0 for the disks i0 <= i < i1 (before a range's force pass)."""
+    for i in range(i0, i1):
+        F[i, FX] = 0.0
+        F[i, FY] = 0.0
+        F[i, TQ] = 0.0
+
+
+@jit
 def _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng):
     """Forces of force range ``r`` (disks ``frng[r] <= i < frng[r+1]`` and their rows): zeroes
     ``F`` of its disks, computes the entries of its rows and adds every contribution that falls
@@ -630,10 +639,7 @@ def _force_range(r, P, F, par, rstart, nbi, nbr, EH, PF, frng):
     ranges run in parallel without races."""
     i0 = frng[r]
     i1 = frng[r + 1]
-    for i in range(i0, i1):
-        F[i, FX] = 0.0
-        F[i, FY] = 0.0
-        F[i, TQ] = 0.0
+    _zero_forces(i0, i1, F)
     return _pair_block(rstart[i0], rstart[i1], i1, P, F, par, nbi, nbr, EH, PF)
 
 
@@ -663,10 +669,7 @@ def _force_owner(r, step, P, F, par, rstart, nbi, nbr, EH, PF, frng, red, widx, 
     above the limit in the owner's blocks."""
     i0 = frng[r]
     i1 = frng[r + 1]
-    for i in range(i0, i1):
-        F[i, FX] = 0.0
-        F[i, FY] = 0.0
-        F[i, TQ] = 0.0
+    _zero_forces(i0, i1, F)
     e0 = rstart[i0]
     e1 = rstart[i1]
     nb = PAIR_BLOCK
@@ -746,10 +749,7 @@ def _pair_forces(nth, P, F, par, rstart, nbi, nbr, EH, PF, frng):
     n = P.shape[0]
     if nth > 1:
         return _force_par(P, F, par, rstart, nbi, nbr, EH, PF, frng)
-    for i in range(n):
-        F[i, FX] = 0.0
-        F[i, FY] = 0.0
-        F[i, TQ] = 0.0
+    _zero_forces(0, n, F)
     return _pair_block(0, rstart[n], n, P, F, par, nbi, nbr, EH, PF)
 
 

@@ -236,7 +236,10 @@ class System:
             raise BlowUpError(f"DEM blow-up at step {step}: {_MESSAGES[status]}", step)
 
     def advance(self, nsteps: int, *, mode: int = 0, ts_every: int = 0):
-        """Advance ``nsteps`` steps with :func:`granflow.dem.kernels._advance`.
+        """Advance ``nsteps`` steps: :func:`granflow.dem.kernels._advance_par` (one parallel
+        region) with several numba threads, :func:`granflow.dem.kernels._advance` with one, or
+        when the threads could not all start at once (after 3 such calls in a row, always).
+        Both give the same result bit for bit.
 
         Parameters
         ----------
