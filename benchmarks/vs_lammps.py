@@ -23,9 +23,15 @@ when missing, and if that fails the LAMMPS side is skipped with a message.
     .venv/bin/python benchmarks/vs_lammps.py --skip-lammps --reps 1
     .venv/bin/python benchmarks/vs_lammps.py --memory-only   # peak RSS of a paper-size run
 
+Each repetition ends with a paired granflow run: one process times 1 and 2 threads in
+alternating chunks of the same trajectory (1 2 2 1 1 2 ...), so that both speeds of the
+scaling come from the same ~10 s of machine time.
+
 The last line reads ``ratio granflow/lammps: 1 thread R1, 2 threads R2, scaling S``: medians
-over the repetitions of the per-pair ratios, and S = median granflow 2-thread speed / median
-1-thread speed.
+over the repetitions of the per-pair ratios, and S = the median over the repetitions of the
+paired runs' granflow 2-thread speed / 1-thread speed. The ratio of the separate 1- and
+2-thread runs' medians is printed above it: those runs lie ~20 s apart, and this VM's speed
+drifts by up to 1.6x on that scale (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -239,6 +245,9 @@ def _now_cpu() -> float:
     return t.user + t.system
 
 
+#: chunks per thread count of the paired (alternating 1-/2-thread) scaling run
+PAIRED_CHUNKS = 10
+
 #: disk arrays of the cached state (kernel-layout independent: survives DEM internals changes)
 STATE_ARRAYS = ("x", "y", "vx", "vy", "omega", "radius", "mass")
 
@@ -349,6 +358,60 @@ def time_granflow(spec: dict) -> dict:
         "threading_layer": numba.threading_layer(),
         "H": sim.H,
         "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+
+
+def time_granflow_paired(spec: dict) -> dict:
+    """1 and 2 threads timed in alternating chunks of one run (the 2-thread/1-thread scaling).
+
+    One interpreter with two numba threads; after the warm-up and settling run at both thread
+    counts, ``spec["steps"]`` timed steps per thread count are run in ``PAIRED_CHUNKS`` chunks
+    each, in the order 1 2 2 1 1 2 2 1 ... (so a linear drift of the machine's speed cancels),
+    continuing one trajectory. ``numba.set_num_threads(1)`` selects the serial driver, the
+    same code as a 1-thread process. Both speeds are thus measured in the same ~10 s window:
+    this VM's speed drifts by up to 1.6x between runs minutes apart, which decides a ratio of
+    separate runs.
+    """
+    import numba
+
+    sim = load_simulation(spec)
+    for nth in (1, 2):
+        numba.set_num_threads(nth)
+        sim.advance(10)  # compile / cache load of both drivers
+    sim.advance(spec["settle"])
+    chunk = max(1, spec["steps"] // PAIRED_CHUNKS)
+    seconds = {1: 0.0, 2: 0.0}
+    chunk_ratios = []
+    steal0 = cpu_steal_seconds()
+    busy0, cpu0, t00 = cpu_busy_seconds(), _now_cpu(), time.perf_counter()
+    for k in range(PAIRED_CHUNKS):
+        pair = {}
+        for nth in (1, 2) if k % 2 == 0 else (2, 1):
+            numba.set_num_threads(nth)
+            t0 = time.perf_counter()
+            sim.advance(chunk)
+            pair[nth] = time.perf_counter() - t0
+            seconds[nth] += pair[nth]
+        chunk_ratios.append(pair[1] / pair[2])
+    wall = time.perf_counter() - t00
+    busy, cpu = cpu_busy_seconds() - busy0, _now_cpu() - cpu0
+    steal = cpu_steal_seconds() - steal0
+    steps = chunk * PAIRED_CHUNKS
+    rate = {nth: sim.n_particles * steps / seconds[nth] for nth in (1, 2)}
+    return {
+        "code": "granflow",
+        "workers": "1+2",
+        "particles": sim.n_particles,
+        "steps": steps,
+        "chunks": PAIRED_CHUNKS,
+        "seconds": wall,
+        "rate_1": rate[1],
+        "rate_2": rate[2],
+        "scaling": rate[2] / rate[1],
+        "chunk_scalings": chunk_ratios,
+        "others": others_fraction(busy, cpu, wall),
+        "steal": others_fraction(steal, 0.0, wall),
+        "threading_layer": numba.threading_layer(),
     }
 
 
@@ -560,6 +623,8 @@ def granflow_worker(spec: dict) -> int:
         res = memory_run(spec)
     elif spec["mode"] == "profile":
         res = profile_granflow(spec)
+    elif spec["mode"] == "paired":
+        res = time_granflow_paired(spec)
     else:
         res = time_granflow(spec)
     print("RESULT " + json.dumps(res), flush=True)
@@ -606,6 +671,17 @@ def describe(res: dict) -> str:
         f"{label:18s} {fmt_rate(res['rate'])} particle-steps/s  ({res['particles']} particles x "
         f"{res['steps']} steps in {res['seconds']:.2f} s, others {100 * res['others']:.0f} %"
         f" (steal {100 * res.get('steal', float('nan')):.0f} %){extra})"
+    )
+
+
+def describe_paired(res: dict) -> str:
+    return (
+        f"{'granflow 1+2 paired':18s} 1 thread {fmt_rate(res['rate_1'])}, 2 threads "
+        f"{fmt_rate(res['rate_2'])}, scaling {res['scaling']:.2f}  ({res['particles']} particles"
+        f" x {res['steps']} steps per thread count in {res['chunks']} alternating chunks, "
+        f"{res['seconds']:.2f} s; per chunk pair {spread(res['chunk_scalings'])}; "
+        f"others {100 * res['others']:.0f} % (steal {100 * res['steal']:.0f} %), "
+        f"{res['threading_layer']})"
     )
 
 
@@ -682,6 +758,11 @@ def main(argv=None) -> int:
                     res["rep"] = rep
                     results.append(res)
                     print(f"rep {rep}  {describe(res)}", flush=True)
+            if 1 in workers and 2 in workers:
+                res = run_granflow(2, args, mode="paired")
+                res["rep"] = rep
+                results.append(res)
+                print(f"rep {rep}  {describe_paired(res)}", flush=True)
     memory = None
     if args.memory_only or not args.no_memory:
         memory = run_granflow(1, args, mode="memory")
@@ -736,9 +817,17 @@ def summarize(results: list[dict], workers: list[int]) -> int:
             line += f", LAMMPS {fmt_rate(statistics.median(lm.values()))}, ratio {spread(ratios)}"
         print(line)
     g1, g2 = rates("granflow", 1), rates("granflow", 2)
-    scaling = statistics.median(g2.values()) / statistics.median(g1.values()) if g1 and g2 else None
     if g1 and g2:
-        print(f"granflow 2-thread / 1-thread: {spread([g2[k] / g1[k] for k in g1 if k in g2])}")
+        print(
+            "granflow 2-thread / 1-thread, separate runs ~20 s apart: "
+            f"{spread([g2[k] / g1[k] for k in g1 if k in g2])}; ratio of the medians "
+            f"{statistics.median(g2.values()) / statistics.median(g1.values()):.2f}"
+        )
+    paired = [r["scaling"] for r in results if r["workers"] == "1+2"]
+    scaling = None
+    if paired:
+        scaling = statistics.median(paired)
+        print(f"granflow 2-thread / 1-thread, alternating chunks of one run (S): {spread(paired)}")
 
     def f(x):
         return "n/a" if x is None else f"{x:.2f}"
