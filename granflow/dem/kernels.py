@@ -567,10 +567,13 @@ def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
     bvx = buf[4]
     bvy = buf[5]
     bw = buf[6]
-    for k in range(b0, b1):
-        c = k - b0
-        i = nbi[k]
-        j = nbr[k]
+    bi = nbi[b0:b1]
+    bj = nbr[b0:b1]
+    nk = b1 - b0
+    for c in range(nk):
+        # unsigned disk indices and a loop from 0: numba emits no negative-index wraparound
+        i = np.uint32(bi[c])
+        j = np.uint32(bj[c])
         bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
         bdy[c] = P[j, Y] - P[i, Y]
         ri = P[i, R]
@@ -580,7 +583,6 @@ def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
         bvx[c] = P[i, VX] - P[j, VX]
         bvy[c] = P[i, VY] - P[j, VY]
         bw[c] = P[i, OM] * ri + P[j, OM] * rj
-    nk = b1 - b0
     return _contact_law(
         bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
         EH[EHIST, b0:b1], EH[EGN, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
@@ -592,12 +594,17 @@ def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
     """Add the forces of the entries b0 <= k < b1 to ``F`` in increasing ``k``: to the first
     disk always, to the second when it is below ``rend`` (Newton's third law; ``F[:, TQ]``
     receives the tangential-force sum, not yet the torque)."""
-    for k in range(b0, b1):
-        i = nbi[k]
-        j = nbr[k]
-        fx = PF[0, k]
-        fy = PF[1, k]
-        ft = PF[2, k]
+    bi = nbi[b0:b1]
+    bj = nbr[b0:b1]
+    px = PF[0, b0:b1]
+    py = PF[1, b0:b1]
+    pt = PF[2, b0:b1]
+    for c in range(b1 - b0):
+        i = np.uint32(bi[c])
+        j = np.uint32(bj[c])
+        fx = px[c]
+        fy = py[c]
+        ft = pt[c]
         F[i, FX] += fx
         F[i, FY] += fy
         F[i, TQ] += ft
@@ -855,31 +862,42 @@ def _step_range(i0, i1, gather, drift, nf, it0, P, F, x0top, wall, par, rstart, 
             F[j, FX] = sx
             F[j, FY] = sy
             F[j, TQ] = st
-        for i in range(i0, i1):
-            F[i, TQ] = P[i, R] * F[i, TQ]
+    # the disk loops run over slices from 0, so that LLVM sees non-negative indices and drops
+    # numba's negative-index wraparound from every access
+    i2 = max(i0, min(i1, nf))
+    Pd = P[i0:i2]
+    Fd = F[i0:i2]
+    xr = xref[i0:i2]
+    yr = yref[i0:i2]
+    nd = i2 - i0
+    if gather:
+        Fg = F[i0:i1]
+        Pg = P[i0:i1]
+        for c in range(i1 - i0):
+            Fg[c, TQ] = Pg[c, R] * Fg[c, TQ]
     # one branch-free loop for every combination: a half kick times 0 adds exactly 0, and so
     # does a drift over 0 * dt
     c2 = 1.0 if gather else 0.0
     c1 = 1.0 if drift else 0.0
     dt1 = c1 * dt
-    for i in range(i0, min(i1, nf)):
-        ax = h * P[i, IM] * F[i, FX]
-        ay = h * P[i, IM] * F[i, FY]
-        aw = h * P[i, II] * F[i, TQ]
-        vx = (P[i, VX] + c2 * ax) + c1 * ax
-        vy = (P[i, VY] + c2 * ay) + c1 * ay
-        P[i, OM] = (P[i, OM] + c2 * aw) + c1 * aw
-        xn = P[i, X] + dt1 * vx
+    for c in range(nd):
+        ax = h * Pd[c, IM] * Fd[c, FX]
+        ay = h * Pd[c, IM] * Fd[c, FY]
+        aw = h * Pd[c, II] * Fd[c, TQ]
+        vx = (Pd[c, VX] + c2 * ax) + c1 * ax
+        vy = (Pd[c, VY] + c2 * ay) + c1 * ay
+        Pd[c, OM] = (Pd[c, OM] + c2 * aw) + c1 * aw
+        xn = Pd[c, X] + dt1 * vx
         xn = xn - L if xn >= L else xn
         xn = xn + L if xn < 0.0 else xn
-        yn = P[i, Y] + dt1 * vy
-        P[i, VX] = vx
-        P[i, VY] = vy
-        P[i, X] = xn
-        P[i, Y] = yn
+        yn = Pd[c, Y] + dt1 * vy
+        Pd[c, VX] = vx
+        Pd[c, VY] = vy
+        Pd[c, X] = xn
+        Pd[c, Y] = yn
         nnan += 0 if (abs(xn) < 1e12) & (abs(yn) < 1e12) else 1
-        dx = _min_image(xn - xref[i], L, half)
-        dy = yn - yref[i]
+        dx = _min_image(xn - xr[c], L, half)
+        dy = yn - yr[c]
         nmove += 1 if dx * dx + dy * dy > lim2 else 0
     if not drift:
         return 0, 0
