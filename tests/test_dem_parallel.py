@@ -208,3 +208,36 @@ def test_failed_check_ins_fall_back_and_give_up_after_three(dense_state, monkeyp
     monkeypatch.setattr(system_module, "_ONE_REGION", [True, 2])
     run(dense_state, 2, 10)
     assert system_module._ONE_REGION == [True, 0]  # a call that ran resets the count
+
+
+@pytest.mark.parametrize("nranges", [2, 3, 5])
+def test_force_ranges_cover_the_disks_and_list_every_boundary_disk(dense_state, nranges):
+    """``_set_ranges`` against a brute-force reading of the list: contiguous ranges over all
+    disks, the wall disks in the last one, exactly the disks with an entry from an earlier
+    range's rows as boundary disks, and costs (entries, disks, boundary disks) balanced to
+    within a few rows."""
+    s = System.from_state_dict(dense_state)
+    s.advance(200)
+    n, nf = s.n, s.nf
+    frng = np.zeros(nranges + 1, np.int64)
+    bstart = np.zeros(nranges + 1, np.int64)
+    bnd = np.zeros(n, np.int64)
+    K._set_ranges(nf, s.rstart, s.nbi, s.tstart, s.tidx, frng, bnd, bstart)
+    assert frng[0] == 0 and frng[-1] == n and np.all(np.diff(frng) > 0)
+    assert frng[-2] <= nf  # the wall disks all in the last range
+    owner = np.searchsorted(frng, np.arange(n), side="right") - 1
+    m = s.rstart[n]
+    row_of = np.repeat(np.arange(n), np.diff(s.rstart))
+    partner = s.nbr[:m]
+    for r in range(nranges):
+        pairs = zip(row_of, partner, strict=True)
+        expected = sorted({int(j) for i, j in pairs if owner[j] == r and owner[i] < r})
+        assert list(bnd[bstart[r] : bstart[r + 1]]) == expected
+    entries = np.diff(s.rstart[frng])
+    cost = (K.RANGE_ENTRY_COST * entries + K.RANGE_DISK_COST * np.diff(frng)
+            + K.RANGE_BOUNDARY_COST * np.diff(bstart))  # fmt: skip
+    widest = K.RANGE_ENTRY_COST * np.diff(s.rstart).max() + K.RANGE_DISK_COST
+    # the last range takes the walls and what is left: balanced within a few rows
+    # (the second split moves a few boundary disks, so the balance is within a few rows)
+    assert np.ptp(cost[:-1]) <= 3 * widest
+    assert abs(cost[-1] - cost[:-1].mean()) <= 0.02 * cost.mean()

@@ -129,6 +129,10 @@ CHUNKS_PER_THREAD = 4
 #: 12.6 ns per entry, 8.8 ns per disk)
 RANGE_ENTRY_COST = 4
 RANGE_DISK_COST = 3
+#: and of a boundary disk (a disk with entries from an earlier range's rows: its sums are redone
+#: after that range's forces, from entries the other thread wrote; measured: the 114 boundary
+#: disks of the 2-thread split cost range 1 about 9 us per step, spent while range 0 waits)
+RANGE_BOUNDARY_COST = 12
 
 # timeseries columns written by _sample
 TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
@@ -340,33 +344,43 @@ def _fill_par(nch, nf, mass, par, W, tmp, rstart, nbr, nbi, EH, perm, old_start,
 
 @jit
 def _set_ranges(nf, rstart, nbi, tstart, tidx, frng, bnd, bstart):
-    """Split the disks into ``frng.shape[0] - 1`` force ranges of about equal cost (``frng``;
-    cost ``RANGE_ENTRY_COST`` per list entry of the range's rows plus ``RANGE_DISK_COST`` per
-    disk; the wall disks, whose rows are empty, all in the last range) and list each range's
-    boundary disks, those with an entry from a row of an earlier range
+    """Split the disks into ``frng.shape[0] - 1`` force ranges of about equal cost (``frng``)
+    and list each range's boundary disks, those with an entry from a row of an earlier range
     (``bnd[bstart[r]:bstart[r+1]]``, increasing). Depends on the list only, so the range count
-    can change between list builds (one range per thread)."""
+    can change between list builds (one range per thread).
+
+    Cost: ``RANGE_ENTRY_COST`` per list entry of the range's rows, ``RANGE_DISK_COST`` per disk
+    (the wall disks, whose rows are empty, all in the last range) and ``RANGE_BOUNDARY_COST``
+    per boundary disk: a first split gives the boundary disks, a second one moves their cost.
+    """
     n = rstart.shape[0] - 1
     m = rstart[n]
     nr = frng.shape[0] - 1
     ce = RANGE_ENTRY_COST
     cd = RANGE_DISK_COST
     total = ce * m + cd * n
-    frng[0] = 0
-    i = 0
-    for r in range(1, nr):
-        while i < nf and (ce * rstart[i] + cd * i) * nr < r * total:
-            i += 1
-        frng[r] = i
-    frng[nr] = n
-    nb = 0
-    for r in range(nr):
-        bstart[r] = nb
-        for j in range(frng[r], frng[r + 1]):
-            if tstart[j + 1] > tstart[j] and nbi[tidx[tstart[j]]] < frng[r]:
-                bnd[nb] = j
-                nb += 1
-    bstart[nr] = nb
+    for sweep in range(2):
+        extra = 0  # boundary cost of the ranges before the split being placed
+        grand = total
+        if sweep == 1:
+            grand += RANGE_BOUNDARY_COST * bstart[nr]
+        frng[0] = 0
+        i = 0
+        for r in range(1, nr):
+            if sweep == 1:
+                extra += RANGE_BOUNDARY_COST * (bstart[r] - bstart[r - 1])
+            while i < nf and (ce * rstart[i] + cd * i + extra) * nr < r * grand:
+                i += 1
+            frng[r] = i
+        frng[nr] = n
+        nb = 0
+        for r in range(nr):
+            bstart[r] = nb
+            for j in range(frng[r], frng[r + 1]):
+                if tstart[j + 1] > tstart[j] and nbi[tidx[tstart[j]]] < frng[r]:
+                    bnd[nb] = j
+                    nb += 1
+        bstart[nr] = nb
 
 
 @jit
