@@ -1,0 +1,93 @@
+"""The speed benchmark's report (``benchmarks/vs_lammps.py``, issue 5) says what it measured.
+
+The benchmark itself runs for minutes against LAMMPS and is not run here; these tests check
+its bookkeeping on synthetic results (the medians and the exact last line) and its paired
+1-/2-thread run on a small cell (alternating chunks, 1 2 2 1 ..., of one trajectory).
+"""
+
+import importlib.util
+import re
+from pathlib import Path
+
+import numba
+import pytest
+
+from granflow.config import make_config
+from granflow.dem.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("vs_lammps", ROOT / "benchmarks" / "vs_lammps.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def result(code, workers, rep, rate):
+    return {"code": code, "workers": workers, "rep": rep, "rate": rate}
+
+
+def test_summary_medians_and_last_line(bench, capsys):
+    results = []
+    for rep, (g1, l1, g2, l2, s) in enumerate(
+        [
+            (20e6, 8e6, 30e6, 14e6, 1.85),
+            (25e6, 10e6, 36e6, 15e6, 1.70),
+            (22e6, 9e6, 40e6, 16e6, 1.90),
+        ],
+        start=1,
+    ):
+        results += [result("granflow", 1, rep, g1), result("lammps", 1, rep, l1)]
+        results += [result("granflow", 2, rep, g2), result("lammps", 2, rep, l2)]
+        results.append({"code": "granflow", "workers": "1+2", "rep": rep, "scaling": s})
+    assert bench.summarize(results, [1, 2]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    # per-pair ratios: 1 thread 2.5, 2.5, 2.444 -> 2.50; 2 threads 2.143, 2.4, 2.5 -> 2.40;
+    # S: median of the paired runs' scalings, not the ratio of the separate runs' medians
+    assert lines[-1] == "ratio granflow/lammps: 1 thread 2.50, 2 threads 2.40, scaling 1.85"
+    separate = next(line for line in lines if "separate runs" in line)
+    assert "ratio of the medians 1.64" in separate  # 36e6 / 22e6
+    assert any("alternating chunks of one run (S): median 1.85 (min 1.70, max 1.90)" in line
+               for line in lines)  # fmt: skip
+
+
+def test_summary_without_lammps_or_paired_runs(bench, capsys):
+    results = [result("granflow", 1, 1, 20e6)]
+    assert bench.summarize(results, [1]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == "ratio granflow/lammps: 1 thread n/a, 2 threads n/a, scaling n/a"
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatch):
+    cfg = make_config(dict(N=200, L_x=12.0, V_top=10.0, threads=1, progress=False))
+    sim = Simulation(cfg)
+    sim.advance(500)
+    monkeypatch.setattr(bench, "load_simulation", lambda spec: sim)
+    calls = []
+    real = numba.set_num_threads
+    steps_before = sim.step
+
+    def record(n):
+        calls.append(n)
+        real(n)
+
+    monkeypatch.setattr(numba, "set_num_threads", record)
+    try:
+        res = bench.time_granflow_paired({"steps": 400, "settle": 50})
+    finally:
+        real(numba.config.NUMBA_NUM_THREADS)
+    chunks = bench.PAIRED_CHUNKS
+    timed = calls[2:]  # after the warm-up at 1 and 2 threads
+    expected = [n for k in range(chunks) for n in ((1, 2) if k % 2 == 0 else (2, 1))]
+    assert timed == expected
+    chunk = 400 // chunks
+    assert res["steps"] == chunk * chunks
+    assert sim.step == steps_before + 20 + 50 + 2 * chunk * chunks  # one trajectory throughout
+    assert res["workers"] == "1+2" and len(res["chunk_scalings"]) == chunks
+    assert res["rate_1"] > 0 and res["rate_2"] > 0
+    assert res["scaling"] == pytest.approx(res["rate_2"] / res["rate_1"])
+    assert re.search(r"scaling \d+\.\d\d", bench.describe_paired(res))
