@@ -24,8 +24,11 @@ when missing, and if that fails the LAMMPS side is skipped with a message.
     .venv/bin/python benchmarks/vs_lammps.py --memory-only   # peak RSS of a paper-size run
 
 Each repetition ends with a paired granflow run: one process times 1 and 2 threads in
-alternating chunks of the same trajectory (1 2 2 1 1 2 ...), so that both speeds of the
-scaling come from the same ~10 s of machine time.
+alternating chunks of the same trajectory, so that both speeds of the scaling come from the
+same seconds of machine time, and between them two independent copies of the cell stepped at
+once on the 1-thread driver: their speed over one copy's (C, "machine capacity") is what the
+two vCPUs give this code at that moment without any sharing or synchronisation, the ceiling
+of the 2-thread scaling.
 
 The last line reads ``ratio granflow/lammps: 1 thread R1, 2 threads R2, scaling S``: medians
 over the repetitions of the per-pair ratios, and S = the median over the repetitions of the
@@ -361,38 +364,80 @@ def time_granflow(spec: dict) -> dict:
     }
 
 
+def _concurrent_serial(systems, steps: int, mode: int) -> float:
+    """Wall time for ``steps`` steps of each of ``systems`` at once, one Python thread each on
+    the 1-thread (serial) driver; the kernels release the GIL, so they run in parallel."""
+    import threading
+
+    import numba
+
+    errors = []
+
+    def run(system):
+        try:
+            numba.set_num_threads(1)  # per calling thread: the serial driver
+            system.advance(steps, mode=mode)
+        except BaseException as exc:  # re-raised in the caller
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(system,)) for system in systems]
+    t0 = time.perf_counter()
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    wall = time.perf_counter() - t0
+    if errors:
+        raise errors[0]
+    return wall
+
+
 def time_granflow_paired(spec: dict) -> dict:
-    """1 and 2 threads timed in alternating chunks of one run (the 2-thread/1-thread scaling).
+    """1 and 2 threads timed in alternating chunks of one run (the 2-thread/1-thread scaling
+    S), and the machine's capacity C for the same code in the same seconds.
 
     One interpreter with two numba threads; after the warm-up and settling run at both thread
     counts, ``spec["steps"]`` timed steps per thread count are run in ``PAIRED_CHUNKS`` chunks
-    each, in the order 1 2 2 1 1 2 2 1 ... (so a linear drift of the machine's speed cancels),
-    continuing one trajectory. ``numba.set_num_threads(1)`` selects the serial driver, the
-    same code as a 1-thread process. Both speeds are thus measured in the same ~10 s window:
-    this VM's speed drifts by up to 1.6x between runs minutes apart, which decides a ratio of
-    separate runs.
+    each, continuing one trajectory; ``numba.set_num_threads(1)`` selects the serial driver,
+    the same code as a 1-thread process. Each round also times two independent copies of the
+    cell stepped at once on the serial driver, one per core ("2x1": no shared data, no
+    synchronisation): C = 2 x (1-thread chunk time) / (their wall time) is what the two vCPUs
+    give this code at that moment, the ceiling of any 2-thread scaling. Rounds alternate the
+    order 1, 2, 2x1 and 2x1, 2, 1, so that a linear drift of the machine's speed cancels. Every
+    figure comes from the same ~10-20 s: this VM's speed drifts by up to 1.6x between runs
+    minutes apart, which decides a ratio of separate runs.
     """
     import numba
+
+    from granflow.dem.system import System
 
     sim = load_simulation(spec)
     for nth in (1, 2):
         numba.set_num_threads(nth)
         sim.advance(10)  # compile / cache load of both drivers
     sim.advance(spec["settle"])
+    twins = [sim.system, System.from_state_dict(sim.system.state_dict())]
     chunk = max(1, spec["steps"] // PAIRED_CHUNKS)
-    seconds = {1: 0.0, 2: 0.0}
+    seconds = {1: 0.0, 2: 0.0, "2x1": 0.0}
     chunk_ratios = []
+    capacities = []
+    order = []
     steal0 = cpu_steal_seconds()
     busy0, cpu0, t00 = cpu_busy_seconds(), _now_cpu(), time.perf_counter()
     for k in range(PAIRED_CHUNKS):
-        pair = {}
-        for nth in (1, 2) if k % 2 == 0 else (2, 1):
-            numba.set_num_threads(nth)
-            t0 = time.perf_counter()
-            sim.advance(chunk)
-            pair[nth] = time.perf_counter() - t0
-            seconds[nth] += pair[nth]
-        chunk_ratios.append(pair[1] / pair[2])
+        took = {}
+        for variant in (1, 2, "2x1") if k % 2 == 0 else ("2x1", 2, 1):
+            order.append(variant)
+            if variant == "2x1":
+                took[variant] = _concurrent_serial(twins, chunk, sim.mode)
+            else:
+                numba.set_num_threads(variant)
+                t0 = time.perf_counter()
+                sim.advance(chunk)
+                took[variant] = time.perf_counter() - t0
+            seconds[variant] += took[variant]
+        chunk_ratios.append(took[1] / took[2])
+        capacities.append(2 * took[1] / took["2x1"])
     wall = time.perf_counter() - t00
     busy, cpu = cpu_busy_seconds() - busy0, _now_cpu() - cpu0
     steal = cpu_steal_seconds() - steal0
@@ -404,11 +449,14 @@ def time_granflow_paired(spec: dict) -> dict:
         "particles": sim.n_particles,
         "steps": steps,
         "chunks": PAIRED_CHUNKS,
+        "order": order,
         "seconds": wall,
         "rate_1": rate[1],
         "rate_2": rate[2],
         "scaling": rate[2] / rate[1],
         "chunk_scalings": chunk_ratios,
+        "capacity": 2 * seconds[1] / seconds["2x1"],
+        "chunk_capacities": capacities,
         "others": others_fraction(busy, cpu, wall),
         "steal": others_fraction(steal, 0.0, wall),
         "threading_layer": numba.threading_layer(),
@@ -679,7 +727,9 @@ def describe_paired(res: dict) -> str:
         f"{'granflow 1+2 paired':18s} 1 thread {fmt_rate(res['rate_1'])}, 2 threads "
         f"{fmt_rate(res['rate_2'])}, scaling {res['scaling']:.2f}  ({res['particles']} particles"
         f" x {res['steps']} steps per thread count in {res['chunks']} alternating chunks, "
-        f"{res['seconds']:.2f} s; per chunk pair {spread(res['chunk_scalings'])}; "
+        f"{res['seconds']:.2f} s; per chunk pair {spread(res['chunk_scalings'])}; machine "
+        f"capacity C = {res['capacity']:.2f} (two 1-thread copies at once / one), S/C = "
+        f"{res['scaling'] / res['capacity']:.2f}; "
         f"others {100 * res['others']:.0f} % (steal {100 * res['steal']:.0f} %), "
         f"{res['threading_layer']})"
     )
@@ -828,6 +878,12 @@ def summarize(results: list[dict], workers: list[int]) -> int:
     if paired:
         scaling = statistics.median(paired)
         print(f"granflow 2-thread / 1-thread, alternating chunks of one run (S): {spread(paired)}")
+        capacity = [r["capacity"] for r in results if r["workers"] == "1+2"]
+        efficiency = [r["scaling"] / r["capacity"] for r in results if r["workers"] == "1+2"]
+        print(
+            "machine capacity in the same seconds, two independent 1-thread copies at once / "
+            f"one alone (C): {spread(capacity)}; S / C: {spread(efficiency)}"
+        )
 
     def f(x):
         return "n/a" if x is None else f"{x:.2f}"

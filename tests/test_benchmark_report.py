@@ -7,6 +7,7 @@ its bookkeeping on synthetic results (the medians and the exact last line) and i
 
 import importlib.util
 import re
+import threading
 from pathlib import Path
 
 import numba
@@ -14,6 +15,7 @@ import pytest
 
 from granflow.config import make_config
 from granflow.dem.simulation import Simulation
+from granflow.dem.system import System
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,7 +44,9 @@ def test_summary_medians_and_last_line(bench, capsys):
     ):
         results += [result("granflow", 1, rep, g1), result("lammps", 1, rep, l1)]
         results += [result("granflow", 2, rep, g2), result("lammps", 2, rep, l2)]
-        results.append({"code": "granflow", "workers": "1+2", "rep": rep, "scaling": s})
+        results.append(
+            {"code": "granflow", "workers": "1+2", "rep": rep, "scaling": s, "capacity": 1.9}
+        )
     assert bench.summarize(results, [1, 2]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     # per-pair ratios: 1 thread 2.5, 2.5, 2.444 -> 2.50; 2 threads 2.143, 2.4, 2.5 -> 2.40;
@@ -52,6 +56,7 @@ def test_summary_medians_and_last_line(bench, capsys):
     assert "ratio of the medians 1.64" in separate  # 36e6 / 22e6
     assert any("alternating chunks of one run (S): median 1.85 (min 1.70, max 1.90)" in line
                for line in lines)  # fmt: skip
+    assert any("(C): median 1.90" in line and "S / C: median 0.97" in line for line in lines)
 
 
 def test_summary_without_lammps_or_paired_runs(bench, capsys):
@@ -63,31 +68,48 @@ def test_summary_without_lammps_or_paired_runs(bench, capsys):
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
 def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatch):
+    """1 and 2 threads on one trajectory, and the capacity chunks: two copies at once, each
+    in its own thread on the 1-thread driver; rounds in the order 1 2 2x1, 2x1 2 1, ..."""
     cfg = make_config(dict(N=200, L_x=12.0, V_top=10.0, threads=1, progress=False))
     sim = Simulation(cfg)
     sim.advance(500)
     monkeypatch.setattr(bench, "load_simulation", lambda spec: sim)
-    calls = []
-    real = numba.set_num_threads
+    calls = []  # (system, calling thread, numba threads, steps) of every timed advance
+    real = System.advance
+
+    def record(self, nsteps, *args, **kwargs):
+        calls.append((id(self), threading.current_thread().name, numba.get_num_threads(), nsteps))
+        return real(self, nsteps, *args, **kwargs)
+
+    monkeypatch.setattr(System, "advance", record)
     steps_before = sim.step
-
-    def record(n):
-        calls.append(n)
-        real(n)
-
-    monkeypatch.setattr(numba, "set_num_threads", record)
     try:
         res = bench.time_granflow_paired({"steps": 400, "settle": 50})
     finally:
-        real(numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     chunks = bench.PAIRED_CHUNKS
-    timed = calls[2:]  # after the warm-up at 1 and 2 threads
-    expected = [n for k in range(chunks) for n in ((1, 2) if k % 2 == 0 else (2, 1))]
-    assert timed == expected
     chunk = 400 // chunks
+    rounds = [(1, 2, "2x1") if k % 2 == 0 else ("2x1", 2, 1) for k in range(chunks)]
+    assert res["order"] == [v for r in rounds for v in r]
+    timed = [c for c in calls if c[3] == chunk]
+    main_thread = threading.current_thread().name
+    i = 0
+    for variant in res["order"]:
+        if variant == "2x1":
+            pair = timed[i : i + 2]
+            i += 2
+            assert {c[2] for c in pair} == {1}  # the serial driver in both
+            assert len({c[0] for c in pair}) == 2 and len({c[1] for c in pair}) == 2
+            assert main_thread not in {c[1] for c in pair}
+        else:
+            assert timed[i][1:3] == (main_thread, variant) and timed[i][0] == id(sim.system)
+            i += 1
+    assert i == len(timed)
+    # the main copy ran every chunk of one trajectory: warm-up, settling, 1, 2 and 2x1 chunks
+    assert sim.step == steps_before + 20 + 50 + 3 * chunk * chunks
     assert res["steps"] == chunk * chunks
-    assert sim.step == steps_before + 20 + 50 + 2 * chunk * chunks  # one trajectory throughout
     assert res["workers"] == "1+2" and len(res["chunk_scalings"]) == chunks
-    assert res["rate_1"] > 0 and res["rate_2"] > 0
+    assert len(res["chunk_capacities"]) == chunks
+    assert res["rate_1"] > 0 and res["rate_2"] > 0 and res["capacity"] > 0
     assert res["scaling"] == pytest.approx(res["rate_2"] / res["rate_1"])
-    assert re.search(r"scaling \d+\.\d\d", bench.describe_paired(res))
+    assert re.search(r"scaling \d+\.\d\d .* capacity C = \d+\.\d\d", bench.describe_paired(res))
