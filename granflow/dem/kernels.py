@@ -360,15 +360,13 @@ def _set_ranges(nf, rstart, nbi, tstart, tidx, frng, bnd, bstart):
     cd = RANGE_DISK_COST
     total = ce * m + cd * n
     for sweep in range(2):
+        cb = RANGE_BOUNDARY_COST * sweep  # the first sweep finds the boundary disks
+        grand = total + cb * bstart[nr]
         extra = 0  # boundary cost of the ranges before the split being placed
-        grand = total
-        if sweep == 1:
-            grand += RANGE_BOUNDARY_COST * bstart[nr]
         frng[0] = 0
         i = 0
         for r in range(1, nr):
-            if sweep == 1:
-                extra += RANGE_BOUNDARY_COST * (bstart[r] - bstart[r - 1])
+            extra += cb * (bstart[r] - bstart[r - 1])
             while i < nf and (ce * rstart[i] + cd * i + extra) * nr < r * grand:
                 i += 1
             frng[r] = i
