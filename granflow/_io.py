@@ -1,6 +1,9 @@
 """Atomic file output: write to a temporary name in the same directory, then rename.
 
-A killed process therefore never leaves a truncated file under the final name.
+A killed process therefore never leaves a truncated file under the final name. The file gets
+the permissions of a file created the ordinary way (``0o666`` minus the umask), not the
+owner-only mode of :func:`tempfile.mkstemp`, so results stay readable by a group on a shared
+cluster.
 """
 
 import json
@@ -8,6 +11,13 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
+
+
+def _default_mode() -> int:
+    """``0o666`` minus the process umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 @contextmanager
@@ -22,6 +32,7 @@ def atomic_path(path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
