@@ -113,3 +113,30 @@ def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatc
     assert res["rate_1"] > 0 and res["rate_2"] > 0 and res["capacity"] > 0
     assert res["scaling"] == pytest.approx(res["rate_2"] / res["rate_1"])
     assert re.search(r"scaling \d+\.\d\d .* capacity C = \d+\.\d\d", bench.describe_paired(res))
+
+
+@pytest.fixture(scope="module")
+def probe():
+    spec = importlib.util.spec_from_file_location("vm_probe", ROOT / "benchmarks" / "vm_probe.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_machine_probe_reports_its_three_figures(probe, capsys):
+    assert probe.main(["--seconds", "0.05", "--rounds", "1"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(
+        r"summary: compute capacity median ([\d.]+), cross-core round trip median (\S+) ns, "
+        r"time lost to stalls per core median ([\d.]+) % \(max ([\d.]+) %\)",
+        out,
+    )
+    assert m, out
+    capacity, trip, lost = float(m[1]), float(m[2]), float(m[3])
+    assert 0.1 < capacity < 2.5  # two copies at once: at most 2x one copy, plus timer noise
+    assert trip > 0 or trip != trip  # nan when the two threads cannot run at once
+    assert 0 <= lost <= 100
+    # the stall probe sees every gap of its loop: spinning while the other core is busy
+    gaps = probe.stalls(0.02, probe.cycles_per_us())
+    assert len(gaps) == 2 and all((g > probe.STALL_US).all() for g in gaps)
