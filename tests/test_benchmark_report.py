@@ -20,12 +20,17 @@ from granflow.dem.system import System
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("vs_lammps", ROOT / "benchmarks" / "vs_lammps.py")
+def load_benchmark(name):
+    """A script of benchmarks/ as a module (they are scripts, not part of the package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return load_benchmark("vs_lammps")
 
 
 def result(code, workers, rep, rate):
@@ -117,10 +122,7 @@ def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatc
 
 @pytest.fixture(scope="module")
 def probe():
-    spec = importlib.util.spec_from_file_location("vm_probe", ROOT / "benchmarks" / "vm_probe.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("vm_probe")
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
