@@ -159,3 +159,29 @@ def test_small_sheared_system_wall_settles_to_P0(tmp_path):
     last = ts[(ts.t > prep["t_end"] - 4.0) & (ts.t <= prep["t_end"])]
     assert last.P_w.mean() == pytest.approx(1.0, abs=0.1)
     assert last.H.std() / last.H.mean() < 0.01
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_switching_thread_counts_chunk_by_chunk_gives_the_same_run(reference, tmp_path,
+                                                                   monkeypatch):  # fmt: skip
+    """The run loop may change the thread count between chunks (the governor falls back to 1
+    thread on a busy core): here it alternates 2, 1, 2, ... and the run is bit-identical."""
+    used = []
+
+    class Alternating(S.ThreadGovernor):
+        def next_threads(self):
+            return 1 + len(used) % 2
+
+        def record(self, threads, steps, seconds):
+            used.append(threads)
+            super().record(threads, steps, seconds)
+
+    monkeypatch.setattr(S, "ThreadGovernor", Alternating)
+    out = tmp_path / "alternating"
+    S.run(dict(TINY, threads=2), out)
+    assert_same_run(reference, out)
+    assert used[:4] == [1, 2, 1, 2] and len(used) > 4
+    meta = json.loads((out / schema.RUN_JSON).read_text())
+    assert meta["threads_last_session"]["configured"] == 2
+    assert set(meta["threads_last_session"]["steps"]) == {"1", "2"}
+    assert sum(meta["threads_last_session"]["steps"].values()) == meta["steps"]

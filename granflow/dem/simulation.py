@@ -63,6 +63,7 @@ from granflow._io import atomic_path, write_json_atomic, write_parquet_atomic
 from granflow._numba import set_threads
 from granflow.config import ConfigError, make_config
 from granflow.dem import kernels as K
+from granflow.dem.governor import ThreadGovernor
 from granflow.dem.setup import initial_state
 from granflow.dem.system import BlowUpError, System
 
@@ -487,6 +488,10 @@ class _Runner:
         bar_phase = None
         t_wall0 = time.monotonic()
         steps0 = self.sim.step
+        # the thread count per chunk: the configured one, or 1 while that is faster (a busy
+        # core); the trajectory does not depend on it
+        governor = ThreadGovernor(set_threads(cfg["threads"]))
+        nth = governor.configured
         try:
             while self.phase != "done":
                 if progress and bar_phase != self.phase:
@@ -506,9 +511,12 @@ class _Runner:
                 stop = self._next_stop()
                 while self.sim.step < stop:
                     n = min(chunk, stop - self.sim.step)
+                    if governor.next_threads() != nth:
+                        nth = set_threads(governor.next_threads())
                     t0 = time.perf_counter()
                     rows = self.sim.advance(n, ts_every=self.ts_every)
                     el = time.perf_counter() - t0
+                    governor.record(nth, n, el)
                     if len(rows):
                         (self.ts_prod if self.phase == "production" else self.ts_prep).append(rows)
                     if el > 0:  # aim at ~0.3 s per call
@@ -531,8 +539,10 @@ class _Runner:
         finally:
             if bar is not None:
                 bar.close()
+        set_threads(cfg["threads"])
         wall = time.monotonic() - t_wall0
         self.info["wall_seconds_last_session"] = wall
+        self.info["threads_last_session"] = governor.summary()
         if wall > 0:
             self.info["particle_steps_per_s"] = (
                 (self.sim.step - steps0) * self.sim.n_particles / wall
@@ -589,6 +599,7 @@ class _Runner:
             "steps": s.step,
             "wall_seconds_last_session": self.info.get("wall_seconds_last_session"),
             "particle_steps_per_s": self.info.get("particle_steps_per_s"),
+            "threads_last_session": self.info.get("threads_last_session"),
             "files": {
                 "particles": schema.PARTICLES,
                 "contacts": schema.CONTACTS,
