@@ -6,7 +6,7 @@ from granflow.dem import governor as G
 from granflow.dem.governor import ThreadGovernor
 
 
-def run(gov, speed, chunks, steps=1000):
+def run(gov, speed, chunks, steps=2000):
     """Feed ``chunks`` chunks; ``speed(k, threads)`` is the per-step time of chunk k."""
     used = []
     for k in range(chunks):
@@ -20,7 +20,7 @@ def test_one_thread_configured_never_chooses():
     gov = ThreadGovernor(1)
     assert not gov.active
     assert run(gov, lambda k, n: 1e-4, 100) == [1] * 100
-    assert gov.summary() == {"configured": 1, "steps": {"1": 100_000}, "checks": 0, "switches": 0}
+    assert gov.summary() == {"configured": 1, "steps": {"1": 200_000}, "checks": 0, "switches": 0}
 
 
 def test_idle_machine_keeps_the_configured_count_and_checks_rarely():
@@ -70,6 +70,18 @@ def test_a_check_needs_a_clear_margin():
     # 1 thread only 2 % faster than 2 threads: not worth a switch
     run(gov, lambda k, n: 1.0e-4 if n == 2 else 0.98e-4, 2000)
     assert gov.switches == 0 and gov.current == 2
+
+
+def test_short_chunks_count_steps_but_decide_nothing():
+    gov = ThreadGovernor(2)
+    run(gov, lambda k, n: 1e-4 / n, 10)
+    checks, since = gov.checks, gov.since_check
+    # the few steps before a phase ends: the call's fixed cost makes them look 100x slower
+    for _ in range(5):
+        gov.record(2, 3, 3 * 1e-2)
+    assert not gov.check_due and gov.since_check == since and gov.checks == checks
+    # of the first 10 chunks, 8 ran on 2 threads (2 on 1: the warm-up and the first check)
+    assert gov.summary()["steps"]["2"] == 8 * 2000 + 15
 
 
 def test_bad_thread_count():

@@ -15,7 +15,9 @@ checks cost well below 1 % of the run.
 
 Policy, with ``n`` the configured count (nothing to choose when ``n == 1``):
 
-- The first chunk at each count is not used (it includes numba's compilation or cache load).
+- The first chunk at each count is not used (it includes numba's compilation or cache load),
+  nor a chunk shorter than ``MIN_SECONDS`` (the last one before a phase ends can be a few
+  steps, where the call's fixed cost would look like a slowdown).
 - A *check* runs one chunk at the other count. It happens after ``interval`` chunks at the
   current count (the first one after ``WINDOW + 1`` chunks: a core may be busy from the start),
   or at once when a chunk's per-step time exceeds ``SLOWDOWN`` times the median of the
@@ -41,6 +43,8 @@ MARGIN = 0.05
 #: ~0.3 s, so 20 to 400 chunks is ~6 s to ~2 min)
 MIN_INTERVAL = 20
 MAX_INTERVAL = 400
+#: chunks shorter than this (s) are counted but not used as a speed
+MIN_SECONDS = 0.05
 
 
 class ThreadGovernor:
@@ -86,7 +90,7 @@ class ThreadGovernor:
         """Wall time of a chunk of ``steps`` steps just run on ``threads`` threads."""
         threads, steps = int(threads), int(steps)
         self.steps[threads] = self.steps.get(threads, 0) + steps
-        if not self.active or steps <= 0 or seconds <= 0:
+        if not self.active or steps <= 0 or seconds < MIN_SECONDS:
             return
         per_step = seconds / steps
         if threads not in self._warm:  # compilation or cache load: not a speed

@@ -511,8 +511,9 @@ class _Runner:
                 stop = self._next_stop()
                 while self.sim.step < stop:
                     n = min(chunk, stop - self.sim.step)
-                    if governor.next_threads() != nth:
-                        nth = set_threads(governor.next_threads())
+                    want = governor.next_threads()
+                    if want != nth:
+                        nth = set_threads(want)
                     t0 = time.perf_counter()
                     rows = self.sim.advance(n, ts_every=self.ts_every)
                     el = time.perf_counter() - t0
