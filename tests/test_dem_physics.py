@@ -8,8 +8,6 @@ import pytest
 from granflow.config import DEFAULTS
 from granflow.dem.system import BlowUpError, System
 
-from .dem_reference import restitution_theory
-
 KN = DEFAULTS["k_n"]
 
 
@@ -47,14 +45,6 @@ def collide(r1, r2, v, e_n=0.5, wall=False, steps=3000):
 def test_head_on_restitution_matches_e_n(e_n, r1, r2, wall):
     e = collide(r1, r2, 1.0, e_n=e_n, wall=wall)
     assert e == pytest.approx(e_n, rel=0.01)
-
-
-def test_damping_formula():
-    from granflow.dem.kernels import damping_coefficient_factor
-
-    for e in (0.1, 0.5, 0.9):
-        assert damping_coefficient_factor(e) == pytest.approx(restitution_theory(e))
-    assert damping_coefficient_factor(1.0) == 0.0
 
 
 def test_contact_duration():

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from granflow import schema
+from granflow.dem import kernels as K
 from granflow.dem import simulation as S
 from granflow.dem.cli import main
 from granflow.dem.system import BlowUpError
@@ -120,18 +121,35 @@ def test_two_threads_give_the_same_run(reference, tmp_path):
     assert_same_run(reference, out)
 
 
-def test_blow_up_stops_with_step_and_keeps_checkpoint(tmp_path, capsys):
+def test_blow_up_stops_with_step_and_keeps_checkpoint(reference, tmp_path, monkeypatch, capsys):
+    """A disk thrown at 1e4 d per time unit right after a checkpoint: the run stops with the
+    step, the checkpoint (taken before the throw) is intact, and resuming from it completes
+    the undisturbed run bit for bit."""
     out = tmp_path / "boom"
-    cfg = dict(TINY, checkpoint_interval_s=1e-9, init_velocity=60.0)
-    with pytest.raises(BlowUpError, match=r"step \d+"):
+    cfg = dict(TINY, checkpoint_interval_s=1e-9)
+    original = S._Runner.checkpoint
+    taken = []
+
+    def throwing_checkpoint(self):
+        original(self)
+        taken.append(self.sim.step)
+        if len(taken) == 3:
+            self.sim.system.P[0, K.VX] = 1e4
+
+    monkeypatch.setattr(S._Runner, "checkpoint", throwing_checkpoint)
+    with pytest.raises(BlowUpError, match=r"step \d+") as exc:
         S.run(cfg, out)
+    assert len(taken) == 3 and taken[2] < exc.value.step <= taken[2] + 5
     assert not (out / schema.RUN_JSON).exists()
-    meta_path = out / S.CHECKPOINT_DIR / "meta.json"
-    if meta_path.exists():  # the last good checkpoint is intact and loadable
-        meta = json.loads(meta_path.read_text())
-        with np.load(out / S.CHECKPOINT_DIR / meta["state"]) as z:
-            assert np.isfinite(z["x"]).all()
-    sets = [f"{k}={v}" for k, v in cfg.items()]
+    meta = json.loads((out / S.CHECKPOINT_DIR / "meta.json").read_text())
+    with np.load(out / S.CHECKPOINT_DIR / meta["state"]) as z:
+        assert int(z["ctr"][0]) == taken[2]
+        assert np.isfinite(z["P"]).all() and np.abs(z["P"][:, K.VX]).max() < 100
+    monkeypatch.setattr(S._Runner, "checkpoint", original)
+    S.run(cfg, out)  # resumes from the checkpoint before the throw
+    assert_same_run(reference, out)
+    bad = dict(TINY, init_velocity=60.0)
+    sets = [f"{k}={v}" for k, v in bad.items()]
     assert main(["--out", str(tmp_path / "boom2"), "--set", *sets]) == 3
     assert "step" in capsys.readouterr().err
 
