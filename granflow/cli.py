@@ -1,7 +1,8 @@
-"""Command-line entry point: ``granflow simulate | average | layering``.
+"""Command-line entry point: ``granflow simulate | average | layering | import | export``.
 
 Each subcommand's parser and implementation live with its package (:mod:`granflow.dem.cli`,
-:mod:`granflow.cg.cli`); this module only dispatches, so ``granflow --help`` stays cheap.
+:mod:`granflow.cg.cli`, :mod:`granflow.io.cli`); this module only dispatches, so
+``granflow --help`` stays cheap.
 """
 
 import sys
@@ -10,6 +11,8 @@ COMMANDS = {
     "simulate": ("granflow.dem.cli", "main", "run a plane-shear DEM simulation"),
     "average": ("granflow.cg.cli", "average_main", "coarse-grain a run directory into profiles"),
     "layering": ("granflow.cg.cli", "layering_main", "solid fraction on lines, slices and windows"),
+    "import": ("granflow.io.cli", "import_main", "a LAMMPS/LIGGGHTS run as a run directory"),
+    "export": ("granflow.io.cli", "export_main", "snapshots for OVITO and ParaView"),
 }
 
 

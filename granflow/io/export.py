@@ -1,0 +1,346 @@
+"""``granflow export``: snapshots of a run directory for OVITO, ParaView or LAMMPS tools.
+
+:func:`export` reads ``run.json``, ``particles.parquet`` and ``contacts.parquet`` of a run
+directory (the contract of :mod:`granflow.schema`; only the selected snapshots are loaded) and
+writes into ``out``, every file atomically (:mod:`granflow._io`), floats with 17 significant
+digits (they read back bit for bit):
+
+``extxyz``
+    ``particles.extxyz``: one frame per snapshot, ``Properties=pos:R:3:velo:R:3:radius:R:1:
+    omega:R:1:kind:I:1:id:I:1:mass:R:1`` (z = 0), ``Lattice`` L_x by the top of the highest disk,
+    ``pbc="T F F"``, ``Time`` and ``snapshot`` in the comment line; ``contacts.dump``: the
+    contacts as a LAMMPS ``dump local`` (columns ``id1 id2 fx fy fn ft lx ly``: ids, force on
+    id1 by id2, normal force, tangential force, branch x_id2 - x_id1).
+``lammps``
+    ``atoms.dump`` (``dump custom``: ``id type x y z vx vy vz omegaz radius mass``, type = kind
+    + 1, box ``pp ff pp`` from 0 to L_x in x) and ``pairs.dump`` in the recipe's layout
+    (``c_pp[1] c_pp[2] c_pl[1..6]`` = p, q, dx = x_p - x_q, dy, the normal force on p, the
+    tangential force on p), so that ``granflow import lammps atoms.dump --pairs pairs.dump
+    --kind 2=bottom --kind 3=top --dt DT`` gives the run back. Timestep = round(t / dt) with dt
+    of run.json (``dt`` or ``parameters.dt``) or the ``dt`` argument.
+``vtk``
+    VTK XML PolyData (ASCII): ``particles_NNNNN.vtp`` (disks as points and vertices with point
+    arrays ``Radius``, ``Velocity``, ``Omega``, ``Mass``, ``Kind``, ``Id``; the Glyph filter
+    scales by ``Radius``), ``contacts_NNNNN.vtp`` (one line per contact from x_p to x_p + l, so
+    a contact across the periodic boundary stays short; cell arrays ``Force``,
+    ``ForceMagnitude``, ``Fn``, ``Ft``, ``P``, ``Q``) and the time series ``particles.pvd``,
+    ``contacts.pvd``.
+
+``snapshots`` selects by position in the run's sorted snapshot list with Python's slice syntax
+(``"5"``, ``"-1"``, ``"0:10"``, ``"::4"``). Bad input raises :class:`ExportError` naming the
+file, column or option.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from granflow import schema
+from granflow._io import atomic_path
+from granflow.io.dump import InteropError
+
+FORMATS = ("extxyz", "lammps", "vtk")
+
+
+class ExportError(InteropError):
+    """A run directory or option that :func:`export` cannot use."""
+
+
+def _f(a) -> list[str]:
+    """Floats as shortest round-trip strings."""
+    return [repr(float(v)) for v in np.asarray(a, dtype=np.float64).tolist()]
+
+
+def _rows(*cols) -> str:
+    return "".join(" ".join(r) + "\n" for r in zip(*cols, strict=True))
+
+
+def select(labels: np.ndarray, spec) -> np.ndarray:
+    """Snapshot labels picked by ``spec`` (None = all; see the module doc)."""
+    if spec is None:
+        return labels
+    text = str(spec).strip()
+    try:
+        parts = [int(p) if p.strip() else None for p in text.split(":")]
+        if len(parts) == 1:
+            if parts[0] is None:
+                raise ValueError
+            i = parts[0]
+            if not -len(labels) <= i < len(labels):
+                raise ExportError(
+                    f"--snapshots {text}: index out of range (the run has {len(labels)} snapshots)"
+                )
+            return labels[[i]]
+        if len(parts) > 3 or parts[-1] == 0 and len(parts) == 3:
+            raise ValueError
+        picked = labels[slice(*parts)]
+    except ValueError:
+        raise ExportError(
+            f"--snapshots {text!r}: expected an index or START:STOP[:STEP] (Python slice)"
+        ) from None
+    if len(picked) == 0:
+        raise ExportError(f"--snapshots {text}: selects no snapshot (the run has {len(labels)})")
+    return picked
+
+
+def _read(run_dir: Path, spec):
+    if not run_dir.is_dir():
+        raise ExportError(f"{run_dir}: not a directory (expected a run directory)")
+    fj = run_dir / schema.RUN_JSON
+    try:
+        params = json.loads(fj.read_text())
+    except (OSError, ValueError) as exc:
+        raise ExportError(f"{fj}: not readable as JSON ({exc})") from None
+    L_x = params.get("L_x") if isinstance(params, dict) else None
+    if not isinstance(L_x, int | float) or isinstance(L_x, bool) or not L_x > 0:
+        raise ExportError(f"{fj}: key 'L_x' = {L_x!r}, expected a positive number")
+    tables = {}
+    for name, columns, required in (
+        (schema.PARTICLES, schema.PARTICLE_COLUMNS, tuple(schema.PARTICLE_COLUMNS)),
+        (schema.CONTACTS, schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED),
+    ):
+        f = run_dir / name
+        try:
+            present = pq.read_schema(f).names
+        except Exception as exc:  # pyarrow raises several types
+            raise ExportError(f"{f}: not readable as Parquet ({exc})") from None
+        missing = [c for c in required if c not in present]
+        if missing:
+            raise ExportError(f"{f}: column(s) {missing} missing (expected {list(required)})")
+        tables[name] = (f, [c for c in columns if c in present])
+    fp, pcols = tables[schema.PARTICLES]
+    labels = np.unique(pq.read_table(fp, columns=["snapshot"]).column(0).to_numpy())
+    if len(labels) == 0:
+        raise ExportError(f"{fp}: no rows (expected at least one snapshot)")
+    picked = select(labels, spec)
+    filt = [("snapshot", "in", [int(s) for s in picked])]
+    P = pd.read_parquet(fp, columns=pcols, filters=filt)
+    fc, ccols = tables[schema.CONTACTS]
+    C = pd.read_parquet(fc, columns=ccols, filters=filt)
+    P = P.sort_values(["snapshot", "id"], kind="stable", ignore_index=True)
+    C = C.sort_values(["snapshot"], kind="stable", ignore_index=True)
+    return params, float(L_x), picked, P, C
+
+
+def _groups(P, C, picked):
+    pb = np.searchsorted(P["snapshot"].to_numpy(), picked, side="left")
+    pe = np.searchsorted(P["snapshot"].to_numpy(), picked, side="right")
+    cb = np.searchsorted(C["snapshot"].to_numpy(), picked, side="left")
+    ce = np.searchsorted(C["snapshot"].to_numpy(), picked, side="right")
+    for k, s in enumerate(picked):
+        p, c = P.iloc[pb[k] : pe[k]], C.iloc[cb[k] : ce[k]]
+        ids = p["id"].to_numpy()
+        for col in ("p", "q"):
+            known = np.isin(c[col].to_numpy(), ids)
+            if not known.all():
+                i = int(np.flatnonzero(~known)[0])
+                raise ExportError(
+                    f"{schema.CONTACTS}: column {col!r} names id {c[col].iat[i]} absent from "
+                    f"{schema.PARTICLES} in snapshot {s} (expected an id of that snapshot)"
+                )
+        yield int(s), p, c
+
+
+def _normal_tangential(c: pd.DataFrame):
+    """Normal and tangential parts of the force on p (vectors), from the branch."""
+    lx, ly = c["lx"].to_numpy(), c["ly"].to_numpy()
+    fx, fy = c["fx"].to_numpy(), c["fy"].to_numpy()
+    d = np.hypot(lx, ly)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nx, ny = np.where(d > 0, lx / d, 0.0), np.where(d > 0, ly / d, 0.0)
+    fnv = fx * nx + fy * ny
+    return fnv * nx, fnv * ny, fx - fnv * nx, fy - fnv * ny, -fnv, fy * nx - fx * ny
+
+
+def _write(path: Path, text: str) -> None:
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
+
+
+def _dt(params, dt):
+    if dt is not None:
+        return float(dt)
+    for d in (params, params.get("parameters") or {}):
+        v = d.get("dt") if isinstance(d, dict) else None
+        if isinstance(v, int | float) and not isinstance(v, bool) and v > 0:
+            return float(v)
+    return None
+
+
+# ----------------------------------------------------------------------------- writers
+
+
+def _extxyz(out, L_x, P, C, picked):
+    frames, local = [], []
+    for s, p, c in _groups(P, C, picked):
+        ytop = float((p["y"] + p["radius"]).max())
+        t = float(p["t"].iloc[0])
+        n = len(p)
+        z = ["0.0"] * n
+        frames.append(
+            f'{n}\nLattice="{L_x!r} 0.0 0.0 0.0 {ytop!r} 0.0 0.0 0.0 1.0" '
+            "Properties=pos:R:3:velo:R:3:radius:R:1:omega:R:1:kind:I:1:id:I:1:mass:R:1 "
+            f'Time={t!r} snapshot={s} pbc="T F F"\n'
+        )
+        frames.append(_rows(_f(p["x"]), _f(p["y"]), z, _f(p["vx"]), _f(p["vy"]), z,
+                            _f(p["radius"]), _f(p["omega"]), [str(k) for k in p["kind"].tolist()],
+                            [str(i) for i in p["id"].tolist()], _f(p["mass"])))  # fmt: skip
+        local.append(_local_header(s, len(c), L_x, p, "id1 id2 fx fy fn ft lx ly"))
+        fnx, fny, ftx, fty, fn, ft = _normal_tangential(c)
+        local.append(_rows([str(i) for i in c["p"].tolist()], [str(i) for i in c["q"].tolist()],
+                           _f(c["fx"]), _f(c["fy"]), _f(fn), _f(ft), _f(c["lx"]),
+                           _f(c["ly"])))  # fmt: skip
+    _write(out / "particles.extxyz", "".join(frames))
+    _write(out / "contacts.dump", "".join(local))
+    return [out / "particles.extxyz", out / "contacts.dump"]
+
+
+def _box(L_x, p):
+    ylo = float((p["y"] - p["radius"]).min())
+    yhi = float((p["y"] + p["radius"]).max())
+    return f"ITEM: BOX BOUNDS pp ff pp\n0.0 {L_x!r}\n{ylo!r} {yhi!r}\n-0.5 0.5\n"
+
+
+def _local_header(step, n, L_x, p, columns):
+    head = f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ENTRIES\n{n}\n"
+    return f"{head}{_box(L_x, p)}ITEM: ENTRIES {columns}\n"
+
+
+def _lammps(out, L_x, P, C, picked, dt):
+    atoms, pairs = [], []
+    for _s, p, c in _groups(P, C, picked):
+        t = float(p["t"].iloc[0])
+        step = int(round(t / dt))
+        if not math.isclose(step * dt, t, rel_tol=1e-9, abs_tol=1e-12):
+            raise ExportError(
+                f"snapshot time t = {t!r} is not a whole number of steps dt = {dt!r} "
+                "(give --dt with the run's time step)"
+            )
+        n = len(p)
+        z = ["0.0"] * n
+        atoms.append(f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\n{_box(L_x, p)}"
+                     "ITEM: ATOMS id type x y z vx vy vz omegaz radius mass\n")  # fmt: skip
+        atoms.append(_rows([str(i) for i in p["id"].tolist()],
+                           [str(k + 1) for k in p["kind"].tolist()], _f(p["x"]), _f(p["y"]), z,
+                           _f(p["vx"]), _f(p["vy"]), z, _f(p["omega"]), _f(p["radius"]),
+                           _f(p["mass"])))  # fmt: skip
+        fnx, fny, ftx, fty, _, _ = _normal_tangential(c)
+        pairs.append(_local_header(step, len(c), L_x, p, "c_pp[1] c_pp[2] " + " ".join(
+            f"c_pl[{k}]" for k in range(1, 7))))  # fmt: skip
+        pairs.append(_rows([str(i) for i in c["p"].tolist()], [str(i) for i in c["q"].tolist()],
+                           _f(-c["lx"].to_numpy()), _f(-c["ly"].to_numpy()), _f(fnx), _f(fny),
+                           _f(ftx), _f(fty)))  # fmt: skip
+    _write(out / "atoms.dump", "".join(atoms))
+    _write(out / "pairs.dump", "".join(pairs))
+    return [out / "atoms.dump", out / "pairs.dump"]
+
+
+def _array(name, values, vtype="Float64", ncomp=1):
+    comp = f' NumberOfComponents="{ncomp}"' if ncomp > 1 else ""
+    return (f'        <DataArray type="{vtype}" Name="{name}"{comp} format="ascii">\n'
+            f'{" ".join(values)}\n        </DataArray>\n')  # fmt: skip
+
+
+def _inter(*cols):
+    return [v for row in zip(*cols, strict=True) for v in row]
+
+
+def _piece(npts, points, nverts, nlines, conn, offsets, data_tag, arrays, attrs=""):
+    kind = "Verts" if nverts else "Lines"
+    return (
+        '<?xml version="1.0"?>\n'
+        '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64">\n'
+        "  <PolyData>\n"
+        f'    <Piece NumberOfPoints="{npts}" NumberOfVerts="{nverts}" NumberOfLines="{nlines}" '
+        'NumberOfStrips="0" NumberOfPolys="0">\n'
+        f"      <{data_tag}{attrs}>\n{''.join(arrays)}      </{data_tag}>\n"
+        f"      <Points>\n{_array('Points', points, ncomp=3)}      </Points>\n"
+        f"      <{kind}>\n{_array('connectivity', conn, 'Int64')}"
+        f"{_array('offsets', offsets, 'Int64')}      </{kind}>\n"
+        "    </Piece>\n  </PolyData>\n</VTKFile>\n"
+    )
+
+
+def _pvd(entries):
+    rows = "".join(f'    <DataSet timestep="{t!r}" group="" part="0" file="{f}"/>\n'
+                   for t, f in entries)  # fmt: skip
+    return ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+            f"{rows}  </Collection>\n</VTKFile>\n")  # fmt: skip
+
+
+def _vtk(out, L_x, P, C, picked):
+    written, pe, ce = [], [], []
+    for s, p, c in _groups(P, C, picked):
+        t = float(p["t"].iloc[0])
+        n = len(p)
+        z = ["0.0"] * n
+        pts = _inter(_f(p["x"]), _f(p["y"]), z)
+        idx = [str(i) for i in range(n)]
+        arrays = [
+            _array("Radius", _f(p["radius"])),
+            _array("Velocity", _inter(_f(p["vx"]), _f(p["vy"]), z), ncomp=3),
+            _array("Omega", _f(p["omega"])),
+            _array("Mass", _f(p["mass"])),
+            _array("Kind", [str(k) for k in p["kind"].tolist()], "Int8"),
+            _array("Id", [str(i) for i in p["id"].tolist()], "Int32"),
+        ]
+        name = f"particles_{s:05d}.vtp"
+        _write(out / name, _piece(n, pts, n, 0, idx, [str(i + 1) for i in range(n)],
+                                  "PointData", arrays, ' Scalars="Radius"'))  # fmt: skip
+        pe.append((t, name))
+        written.append(out / name)
+        # contacts: each a line from x_p to x_p + l
+        rows = np.searchsorted(p["id"].to_numpy(), c["p"].to_numpy())
+        x0 = p["x"].to_numpy()[rows] if len(c) else np.empty(0)
+        y0 = p["y"].to_numpy()[rows] if len(c) else np.empty(0)
+        x1, y1 = x0 + c["lx"].to_numpy(), y0 + c["ly"].to_numpy()
+        m = len(c)
+        zz = ["0.0"] * m
+        cpts = _inter(_f(x0), _f(y0), zz, _f(x1), _f(y1), zz)
+        _, _, _, _, fn, ft = _normal_tangential(c)
+        fx, fy = c["fx"].to_numpy(), c["fy"].to_numpy()
+        carr = [
+            _array("Force", _inter(_f(fx), _f(fy), zz), ncomp=3),
+            _array("ForceMagnitude", _f(np.hypot(fx, fy))),
+            _array("Fn", _f(fn)),
+            _array("Ft", _f(ft)),
+            _array("P", [str(i) for i in c["p"].tolist()], "Int32"),
+            _array("Q", [str(i) for i in c["q"].tolist()], "Int32"),
+        ]
+        name = f"contacts_{s:05d}.vtp"
+        offsets = [str(2 * i + 2) for i in range(m)]
+        conn = [str(i) for i in range(2 * m)]
+        _write(out / name, _piece(2 * m, cpts, 0, m, conn, offsets, "CellData", carr))
+        ce.append((t, name))
+        written.append(out / name)
+    _write(out / "particles.pvd", _pvd(pe))
+    _write(out / "contacts.pvd", _pvd(ce))
+    return written + [out / "particles.pvd", out / "contacts.pvd"]
+
+
+def export(run_dir, fmt: str, out, snapshots=None, dt=None) -> list[Path]:
+    """Write snapshots of ``run_dir`` as ``fmt`` into the directory ``out``; returns the files."""
+    if fmt not in FORMATS:
+        raise ExportError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
+    run_dir, out = Path(run_dir), Path(out)
+    if out.exists() and not out.is_dir():
+        raise ExportError(f"--out {out}: exists and is not a directory")
+    params, L_x, picked, P, C = _read(run_dir, snapshots)
+    out.mkdir(parents=True, exist_ok=True)
+    if fmt == "extxyz":
+        return _extxyz(out, L_x, P, C, picked)
+    if fmt == "vtk":
+        return _vtk(out, L_x, P, C, picked)
+    step = _dt(params, dt)
+    if step is None:
+        raise ExportError(
+            f"{run_dir / schema.RUN_JSON}: no time step ('dt' or 'parameters.dt'); give --dt "
+            "to write LAMMPS timesteps"
+        )
+    return _lammps(out, L_x, P, C, picked, step)
