@@ -68,22 +68,20 @@ def select(labels: np.ndarray, spec) -> np.ndarray:
     text = str(spec).strip()
     try:
         parts = [int(p) if p.strip() else None for p in text.split(":")]
-        if len(parts) == 1:
-            if parts[0] is None:
-                raise ValueError
-            i = parts[0]
-            if not -len(labels) <= i < len(labels):
-                raise ExportError(
-                    f"--snapshots {text}: index out of range (the run has {len(labels)} snapshots)"
-                )
-            return labels[[i]]
-        if len(parts) > 3 or parts[-1] == 0 and len(parts) == 3:
-            raise ValueError
-        picked = labels[slice(*parts)]
     except ValueError:
+        parts = []
+    if not 1 <= len(parts) <= 3 or parts == [None] or (len(parts) == 3 and parts[2] == 0):
         raise ExportError(
             f"--snapshots {text!r}: expected an index or START:STOP[:STEP] (Python slice)"
-        ) from None
+        )
+    if len(parts) == 1:
+        i = parts[0]
+        if not -len(labels) <= i < len(labels):
+            raise ExportError(
+                f"--snapshots {text}: index out of range (the run has {len(labels)} snapshots)"
+            )
+        return labels[[i]]
+    picked = labels[slice(*parts)]
     if len(picked) == 0:
         raise ExportError(f"--snapshots {text}: selects no snapshot (the run has {len(labels)})")
     return picked

@@ -213,7 +213,7 @@ def _as_ids(a: np.ndarray, where: str, col: str) -> np.ndarray:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise LammpsImportError(
-            f"{where(i)}: column {col!r} holds {a[i]!r}, expected a non-negative integer id "
+            f"{where(i)}: column {col!r} holds {float(a[i])!r}, expected a non-negative integer id "
             f"below 2^31"
         )
     return r.astype(np.int64)
@@ -267,8 +267,9 @@ class _Particles:
                 if len(z) and (z != z[0]).any():
                     i = int(np.flatnonzero(z != z[0])[0])
                     raise LammpsImportError(
-                        f"{where(i)}: column {cz!r} is {z[i]!r} where the first atom has "
-                        f"{z[0]!r}: a 3D run (expected one z value in a snapshot of a 2D run)"
+                        f"{where(i)}: column {cz!r} is {float(z[i])!r} where the first atom "
+                        f"has {float(z[0])!r}: a 3D run (expected one z value in a snapshot of "
+                        "a 2D run)"
                     )
         for c in self.mapping.values():
             a = snap.column(c)
@@ -417,10 +418,10 @@ def _contacts(snap, parts: _Particles, mapping: dict, L_x: float):
             i = _first(~(d <= DX_TOL * rsum))
             if i is not None:
                 raise LammpsImportError(
-                    f"{where(i)}: column {mapping[name]!r} ({name}) = {col(name)[rows][i]!r} but "
-                    f"the atoms {ip[i]} and {iq[i]} of timestep {snap.timestep} are {lv[i]!r} "
-                    "apart "
-                    "(expected |d| equal within 1e-3 (r_p + r_q)): wrong column or wrong snapshot"
+                    f"{where(i)}: column {mapping[name]!r} ({name}) = "
+                    f"{float(col(name)[rows][i])!r} but the atoms {ip[i]} and {iq[i]} of "
+                    f"timestep {snap.timestep} are {float(lv[i])!r} apart (expected |d| equal "
+                    "within 1e-3 (r_p + r_q)): wrong column or wrong snapshot"
                 )
     fx, fy = fx[rows], fy[rows]
     dist = np.hypot(lx, ly)
@@ -428,9 +429,10 @@ def _contacts(snap, parts: _Particles, mapping: dict, L_x: float):
     if len(far):
         i = int(far[0])
         raise LammpsImportError(
-            f"{where(i)}: contact {ip[i]}-{iq[i]} carries a force but its atoms are {dist[i]!r} "
-            f"apart, more than r_p + r_q = {rsum[i]!r} (expected touching disks; a contact "
-            "across a periodic y boundary is not supported: walls of particles in y)"
+            f"{where(i)}: contact {ip[i]}-{iq[i]} carries a force but its atoms are "
+            f"{float(dist[i])!r} apart, more than r_p + r_q = {float(rsum[i])!r} (expected "
+            "touching disks; a contact across a periodic y boundary is not supported: walls "
+            "of particles in y)"
         )
     with np.errstate(invalid="ignore", divide="ignore"):
         nx, ny = lx / dist, ly / dist
