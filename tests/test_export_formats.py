@@ -6,7 +6,6 @@ the writer prints 17 significant digits."""
 import json
 import xml.etree.ElementTree as ET
 
-import ase.io
 import numpy as np
 import pandas as pd
 import pytest
@@ -62,10 +61,12 @@ def _tables(d):
 
 
 def test_extxyz_read_by_ase(run_dir, tmp_path):
+    # ase is in the test extra (CI installs it); a venv made before it was added skips this
+    ase_io = pytest.importorskip("ase.io", reason="pip install -e '.[test]' installs ase")
     out = tmp_path / "x"
     assert main(["export", str(run_dir), "--format", "extxyz", "--out", str(out)]) == 0
     P, C = _tables(run_dir)
-    frames = ase.io.read(out / "particles.extxyz", index=":", format="extxyz")
+    frames = ase_io.read(out / "particles.extxyz", index=":", format="extxyz")
     assert len(frames) == 3
     for s, fr in enumerate(frames):
         p = P[P.snapshot == s]
