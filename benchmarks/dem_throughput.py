@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from granflow._numba import set_threads
-from granflow.dem import kernels as K
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
+from granflow.dem.wall import WallLaw
 
 N_FLOW = 4820  # + 100 wall disks = 4920, the LAMMPS reference cell
 
@@ -34,22 +34,22 @@ N_FLOW = 4820  # + 100 wall disks = 4920, the LAMMPS reference cell
 def prepare(sim: Simulation, settle: float, log=print) -> None:
     s = sim.system
     dt = s.dt
-    vtop = float(s.par[K.P_VTOP])
+    vtop = s.param("V_top")
     # 1. prescribed compression at 2 d per time unit, walls not sheared, to solid fraction 0.76
-    s.par[K.P_VTOP] = 0.0
+    s.set_shear_speed(0.0)
     s.set_compression_speed(-2.0)
     area = float(np.sum(np.pi * s.radius[: s.nf] ** 2))
     while area / (s.L_x * s.H) < 0.76:
-        s.advance(1000, mode=1)
+        s.advance(1000, law=WallLaw.PRESCRIBED)
     log(f"compressed: t = {s.t:.2f}, H = {s.H:.2f}")
     # 2. shear with the preparation wall law (soft g_p on the mean P_w), then the paper's g_p
-    s.par[K.P_VTOP] = vtop
+    s.set_shear_speed(vtop)
     s.set_g_p(sim.config["prep_g_p"])
     s.set_prep_law(sim.config["g_p"], sim.config["prep_filter_time"])
-    s.advance(int(round(settle / dt)), mode=2)
+    s.advance(int(round(settle / dt)), law=WallLaw.PREPARATION)
     s.set_g_p(sim.config["g_p"])
-    s.advance(int(round(2.0 / dt)), mode=0)
-    ts = s.advance(int(round(1.0 / dt)), mode=0, ts_every=100)
+    s.advance(int(round(2.0 / dt)), law=WallLaw.PAPER)
+    ts = s.advance(int(round(1.0 / dt)), law=WallLaw.PAPER, ts_every=100)
     log(
         f"settled: t = {s.t:.2f}, H = {s.H:.2f}, <P_w> = {ts[:, 3].mean():.2f}, "
         f"contacts/disk = {ts[:, 6].mean() / s.n:.2f}"

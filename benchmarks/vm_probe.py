@@ -28,36 +28,22 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import prange, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import prange
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from granflow._numba import jit, pjit  # noqa: E402
-from granflow.dem._sync import (  # noqa: E402
+from granflow.dem.parallel.sync import (  # noqa: E402
     CHECKIN_SPINS,
     SYNC_SIZE,
     _atomic_load,
     _atomic_store,
     _check_in,
     _cpu_relax,
+    _cycles,
 )
 
 #: gaps of the spin loop longer than this count as a stall (us)
 STALL_US = 5.0
-
-
-@intrinsic
-def _cycles(typingctx):
-    """The CPU's cycle counter (``llvm.readcyclecounter``: rdtsc on x86)."""
-
-    def codegen(context, builder, sig, args):
-        fnty = ir.FunctionType(ir.IntType(64), [])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.readcyclecounter")
-        return builder.call(fn, [])
-
-    return types.int64(), codegen
 
 
 @jit

@@ -33,6 +33,11 @@ def bench():
     return load_benchmark("vs_lammps")
 
 
+@pytest.fixture(scope="module")
+def gbench():
+    return load_benchmark("granflow_bench")
+
+
 def result(code, workers, rep, rate):
     return {"code": code, "workers": workers, "rep": rep, "rate": rate}
 
@@ -72,13 +77,13 @@ def test_summary_without_lammps_or_paired_runs(bench, capsys):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatch):
+def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, gbench, monkeypatch):
     """1 and 2 threads on one trajectory, and the capacity chunks: two copies at once, each
     in its own thread on the 1-thread driver; rounds in the order 1 2 2x1, 2x1 2 1, ..."""
     cfg = make_config(dict(N=200, L_x=12.0, V_top=10.0, threads=1, progress=False))
     sim = Simulation(cfg)
     sim.advance(500)
-    monkeypatch.setattr(bench, "load_simulation", lambda spec: sim)
+    monkeypatch.setattr(gbench, "load_simulation", lambda spec: sim)
     calls = []  # (system, calling thread, numba threads, steps) of every timed advance
     real = System.advance
 
@@ -89,10 +94,10 @@ def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatc
     monkeypatch.setattr(System, "advance", record)
     steps_before = sim.step
     try:
-        res = bench.time_granflow_paired({"steps": 400, "settle": 50})
+        res = gbench.time_granflow_paired({"steps": 400, "settle": 50})
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    chunks = bench.PAIRED_CHUNKS
+    chunks = gbench.PAIRED_CHUNKS
     chunk = 400 // chunks
     rounds = [(1, 2, "2x1") if k % 2 == 0 else ("2x1", 2, 1) for k in range(chunks)]
     assert res["order"] == [v for r in rounds for v in r]
@@ -118,6 +123,26 @@ def test_paired_run_alternates_thread_counts_on_one_trajectory(bench, monkeypatc
     assert res["rate_1"] > 0 and res["rate_2"] > 0 and res["capacity"] > 0
     assert res["scaling"] == pytest.approx(res["rate_2"] / res["rate_1"])
     assert re.search(r"scaling \d+\.\d\d .* capacity C = \d+\.\d\d", bench.describe_paired(res))
+
+
+def test_profile_comes_from_the_phase_counters(gbench, monkeypatch, capsys):
+    """The profile reads the cycle counters the step sequence fills: every phase that runs on
+    this cell is counted, and the profiled steps give the trajectory of the plain ones."""
+    cfg = make_config(dict(N=200, L_x=12.0, V_top=10.0, threads=1, progress=False))
+    sim = Simulation(cfg)
+    sim.advance(200)
+    monkeypatch.setattr(gbench, "load_simulation", lambda spec: sim)
+    numba.set_num_threads(1)
+    try:
+        prof = gbench.profile_granflow({"steps": 600, "settle": 10})
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    per = dict(zip(prof["phases"], prof["per_step_s"][0], strict=True))
+    for phase in ("kick+drift", "list build", "forces", "completion+kicks+drift"):
+        assert per[phase] > 0, phase
+    assert prof["builds"] > 0
+    gbench.print_profile(prof)
+    assert "forces" in capsys.readouterr().out
 
 
 @pytest.fixture(scope="module")

@@ -2,8 +2,8 @@
 
 import pytest
 
-from granflow.dem import governor as G
-from granflow.dem.governor import ThreadGovernor
+from granflow.dem.parallel import governor as G
+from granflow.dem.parallel.governor import ThreadGovernor
 
 
 def run(gov, speed, chunks, steps=2000):

@@ -4,7 +4,8 @@ re-sort of the disks at a rebuild carries every tangential spring over."""
 import numpy as np
 
 from granflow.config import make_config
-from granflow.dem import kernels as K
+from granflow.dem import state as S
+from granflow.dem.neighbours import _rebuild
 from granflow.dem.simulation import Simulation
 
 from .dem_reference import brute_force_pairs
@@ -22,7 +23,7 @@ def check_list(s):
     assert contacts == ref
     # the list holds every pair within r_i + r_j + skin at the build positions
     xb, yb = s.build_positions()
-    ref_build = brute_force_pairs(xb, yb, s.radius, s.L_x, s.par[K.P_SKIN], s.nf)
+    ref_build = brute_force_pairs(xb, yb, s.radius, s.L_x, s.param("skin"), s.nf)
     listed = {tuple(p) for p in s.neighbour_pairs()}
     assert listed == ref_build
 
@@ -77,11 +78,9 @@ def test_rebuild_resorts_disks_and_carries_every_spring_over():
     x_by_id = s.x
     scramble_slots(s, np.random.default_rng(3))
     assert springs_by_pair(s) == before and np.array_equal(s.x, x_by_id)
-    status = K._rebuild(
-        1, s.P, s.F, s.smass, s.ids, s.nf, s.par, s.W, s.rstart, s.nbr, s.nbi, s.EH, s.tstart,
-        s.tidx, s.frng, s.bnd, s.bstart, s.xref, s.yref,
-    )  # fmt: skip
-    assert status == K.OK
+    st = s.state()
+    status = _rebuild(st.d, st.par, st.nl, st.rg, s._work(1).bs)
+    assert status == S.OK
     after = springs_by_pair(s)
     kept = before.keys() & after.keys()
     assert {tuple(p) for p in s.contacts()[0]} <= kept  # every contact stays listed
@@ -90,4 +89,4 @@ def test_rebuild_resorts_disks_and_carries_every_spring_over():
     assert all(before[p] == 0.0 for p in before.keys() - kept)  # dropped pairs had no spring
     np.testing.assert_array_equal(s.x, x_by_id)  # the accessors still speak ids
     # slots back in cell order: y of the flowing disks by slot never drops by more than a cell
-    assert np.all(np.diff(s.P[: s.nf, K.Y]) > -s.par[K.P_CELL] - 1e-12)
+    assert np.all(np.diff(s.P[: s.nf, S.Y]) > -s.param("cell") - 1e-12)

@@ -3,8 +3,9 @@
 The kernels split disks and list entries into ``threads`` ranges but do the same floating-point
 operations per element, and every disk's force is summed in the same fixed order, so the
 documented tolerance is zero: the arrays must be equal, not close. Both parallel drivers are
-checked: one region with spin barriers (``_advance_par``, the default) and one region per phase
-(``_advance``, the fallback), and the fallback's trigger: threads that cannot run at once.
+checked: the one-region driver (``granflow.dem.parallel.region``) and its fallback to one thread
+when its threads cannot run at once, the list build by one thread inside the region, and block
+stealing.
 """
 
 import numba
@@ -13,8 +14,15 @@ import pytest
 
 from granflow._numba import set_threads
 from granflow.config import make_config
-from granflow.dem import kernels as K
+from granflow.dem import state as S
 from granflow.dem import system as system_module
+from granflow.dem.contact import PAIR_BLOCK, _range_forces
+from granflow.dem.diagnostics import TS_COLUMNS
+from granflow.dem.integrate import PHASES
+from granflow.dem.parallel import ranges
+from granflow.dem.parallel.region import _advance_par
+from granflow.dem.parallel.steal import CLAIM_BITS, TAG_SHIFT, _owner_forces, _steal
+from granflow.dem.parallel.sync import R_CLAIM, RED_STRIDE
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 
@@ -68,7 +76,7 @@ def one_thread(dense_state):
 def test_two_threads_follow_the_one_thread_trajectory(dense_state, one_thread):
     one, ts1 = one_thread
     two, ts2 = run(dense_state, 2, 2000, ts_every=150)
-    assert system_module._ONE_REGION == [True, 0], "the one-region driver did not run"
+    assert two.checkin_failures == 0, "the one-region driver did not run"
     assert one.n_builds >= System.from_state_dict(dense_state).n_builds + 5  # list rebuilt
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
@@ -80,29 +88,37 @@ def test_list_build_by_one_thread_in_the_region_gives_the_same_trajectory(
     dense_state, one_thread, monkeypatch
 ):
     """More cells than the shared cell buffer holds: thread 0 builds the list alone."""
-    original = System._one_region_buffers
+    original = System._work
 
-    def small_cell_buffer(self, nth):
-        bufs = original(self, nth)
-        return bufs[:4] + (np.empty(8, np.int64),) + bufs[5:]
+    def small_cell_buffer(self, nth, prof=None):
+        w = original(self, nth, prof)
+        return w._replace(bs=w.bs._replace(cstart=np.empty(8, np.int64)))
 
-    monkeypatch.setattr(System, "_one_region_buffers", small_cell_buffer)
+    monkeypatch.setattr(System, "_work", small_cell_buffer)
     one, ts1 = one_thread
     two, ts2 = run(dense_state, 2, 2000, ts_every=150)
+    assert two.checkin_failures == 0
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
     np.testing.assert_array_equal(ts2, ts1)
 
 
-def test_one_region_per_phase_fallback_gives_the_same_trajectory(
-    dense_state, one_thread, monkeypatch
-):
-    monkeypatch.setattr(system_module, "_ONE_REGION", [False, 0])
+def test_the_step_profile_changes_no_result(dense_state, one_thread):
+    """The per-phase cycle counters of both threads are filled, the trajectory is the same."""
     one, ts1 = one_thread
-    two, ts2 = run(dense_state, 2, 2000, ts_every=150)
+    prof = np.zeros((2, len(PHASES)), np.int64)
+    set_threads(2)
+    try:
+        two = System.from_state_dict(dense_state)
+        ts2 = two.advance(2000, ts_every=150, profile=prof)
+    finally:
+        set_threads(numba.config.NUMBA_NUM_THREADS)
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
     np.testing.assert_array_equal(ts2, ts1)
+    counted = dict(zip(PHASES, prof.T, strict=True))
+    for phase in ("kick+drift", "list build", "forces", "completion+kicks+drift"):
+        assert (counted[phase] > 0).all(), phase
 
 
 def test_threads_that_cannot_meet_leave_the_state_untouched(dense_state):
@@ -111,41 +127,32 @@ def test_threads_that_cannot_meet_leave_the_state_untouched(dense_state):
     s = System.from_state_dict(dense_state)
     s._set_force_ranges(2)
     before = s.state_dict()
-    bufs = s._one_region_buffers(2)
-    out = bufs[3]
-    ts = np.zeros((1, len(K.TS_COLUMNS)))
+    w = s._work(2)
+    ts = np.zeros((1, len(TS_COLUMNS)))
     set_threads(1)
     try:
-        K._advance_par(
-            10, 0, 2, s.nf, s.it0, s.P, s.F, s.smass, s.ids, s.x0top, s.wall, s.par, s.ctr,
-            s.W, s.rstart, s.nbr, s.nbi, s.EH, s.PF, s.tstart, s.tidx, s.frng, s.bnd, s.bstart,
-            s.xref, s.yref, 0, ts, 0, *bufs,
-        )  # fmt: skip
+        _advance_par(2, 10, 0, 0, s.state(), w, ts)
     finally:
         set_threads(numba.config.NUMBA_NUM_THREADS)
-    assert out[0] == K.NOT_RUN
+    assert w.out[0] == S.NOT_RUN
     after = s.state_dict()
     for name in before:
         np.testing.assert_array_equal(after[name], before[name], err_msg=name)
 
 
 def test_blow_up_with_two_threads_names_the_step(dense_state):
-    """A disk thrown into its neighbour at 1000 d per time unit: both drivers stop at the
-    same step with the same error."""
+    """A disk thrown into its neighbour at 1000 d per time unit: 1 and 2 threads stop at the
+    same step with the same error, whose message gives the overlap limit."""
     steps = {}
-    for one_region in (True, False):
+    for threads in (1, 2):
         state = {k: v.copy() for k, v in dense_state.items()}
         s = System.from_state_dict(state)
-        state["P"][0, K.VX] = 1000.0
-        system_module._ONE_REGION[0] = one_region
-        try:
-            with pytest.raises(system_module.BlowUpError, match=r"step \d+") as exc:
-                run(state, 2, 2000)
-        finally:
-            system_module._ONE_REGION[0] = True
-        steps[one_region] = exc.value.step
+        state["P"][0, S.VX] = 1000.0
+        with pytest.raises(system_module.BlowUpError, match=r"step \d+: overlap above 0.1 ") as exc:
+            run(state, threads, 2000)
+        steps[threads] = exc.value.step
         assert s.step < exc.value.step < s.step + 2000
-    assert steps[True] == steps[False]
+    assert steps[1] == steps[2]
 
 
 def test_stolen_force_blocks_give_the_owner_the_same_sums(dense_state):
@@ -153,61 +160,54 @@ def test_stolen_force_blocks_give_the_owner_the_same_sums(dense_state):
     give bit for bit the forces, springs and sums of the owner doing every block itself."""
     ref = System.from_state_dict(dense_state)
     ref._set_force_ranges(1)
-    K._force_range(0, ref.P, ref.F, ref.par, ref.rstart, ref.nbi, ref.nbr, ref.EH, ref.PF, ref.frng)
+    _range_forces(0, ref.n, ref.P, ref.F, ref.par, ref.state().nl)
     s = System.from_state_dict(dense_state)
     s._set_force_ranges(1)
-    nblk = -(-int(s.rstart[-1]) // K.PAIR_BLOCK)
+    nblk = -(-int(s.rstart[-1]) // PAIR_BLOCK)
     assert nblk >= 4
     step = 7
-    red = np.zeros(K.RED_STRIDE, np.int64)
-    red[K.R_CLAIM] = (step << K.TAG_SHIFT) | (nblk << K.CLAIM_BITS)
-    bdone = np.zeros(nblk + 2, np.int64)
-    # a thief of another step takes nothing
-    args = (s.P, s.par, s.rstart, s.nbi, s.nbr, s.EH, s.PF, s.frng, red, K.R_CLAIM, bdone, 0)
-    assert K._force_steal(0, step + 1, *args) == (0, 0)
+    w = s._work(1)._replace(red=np.zeros(RED_STRIDE, np.int64),
+                            bdone=np.zeros(nblk + 2, np.int64))  # fmt: skip
+    st = s.state()
+    args = (1, step, st.d, st.par, st.nl, st.rg, w)
+    w.red[R_CLAIM] = (step << TAG_SHIFT) | (nblk << CLAIM_BITS)
+    assert _steal(0, 1, step + 1, *args[2:]) == (0, 0)  # a thief of another step takes nothing
     # take all but the first two blocks, then let the owner do the rest and add them all
-    red[K.R_CLAIM] = (step << K.TAG_SHIFT) | (nblk << K.CLAIM_BITS) | 2
-    taken, nbad = K._force_steal(0, step, *args)
+    w.red[R_CLAIM] = (step << TAG_SHIFT) | (nblk << CLAIM_BITS) | 2
+    taken, nbad = _steal(0, *args)
     assert (taken, nbad) == (nblk - 2, 0)
-    assert (bdone[:nblk] == [0, 0] + [step] * (nblk - 2)).all()
-    red[K.R_CLAIM] = (step << K.TAG_SHIFT) | (2 << K.CLAIM_BITS)
-    K._force_owner(0, step, s.P, s.F, s.par, s.rstart, s.nbi, s.nbr, s.EH, s.PF, s.frng, red,
-                   K.R_CLAIM, bdone, 0, False)  # fmt: skip
+    assert (w.bdone[:nblk] == [0, 0] + [step] * (nblk - 2)).all()
+    w.red[R_CLAIM] = (step << TAG_SHIFT) | (2 << CLAIM_BITS)
+    _owner_forces(0, *args, False)
     for name in ("F", "EH", "PF"):
         np.testing.assert_array_equal(getattr(s, name), getattr(ref, name), err_msg=name)
 
 
 def test_failed_check_ins_fall_back_and_give_up_after_three(dense_state, monkeypatch):
-    """A one-region call whose threads do not start (out stays NOT_RUN) is redone by the
-    per-phase driver; after CHECKIN_FAILURES_MAX such calls in a row it is no longer tried, and
-    a successful call resets the count."""
+    """A one-region call whose threads do not start (out stays NOT_RUN) is redone on one
+    thread; after CHECKIN_FAILURES_MAX such calls in a row that System no longer tries, and a
+    successful call resets the count."""
     calls = []
 
     def never_starts(*args):
         calls.append(1)  # leaves out[0] == NOT_RUN and the state untouched
 
-    monkeypatch.setattr(system_module, "_ONE_REGION", [True, 0])
-    monkeypatch.setattr(K, "_advance_par", never_starts)
-    ref, _ = run(dense_state, 1, 30)
-    set_threads(2)
-    try:
-        s = System.from_state_dict(dense_state)
-        for _ in range(3):
-            s.advance(10)
-        assert len(calls) == system_module.CHECKIN_FAILURES_MAX
-        assert system_module._ONE_REGION[1] == system_module.CHECKIN_FAILURES_MAX
-        s2 = System.from_state_dict(dense_state)
-        s2.advance(30)
-        assert len(calls) == system_module.CHECKIN_FAILURES_MAX  # given up: not called again
-    finally:
-        set_threads(numba.config.NUMBA_NUM_THREADS)
-    for name in FIELDS:  # the per-phase driver did every step
+    monkeypatch.setattr(system_module, "_advance_par", never_starts)
+    ref, _ = run(dense_state, 1, 40)
+    s = System.from_state_dict(dense_state)
+    for _ in range(4):
+        s.advance(10, threads=2)
+    assert len(calls) == system_module.CHECKIN_FAILURES_MAX
+    assert s.checkin_failures == system_module.CHECKIN_FAILURES_MAX
+    for name in FIELDS:  # the 1-thread fallback did every step
         np.testing.assert_array_equal(getattr(s, name), getattr(ref, name), err_msg=name)
-        np.testing.assert_array_equal(getattr(s2, name), getattr(ref, name), err_msg=name)
     monkeypatch.undo()
-    monkeypatch.setattr(system_module, "_ONE_REGION", [True, 2])
-    run(dense_state, 2, 10)
-    assert system_module._ONE_REGION == [True, 0]  # a call that ran resets the count
+    s.checkin_failures = 2
+    run_state = s.state_dict()
+    s2 = System.from_state_dict(run_state)
+    s2.checkin_failures = 2
+    s2.advance(10, threads=2)
+    assert s2.checkin_failures == 0  # a call that ran resets the count
 
 
 @pytest.mark.parametrize("nranges", [2, 3, 5])
@@ -222,7 +222,7 @@ def test_force_ranges_cover_the_disks_and_list_every_boundary_disk(dense_state, 
     frng = np.zeros(nranges + 1, np.int64)
     bstart = np.zeros(nranges + 1, np.int64)
     bnd = np.zeros(n, np.int64)
-    K._set_ranges(nf, s.rstart, s.nbi, s.tstart, s.tidx, frng, bnd, bstart)
+    ranges._set_ranges(nf, s.rstart, s.nbi, s.tstart, s.tidx, frng, bnd, bstart)
     assert frng[0] == 0 and frng[-1] == n and np.all(np.diff(frng) > 0)
     assert frng[-2] <= nf  # the wall disks all in the last range
     owner = np.searchsorted(frng, np.arange(n), side="right") - 1
@@ -234,9 +234,9 @@ def test_force_ranges_cover_the_disks_and_list_every_boundary_disk(dense_state, 
         expected = sorted({int(j) for i, j in pairs if owner[j] == r and owner[i] < r})
         assert list(bnd[bstart[r] : bstart[r + 1]]) == expected
     entries = np.diff(s.rstart[frng])
-    cost = (K.RANGE_ENTRY_COST * entries + K.RANGE_DISK_COST * np.diff(frng)
-            + K.RANGE_BOUNDARY_COST * np.diff(bstart))  # fmt: skip
-    widest = K.RANGE_ENTRY_COST * np.diff(s.rstart).max() + K.RANGE_DISK_COST
+    cost = (ranges.RANGE_ENTRY_COST * entries + ranges.RANGE_DISK_COST * np.diff(frng)
+            + ranges.RANGE_BOUNDARY_COST * np.diff(bstart))  # fmt: skip
+    widest = ranges.RANGE_ENTRY_COST * np.diff(s.rstart).max() + ranges.RANGE_DISK_COST
     # the last range takes the walls and what is left: balanced within a few rows
     # (the second split moves a few boundary disks, so the balance is within a few rows)
     assert np.ptp(cost[:-1]) <= 3 * widest

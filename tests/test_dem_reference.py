@@ -107,7 +107,7 @@ def test_fifty_steps_of_a_dense_sheared_cell_follow_the_reference():
 def test_damping_coefficient_gives_the_analytic_restitution(e_n):
     """gamma_n = c(e_n) sqrt(k_n m_eff) is the damping whose oscillator returns at e_n: the
     closed-form solution of m x'' = -k x - gamma x' and an RK4 integration of it."""
-    from granflow.dem.kernels import damping_coefficient_factor
+    from granflow.dem.contact import damping_coefficient_factor
 
     c = damping_coefficient_factor(e_n)
     assert damped_oscillator_restitution(c) == pytest.approx(e_n, rel=1e-12)
@@ -115,7 +115,7 @@ def test_damping_coefficient_gives_the_analytic_restitution(e_n):
 
 
 def test_no_damping_for_perfectly_elastic_contacts():
-    from granflow.dem.kernels import damping_coefficient_factor
+    from granflow.dem.contact import damping_coefficient_factor
 
     assert damping_coefficient_factor(1.0) == 0.0
     assert integrate_oscillator(0.0) == pytest.approx(1.0, rel=1e-6)

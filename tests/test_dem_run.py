@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from granflow import schema
-from granflow.dem import kernels as K
 from granflow.dem import simulation as S
+from granflow.dem import state as DS
 from granflow.dem.cli import main
 from granflow.dem.system import BlowUpError
 
@@ -134,7 +134,7 @@ def test_blow_up_stops_with_step_and_keeps_checkpoint(reference, tmp_path, monke
         original(self)
         taken.append(self.sim.step)
         if len(taken) == 3:
-            self.sim.system.P[0, K.VX] = 1e4
+            self.sim.system.set_velocity(0, 1e4, 0.0)
 
     monkeypatch.setattr(S._Runner, "checkpoint", throwing_checkpoint)
     with pytest.raises(BlowUpError, match=r"step \d+") as exc:
@@ -143,8 +143,8 @@ def test_blow_up_stops_with_step_and_keeps_checkpoint(reference, tmp_path, monke
     assert not (out / schema.RUN_JSON).exists()
     meta = json.loads((out / S.CHECKPOINT_DIR / "meta.json").read_text())
     with np.load(out / S.CHECKPOINT_DIR / meta["state"]) as z:
-        assert int(z["ctr"][0]) == taken[2]
-        assert np.isfinite(z["P"]).all() and np.abs(z["P"][:, K.VX]).max() < 100
+        assert int(z["ctr"]["step"][0]) == taken[2]
+        assert np.isfinite(z["P"]).all() and np.abs(z["P"][:, DS.VX]).max() < 100
     monkeypatch.setattr(S._Runner, "checkpoint", original)
     S.run(cfg, out)  # resumes from the checkpoint before the throw
     assert_same_run(reference, out)

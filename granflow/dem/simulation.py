@@ -17,7 +17,7 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
    H stops decreasing: the mean H of the last block of length ``steady_block`` is below that of
    the block before by at most ``steady_tol_H`` (relative) (at most ``prep_max_time``).
 1. ``prep``: the preparation wall law with the softened ``prep_g_p``
-   (:func:`granflow.dem.kernels._wall_update` mode 2): the running mean Pbar of P_w over
+   (:attr:`granflow.dem.wall.WallLaw.PREPARATION`): the running mean Pbar of P_w over
    ``prep_filter_time`` moves the wall with the soft g_p, the fluctuations P_w - Pbar with the
    paper's g_p, so collisions meet the same stiff wall as in production (a wall that is soft
    for single collisions absorbs them and leaves a different, wrong H in collisional flows),
@@ -62,10 +62,11 @@ from granflow import schema
 from granflow._io import atomic_path, write_json_atomic, write_parquet_atomic
 from granflow._numba import set_threads
 from granflow.config import ConfigError, make_config
-from granflow.dem import kernels as K
-from granflow.dem.governor import ThreadGovernor
+from granflow.dem.diagnostics import TS_COLUMNS
+from granflow.dem.parallel.governor import ThreadGovernor
 from granflow.dem.setup import initial_state
 from granflow.dem.system import BlowUpError, System
+from granflow.dem.wall import WallLaw
 
 __all__ = ["Simulation", "run", "BlowUpError", "steady_state_test", "RESULT_INDEPENDENT"]
 
@@ -102,7 +103,7 @@ class Simulation:
             e_n=cfg["e_n"], mu=cfg["mu"], gamma_t=cfg["gamma_t"], P0=cfg["P0"], g_p=cfg["g_p"],
             V_top=cfg["V_top"], dt=cfg["dt"], skin=cfg["skin"], H=init["H"],
         )  # fmt: skip
-        self.mode = 0
+        self.law = WallLaw.PAPER
 
     # --------------------------------------------------------------------------------- API
     @property
@@ -132,7 +133,7 @@ class Simulation:
 
     def advance(self, nsteps: int, ts_every: int = 0):
         """Advance ``nsteps`` steps (current wall law); return timeseries rows if requested."""
-        return self.system.advance(nsteps, mode=self.mode, ts_every=ts_every)
+        return self.system.advance(nsteps, law=self.law, ts_every=ts_every)
 
     # --------------------------------------------------------------------------------- output
     def particles_frame(self, snapshot: int) -> pd.DataFrame:
@@ -179,9 +180,9 @@ class Simulation:
 
 def timeseries_frame(rows) -> pd.DataFrame:
     """Timeseries rows (kernel layout) as a DataFrame with schema.TIMESERIES_COLUMNS dtypes."""
-    a = np.asarray(rows, np.float64).reshape(-1, len(K.TS_COLUMNS))
+    a = np.asarray(rows, np.float64).reshape(-1, len(TS_COLUMNS))
     return pd.DataFrame(
-        {c: a[:, i].astype(schema.TIMESERIES_COLUMNS[c]) for i, c in enumerate(K.TS_COLUMNS)}
+        {c: a[:, i].astype(schema.TIMESERIES_COLUMNS[c]) for i, c in enumerate(TS_COLUMNS)}
     )
 
 
@@ -191,7 +192,7 @@ def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
     Parameters
     ----------
     ts : ndarray (rows, 8)
-        Timeseries rows (columns :data:`granflow.dem.kernels.TS_COLUMNS`).
+        Timeseries rows (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
 
     Returns
     -------
@@ -312,7 +313,7 @@ class _Runner:
         ts_prep = d.pop("ts_prep")
         ts_prod = d.pop("ts_prod")
         self.sim.system = System.from_state_dict(d)
-        self.sim.mode = int(meta["mode"])
+        self.sim.law = WallLaw(int(meta["mode"]))
         self.phase = meta["phase"]
         self.phase_start = int(meta["phase_start"])
         self.ts_prep = [ts_prep] if len(ts_prep) else []
@@ -345,7 +346,7 @@ class _Runner:
         meta = {
             "config": _result_config(self.cfg),
             "state": name,
-            "mode": self.sim.mode,
+            "mode": int(self.sim.law),
             "phase": self.phase,
             "phase_start": self.phase_start,
             "snap_done": self.snap_done,
@@ -363,7 +364,7 @@ class _Runner:
     @staticmethod
     def _stack(rows):
         if not rows:
-            return np.zeros((0, len(K.TS_COLUMNS)))
+            return np.zeros((0, len(TS_COLUMNS)))
         return np.concatenate(rows, axis=0)
 
     # ---------------------------------------------------------------- phases
@@ -378,7 +379,7 @@ class _Runner:
             "mean of P_w over prep_filter_time"
         )
         if phase in ("compress", "prep"):
-            self.sim.mode = 2
+            self.sim.law = WallLaw.PREPARATION
             if phase == "compress":
                 g = cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
             else:
@@ -389,7 +390,7 @@ class _Runner:
                 g_p=g, filter_time=cfg["prep_filter_time"], wall_law=law
             )
         elif phase in ("steady", "production"):
-            self.sim.mode = 0
+            self.sim.law = WallLaw.PAPER
             sys_.set_g_p(cfg["g_p"])
             self.info["phases"][phase]["g_p"] = cfg["g_p"]
 

@@ -1,16 +1,18 @@
-"""The DEM state (disk arrays, wall, neighbour list) and the Python side of the kernels.
+"""The DEM state and the Python side of its kernels.
 
-:class:`System` owns every array the kernels of :mod:`granflow.dem.kernels` work on,
-validates and allocates, and calls them; :class:`granflow.dem.simulation.Simulation` builds one
-from a config. A :class:`System` can also be built directly from arrays (tests do this, e.g.
-a periodic box without walls, a binary collision).
+:class:`System` owns every array the kernels work on (the structures of
+:mod:`granflow.dem.state`), validates and allocates, and calls the step sequence
+(:func:`granflow.dem.integrate._advance`) on one thread or, with several, through the
+one-region driver (:mod:`granflow.dem.parallel.region`). A :class:`System` can be built
+directly from arrays (tests do this, e.g. a periodic box without walls, a binary collision);
+:class:`granflow.dem.simulation.Simulation` builds one from a config.
 
 The kernels keep disks in *slots* (flowing disks re-sorted by cell at every list build,
 ``ids[slot]`` their ids); every public accessor (``x``, ``vx``, ``fx``, ``mass``, ...,
 :meth:`System.contacts`, :meth:`System.neighbour_pairs`) speaks disk ids and returns copies.
 
-The complete state is :meth:`System.state_dict` (plain NumPy arrays and scalars): restoring it
-with :meth:`System.from_state_dict` continues bit-identically.
+The complete state is :meth:`System.state_dict` (plain NumPy arrays, records and scalars):
+restoring it with :meth:`System.from_state_dict` continues bit-identically.
 """
 
 from __future__ import annotations
@@ -20,18 +22,22 @@ import math
 import numba
 import numpy as np
 
-from granflow.dem import kernels as K
-from granflow.dem._sync import SYNC_SIZE
+from granflow.dem import state as S
+from granflow.dem.contact import PAIR_BLOCK, damping_coefficient_factor
+from granflow.dem.diagnostics import TS_COLUMNS, _contacts
+from granflow.dem.integrate import PHASES, State, Work, _advance, _init_forces
+from granflow.dem.neighbours import BuildSpace
+from granflow.dem.parallel.ranges import _set_ranges
+from granflow.dem.parallel.region import _advance_par
+from granflow.dem.parallel.sync import RED_STRIDE, SYNC_SIZE
+from granflow.dem.wall import WallLaw
 
 #: most neighbours j > i of one disk within r_i + r_j + skin (more: list overflow error)
 ROW_WIDTH = 16
 #: capacity of the neighbour list, entries per disk (dense packings need about 3-4)
 LIST_CAPACITY = 8
-# [0]: use the one-region driver (K._advance_par) with threads; [1]: its check-ins that failed
-# in a row (the threading layer did not run the threads at once: that call took one region per
-# phase, K._advance, instead). After 3 failures in a row every later call takes K._advance.
-_ONE_REGION = [True, 0]
-#: failed check-ins in a row after which the one-region driver is no longer tried
+#: failed check-ins of the one-region driver in a row after which a System stops trying it
+#: (the threading layer cannot run its threads at once; every call then runs on 1 thread)
 CHECKIN_FAILURES_MAX = 3
 
 
@@ -43,17 +49,11 @@ class BlowUpError(RuntimeError):
         self.step = step
 
 
-_MESSAGES = {
-    K.ERR_NAN: "non-finite position or velocity",
-    K.ERR_OVERLAP: "overlap above 10 % of a radius",
-    K.ERR_ROW_OVERFLOW: "neighbour list overflow (too many neighbours of one disk)",
-    K.ERR_EXTENT: "disks spread over more than 1e6 d in y",
-}
-
 _ARRAYS = (
     "P", "F", "smass", "ids", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF",
     "tstart", "tidx", "frng", "bnd", "bstart", "xref", "yref",
 )  # fmt: skip
+_RECORDS = {"par": S.PARAMS, "wall": S.WALL, "ctr": S.COUNTERS}
 
 
 class System:
@@ -78,20 +78,19 @@ class System:
         self, *, x, y, vx, vy, omega, radius, mass, n_flow, n_bottom, L_x, k_n, k_t, e_n, mu,
         gamma_t, P0, g_p, V_top, dt, skin, H=None, overlap_limit=0.1, width=ROW_WIDTH,
     ):  # fmt: skip
-        f64 = np.float64
         cols = {}
         for name, a in (("x", x), ("y", y), ("vx", vx), ("vy", vy), ("omega", omega),
                         ("radius", radius), ("mass", mass)):  # fmt: skip
-            cols[name] = np.array(a, f64, ndmin=1)
+            cols[name] = np.array(a, np.float64, ndmin=1)
         n = cols["x"].shape[0]
         for name, a in cols.items():
             if a.shape != (n,):
-                raise ValueError(f"{name} must have shape ({n},)")
+                raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
         if np.any(cols["radius"] <= 0) or np.any(cols["mass"] <= 0):
             raise ValueError("radius and mass must be positive")
         nf, nb = int(n_flow), int(n_bottom)
         if not (0 <= nf <= n and 0 <= nb <= n - nf):
-            raise ValueError("n_flow and n_bottom do not fit the arrays")
+            raise ValueError(f"n_flow = {nf} and n_bottom = {nb} do not fit {n} disks")
         self.nf, self.nb, self.it0, self.n = nf, nb, nf + nb, n
         self.L_x = float(L_x)
         self.P = np.zeros((n, 8))
@@ -100,40 +99,32 @@ class System:
         self.ids = np.arange(n, dtype=np.int64)
         xw = np.mod(cols["x"], self.L_x)
         xw[xw >= self.L_x] = 0.0
-        self.P[:, K.X] = xw
-        self.P[:, K.Y] = cols["y"]
-        self.P[:nf, K.VX] = cols["vx"][:nf]
-        self.P[:nf, K.VY] = cols["vy"][:nf]
-        self.P[:nf, K.OM] = cols["omega"][:nf]
-        self.P[:, K.R] = cols["radius"]
-        self.P[:nf, K.IM] = 1.0 / self.smass[:nf]
-        self.P[:nf, K.II] = 2.0 / (self.smass[:nf] * cols["radius"][:nf] ** 2)
-        self.P[self.it0 :, K.VX] = V_top
-        self.x0top = self.P[self.it0 :, K.X].copy()
-        self.wall = np.zeros(K.NWALL)
+        P = self.P
+        P[:, S.X] = xw
+        P[:, S.Y] = cols["y"]
+        P[:nf, S.VX] = cols["vx"][:nf]
+        P[:nf, S.VY] = cols["vy"][:nf]
+        P[:nf, S.OM] = cols["omega"][:nf]
+        P[:, S.R] = cols["radius"]
+        P[:nf, S.IM] = 1.0 / self.smass[:nf]
+        P[:nf, S.II] = 2.0 / (self.smass[:nf] * cols["radius"][:nf] ** 2)
+        P[self.it0 :, S.VX] = V_top
+        self.x0top = P[self.it0 :, S.X].copy()
         if H is None:
-            H = float(self.P[self.it0, K.Y]) if n > self.it0 else 0.0
-        self.wall[K.W_H] = H
-        self.P[self.it0 :, K.Y] = H
-        self.par = np.zeros(K.NPAR)
-        p = self.par
-        p[K.P_DT] = dt
-        p[K.P_LX] = self.L_x
-        p[K.P_KN] = k_n
-        p[K.P_KT] = k_t
-        p[K.P_GT] = gamma_t
-        p[K.P_MU] = mu
-        p[K.P_P0] = P0
-        p[K.P_VTOP] = V_top
-        p[K.P_SKIN] = skin
-        p[K.P_GNC] = K.damping_coefficient_factor(e_n)
-        p[K.P_OVLIM] = overlap_limit
-        p[K.P_CELL] = 2.0 * float(self.radius.max()) + skin
+            H = float(P[self.it0, S.Y]) if n > self.it0 else 0.0
+        self.wall = S.record(S.WALL, {"H": H})
+        P[self.it0 :, S.Y] = H
+        cell = 2.0 * float(cols["radius"].max()) + skin
+        self.par = S.record(S.PARAMS, dict(
+            dt=dt, L_x=self.L_x, k_n=k_n, k_t=k_t, gamma_t=gamma_t, mu=mu, P0=P0, V_top=V_top,
+            skin=skin, damping=damping_coefficient_factor(e_n), overlap_limit=overlap_limit,
+            cell=cell,
+        ))  # fmt: skip
         self.set_g_p(g_p)
         self.set_prep_law(g_p, 1.0)
-        if self.L_x < 3 * p[K.P_CELL]:
-            raise ValueError(f"L_x must be >= 3 (2 r_max + skin) = {3 * p[K.P_CELL]:g}")
-        self.ctr = np.zeros(K.NCTR, np.int64)
+        if self.L_x < 3 * cell:
+            raise ValueError(f"L_x = {self.L_x:g} must be >= 3 (2 r_max + skin) = {3 * cell:g}")
+        self.ctr = S.record(S.COUNTERS)
         self.W = int(width)
         cap = max(64, LIST_CAPACITY * n)
         self.rstart = np.zeros(n + 1, np.int64)
@@ -149,13 +140,44 @@ class System:
         self.bstart = np.zeros(2, np.int64)
         self.xref = np.zeros(n)
         self.yref = np.zeros(n)
-        status = K._init_forces(
-            nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top, self.wall, self.par,
-            self.W,
-            self.rstart, self.nbr, self.nbi, self.EH, self.PF, self.tstart, self.tidx, self.frng,
-            self.bnd, self.bstart, self.xref, self.yref,
-        )  # fmt: skip
-        self._check(status)
+        self._init_python_side()
+        self._check(_init_forces(self.state(), self._work(1)))
+
+    def _init_python_side(self):
+        self.checkin_failures = 0
+        self._build_space = None
+
+    # ------------------------------------------------------------------ kernel structures
+    def state(self) -> State:
+        """The arrays as the named structures the kernels take (views, not copies)."""
+        d = S.Disks(self.nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top)
+        nl = S.NeighbourList(self.W, self.rstart, self.nbr, self.nbi, self.EH, self.PF,
+                             self.tstart, self.tidx, self.xref, self.yref)  # fmt: skip
+        rg = S.Ranges(self.frng, self.bnd, self.bstart)
+        return State(d, self.par, self.wall, self.ctr, nl, rg)
+
+    def _work(self, nth: int, prof=None) -> Work:
+        """Buffers of one call: the list-build workspace (kept) and fresh synchronisation."""
+        n, cap = self.n, self.nbr.shape[0]
+        bs = self._build_space
+        if bs is None or bs.perm.shape[0] != n or bs.old_nbr.shape[0] != cap:
+            i64 = np.int64
+            bs = BuildSpace(
+                cstart=np.empty(max(1024, 4 * n), i64), citems=np.empty(n, i64),
+                perm=np.empty(n, i64), tc=np.empty(n, i64), tmp=np.empty(n * self.W, np.int32),
+                old_start=np.empty(n + 1, i64), old_nbr=np.empty(cap, np.int32),
+                old_hist=np.empty(cap), info=np.zeros(8, i64),
+            )  # fmt: skip
+            self._build_space = bs
+        blocks = cap // PAIR_BLOCK + 2  # per force range
+        return Work(
+            bs,
+            np.zeros(SYNC_SIZE if nth > 1 else 1, np.int64),
+            np.zeros(nth * RED_STRIDE if nth > 1 else 1, np.int64),
+            np.zeros(nth * blocks if nth > 1 else 1, np.int64),
+            np.array([S.NOT_RUN, 0, 0], np.int64),
+            np.zeros((0, len(PHASES)), np.int64) if prof is None else prof,
+        )
 
     # ------------------------------------------------------------------ disk data by id
     # The kernels keep the flowing disks sorted by cell (slots, re-sorted at every list build);
@@ -169,17 +191,17 @@ class System:
     def _by_id(self, a, col):
         return a[self.slots(), col]
 
-    x = property(lambda self: self._by_id(self.P, K.X), doc="x in [0, L_x), by id (copy)")
-    y = property(lambda self: self._by_id(self.P, K.Y), doc="y, by id (copy)")
-    vx = property(lambda self: self._by_id(self.P, K.VX), doc="x velocity, by id (copy)")
-    vy = property(lambda self: self._by_id(self.P, K.VY), doc="y velocity, by id (copy)")
-    omega = property(lambda self: self._by_id(self.P, K.OM), doc="angular velocity, by id")
-    radius = property(lambda self: self._by_id(self.P, K.R), doc="radius, by id (copy)")
-    inv_m = property(lambda self: self._by_id(self.P, K.IM), doc="1/m, 0 for wall disks, by id")
-    inv_I = property(lambda self: self._by_id(self.P, K.II), doc="1/I, 0 for wall disks, by id")
-    fx = property(lambda self: self._by_id(self.F, K.FX), doc="x force, by id (copy)")
-    fy = property(lambda self: self._by_id(self.F, K.FY), doc="y force, by id (copy)")
-    torque = property(lambda self: self._by_id(self.F, K.TQ), doc="torque, by id (copy)")
+    x = property(lambda self: self._by_id(self.P, S.X), doc="x in [0, L_x), by id (copy)")
+    y = property(lambda self: self._by_id(self.P, S.Y), doc="y, by id (copy)")
+    vx = property(lambda self: self._by_id(self.P, S.VX), doc="x velocity, by id (copy)")
+    vy = property(lambda self: self._by_id(self.P, S.VY), doc="y velocity, by id (copy)")
+    omega = property(lambda self: self._by_id(self.P, S.OM), doc="angular velocity, by id")
+    radius = property(lambda self: self._by_id(self.P, S.R), doc="radius, by id (copy)")
+    inv_m = property(lambda self: self._by_id(self.P, S.IM), doc="1/m, 0 for wall disks, by id")
+    inv_I = property(lambda self: self._by_id(self.P, S.II), doc="1/I, 0 for wall disks, by id")
+    fx = property(lambda self: self._by_id(self.F, S.FX), doc="x force, by id (copy)")
+    fy = property(lambda self: self._by_id(self.F, S.FY), doc="y force, by id (copy)")
+    torque = property(lambda self: self._by_id(self.F, S.TQ), doc="torque, by id (copy)")
     mass = property(lambda self: self.smass[self.slots()], doc="mass, by id (copy)")
 
     def build_positions(self) -> tuple[np.ndarray, np.ndarray]:
@@ -187,75 +209,84 @@ class System:
         slot = self.slots()
         return self.xref[slot], self.yref[slot]
 
+    def set_velocity(self, disk_id: int, vx: float, vy: float) -> None:
+        """Set the velocity of one flowing disk (tests and scripted perturbations)."""
+        slot = int(self.slots()[disk_id])
+        if slot >= self.nf:
+            raise ValueError(f"disk {disk_id} is a wall disk; its motion is prescribed")
+        self.P[slot, S.VX] = vx
+        self.P[slot, S.VY] = vy
+
     # ------------------------------------------------------------------ list entries (slots)
-    hist = property(lambda self: self.EH[K.EHIST], doc="tangential springs of the list")
-    gn = property(lambda self: self.EH[K.EGN], doc="gamma_n of the list entries")
+    hist = property(lambda self: self.EH[S.HIST], doc="tangential springs of the list")
+    gn = property(lambda self: self.EH[S.GAMMA_N], doc="gamma_n of the list entries")
     pfx = property(lambda self: self.PF[0], doc="x force of each list entry")
     pfy = property(lambda self: self.PF[1], doc="y force of each list entry")
     pft = property(lambda self: self.PF[2], doc="tangential force of each list entry")
 
     # ------------------------------------------------------------------ parameters
+    def param(self, name: str) -> float:
+        """A field of the parameter record (:data:`granflow.dem.state.PARAMS`)."""
+        return float(self.par[name][0])
+
     def set_g_p(self, g_p: float) -> None:
         """Set the wall damping g_p (``inf``: wall height fixed)."""
-        self.par[K.P_KH] = 0.0 if math.isinf(g_p) else self.L_x / float(g_p)
-        self.par[K.P_GP] = float(g_p)
+        self.par["L_over_g_p"] = 0.0 if math.isinf(g_p) else self.L_x / float(g_p)
+        self.par["g_p"] = float(g_p)
 
     def set_prep_law(self, g_fast: float, tau: float) -> None:
-        """Mode 2: g_p seen by P_w fluctuations (the paper's) and the averaging time of P_w."""
-        self.par[K.P_KHF] = 0.0 if math.isinf(g_fast) else self.L_x / float(g_fast)
-        self.par[K.P_FILT] = min(1.0, self.par[K.P_DT] / float(tau))
+        """:attr:`WallLaw.PREPARATION`: g_p seen by the P_w fluctuations (the paper's) and
+        the averaging time of P_w."""
+        self.par["L_over_g_fast"] = 0.0 if math.isinf(g_fast) else self.L_x / float(g_fast)
+        self.par["filter"] = min(1.0, self.param("dt") / float(tau))
 
     def set_compression_speed(self, v: float) -> None:
-        """Prescribed dH/dt in ``mode=1``."""
-        self.par[K.P_VCOMP] = v
+        """Prescribed dH/dt of :attr:`WallLaw.PRESCRIBED`."""
+        self.par["compress_speed"] = v
+
+    def set_shear_speed(self, v_top: float) -> None:
+        """V_top of the top wall from the next step on."""
+        self.par["V_top"] = v_top
 
     # ------------------------------------------------------------------ stepping
-    @property
-    def step(self) -> int:
-        return int(self.ctr[K.C_STEP])
-
-    @property
-    def t(self) -> float:
-        return self.step * float(self.par[K.P_DT])
-
-    @property
-    def dt(self) -> float:
-        return float(self.par[K.P_DT])
-
-    @property
-    def H(self) -> float:
-        return float(self.wall[K.W_H])
-
-    @property
-    def n_builds(self) -> int:
-        return int(self.ctr[K.C_BUILDS])
+    step = property(lambda self: int(self.ctr["step"][0]), doc="steps done")
+    dt = property(lambda self: self.param("dt"), doc="time step")
+    t = property(lambda self: self.step * self.dt, doc="simulation time")
+    H = property(lambda self: float(self.wall["H"][0]), doc="height of the top wall")
+    n_builds = property(lambda self: int(self.ctr["builds"][0]), doc="list builds so far")
 
     def _check(self, status):
-        if status in _MESSAGES:
-            step = int(self.ctr[K.C_ERRSTEP])
-            raise BlowUpError(f"DEM blow-up at step {step}: {_MESSAGES[status]}", step)
+        if status != S.OK:
+            step = int(self.ctr["error_step"][0])
+            raise BlowUpError(
+                f"DEM blow-up at step {step}: {S.error_message(status, self.par[0])}", step
+            )
 
-    def advance(self, nsteps: int, *, mode: int = 0, ts_every: int = 0):
-        """Advance ``nsteps`` steps: :func:`granflow.dem.kernels._advance_par` (one parallel
-        region) with several numba threads, :func:`granflow.dem.kernels._advance` with one, or
-        when the threads could not all start at once (after 3 such calls in a row, always).
-        Both give the same result bit for bit.
+    def advance(self, nsteps: int, *, law: WallLaw | int = WallLaw.PAPER, ts_every: int = 0,
+                threads: int | None = None, profile: np.ndarray | None = None):  # fmt: skip
+        """Advance ``nsteps`` steps (:func:`granflow.dem.integrate._advance`).
 
         Parameters
         ----------
         nsteps : int
             Steps to take.
-        mode : int
-            Wall law (:func:`granflow.dem.kernels._wall_update`): 0 the paper's explicit
-            pressure control, 1 prescribed dH/dt, 2 the preparation law: the mean of P_w moves the
-            wall with the current g_p, its fluctuations with the one of :meth:`set_prep_law`.
+        law : WallLaw
+            How the top wall moves (:class:`granflow.dem.wall.WallLaw`).
         ts_every : int
             Record a timeseries row at every step that is a multiple of it (0: never).
+        threads : int, optional
+            1: the serial driver; more: the one-region driver on that many numba threads
+            (default: ``numba.get_num_threads()``). If its threads cannot all run at once
+            the call runs on 1 thread (after ``CHECKIN_FAILURES_MAX`` such calls in a row,
+            every later one). The result is the same bit for bit.
+        profile : ndarray (threads, len(PHASES)) int64, optional
+            Cycles spent per thread and phase of :data:`granflow.dem.integrate.PHASES` are
+            added to it.
 
         Returns
         -------
         ts : ndarray, shape (rows, 8)
-            Timeseries rows (columns :data:`granflow.dem.kernels.TS_COLUMNS`).
+            Timeseries rows (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
 
         Raises
         ------
@@ -263,65 +294,42 @@ class System:
             NaN, overlap above the limit or list overflow; names the step.
         """
         nsteps = int(nsteps)
+        ts_every = int(ts_every)
         nts = nsteps // ts_every + 1 if ts_every > 0 else 0
-        ts = np.zeros((max(nts, 1), len(K.TS_COLUMNS)))
-        nth = numba.get_num_threads()
-        self._set_force_ranges(nth)
-        args = (
-            nsteps, int(mode), nth, self.nf, self.it0, self.P, self.F, self.smass, self.ids,
-            self.x0top, self.wall, self.par, self.ctr, self.W, self.rstart, self.nbr, self.nbi,
-            self.EH, self.PF, self.tstart, self.tidx, self.frng, self.bnd, self.bstart, self.xref,
-            self.yref, int(ts_every), ts, nts,
-        )  # fmt: skip
-        status = K.NOT_RUN
-        if nth > 1 and _ONE_REGION[0] and _ONE_REGION[1] < CHECKIN_FAILURES_MAX:
-            bufs = self._one_region_buffers(nth)
-            out = bufs[3]
-            K._advance_par(*args, *bufs)
-            status, rows = int(out[0]), int(out[2])
-            # NOT_RUN: the threads did not all start in time (nothing changed): per-phase now
-            _ONE_REGION[1] = _ONE_REGION[1] + 1 if status == K.NOT_RUN else 0
-        if status == K.NOT_RUN:
-            status, _done, rows = K._advance(*args)
+        ts = np.zeros((max(nts, 1), len(TS_COLUMNS)))
+        nth = numba.get_num_threads() if threads is None else int(threads)
+        if not 1 <= nth <= numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(
+                f"threads must be between 1 and NUMBA_NUM_THREADS = "
+                f"{numba.config.NUMBA_NUM_THREADS}, got {threads}"
+            )
+        if profile is not None and profile.shape != (nth, len(PHASES)):
+            raise ValueError(f"profile must have shape ({nth}, {len(PHASES)})")
+        status = S.NOT_RUN
+        if nth > 1 and self.checkin_failures < CHECKIN_FAILURES_MAX:
+            if numba.get_num_threads() != nth:
+                numba.set_num_threads(nth)
+            self._set_force_ranges(nth)
+            w = self._work(nth, profile)
+            _advance_par(nth, nsteps, int(law), ts_every, self.state(), w, ts)
+            status, rows = int(w.out[0]), int(w.out[2])
+            # NOT_RUN: the threads did not all start in time (nothing changed): 1 thread now
+            self.checkin_failures = self.checkin_failures + 1 if status == S.NOT_RUN else 0
+        if status == S.NOT_RUN:
+            self._set_force_ranges(1)
+            status, _done, rows = _advance(0, 1, nsteps, int(law), ts_every, self.state(),
+                                           self._work(1, profile), ts)  # fmt: skip
         self._check(status)
         return ts[:rows]
 
-    def _one_region_buffers(self, nth: int) -> tuple:
-        """Fresh synchronisation arrays and the list-build workspace of
-        :func:`granflow.dem.kernels._advance_par` (its last arguments, in order)."""
-        n, cap = self.n, self.nbr.shape[0]
-        ws = getattr(self, "_workspace", None)
-        if ws is None or ws[1].shape[0] != n or ws[6].shape[0] != cap:
-            i64 = np.int64
-            ws = (
-                np.empty(max(1024, 4 * n), i64),  # cell starts (more cells: serial build)
-                np.empty(n, i64),  # cell items
-                np.empty(n, i64),  # permutation
-                np.empty(n, i64),  # row lengths
-                np.empty(n * self.W, np.int32),  # rows
-                np.empty(n + 1, i64),  # old row starts
-                np.empty(cap, np.int32),  # old partners
-                np.empty(cap),  # old springs
-                np.zeros(8, i64),  # cell-grid info
-            )
-            self._workspace = ws
-        blocks = cap // K.PAIR_BLOCK + 2  # per force range
-        return (
-            np.zeros(SYNC_SIZE, np.int64),
-            np.zeros(nth * K.RED_STRIDE, np.int64),
-            np.zeros(nth * blocks, np.int64),
-            np.array([K.NOT_RUN, 0, 0], np.int64),
-            *ws,
-        )
-
     def _set_force_ranges(self, nth: int) -> None:
-        """One force range per thread (:func:`granflow.dem.kernels._set_ranges`); the split
-        does not change the result, only which thread sums what."""
+        """One force range per thread (:func:`granflow.dem.parallel.ranges._set_ranges`); the
+        split does not change the result, only which thread sums what."""
         if self.frng.shape[0] != nth + 1:
             self.frng = np.zeros(nth + 1, np.int64)
             self.bstart = np.zeros(nth + 1, np.int64)
-            K._set_ranges(self.nf, self.rstart, self.nbi, self.tstart, self.tidx, self.frng,
-                          self.bnd, self.bstart)  # fmt: skip
+            _set_ranges(self.nf, self.rstart, self.nbi, self.tstart, self.tidx, self.frng,
+                        self.bnd, self.bstart)  # fmt: skip
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic_energy(self) -> tuple[float, float]:
@@ -335,7 +343,7 @@ class System:
     def elastic_energy(self) -> float:
         """Energy stored in the normal and tangential springs of the current contacts."""
         ci, cf = self.contacts()
-        kn, kt = self.par[K.P_KN], self.par[K.P_KT]
+        kn, kt = self.param("k_n"), self.param("k_t")
         e = 0.5 * kn * np.sum(cf[:, 6] ** 2)
         if kt > 0:
             e += 0.5 * np.sum(cf[:, 5] ** 2) / kt
@@ -346,7 +354,7 @@ class System:
         return float(np.sum(self.fy[self.it0 :]) / self.L_x)
 
     def contacts(self):
-        """Current contacts with :func:`granflow.dem.kernels._contacts`.
+        """Current contacts (:func:`granflow.dem.diagnostics._contacts`).
 
         Returns
         -------
@@ -358,7 +366,7 @@ class System:
         m = int(self.rstart[-1])
         out_i = np.empty((max(m, 1), 2), np.int32)
         out_f = np.empty((max(m, 1), 7))
-        c = K._contacts(self.P, self.par, self.rstart, self.nbr, self.PF, out_i, out_f)
+        c = _contacts(self.P, self.par, self.state().nl, out_i, out_f)
         pq, f = self.ids[out_i[:c]].astype(np.int32), out_f[:c]
         # slots to ids: p < q again, the force on (and branch from) the other disk
         swap = pq[:, 0] > pq[:, 1]
@@ -381,8 +389,11 @@ class System:
 
     @classmethod
     def from_state_dict(cls, d) -> System:
-        """Rebuild a :class:`System` from :meth:`state_dict` output (no recomputation)."""
-        missing = [name for name in _ARRAYS if name not in d]
+        """Rebuild a :class:`System` from :meth:`state_dict` output (no recomputation).
+
+        Also reads the plain parameter, wall and counter vectors of earlier granflow versions
+        (the same fields in the same order)."""
+        missing = [name for name in (*_ARRAYS, "meta") if name not in d]
         if missing:
             raise ValueError(
                 f"state lacks {', '.join(missing)}: it was written by a granflow with another "
@@ -390,8 +401,12 @@ class System:
             )
         self = cls.__new__(cls)
         for name in _ARRAYS:
-            setattr(self, name, np.ascontiguousarray(d[name]).copy())
+            a = np.ascontiguousarray(d[name]).copy()
+            if name in _RECORDS and a.dtype.names is None:
+                a = S.from_vector(_RECORDS[name], a)
+            setattr(self, name, a)
         nf, nb, W = (int(v) for v in d["meta"])
         self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.P.shape[0], W
-        self.L_x = float(self.par[K.P_LX])
+        self.L_x = self.param("L_x")
+        self._init_python_side()
         return self

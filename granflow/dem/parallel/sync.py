@@ -1,4 +1,5 @@
-"""Atomics and a spin barrier for numba kernels whose threads cooperate inside one region.
+"""Atomics, a spin barrier and reductions for numba kernels whose threads cooperate inside one
+region, and the cycle counter of the step profile.
 
 Contract: :func:`_barrier` and :func:`_check_in` are called by exactly ``nth`` threads that run
 concurrently (the ``nth`` iterations of one ``prange(nth)``, one per thread) on a shared int64
@@ -17,7 +18,8 @@ threads agree, through one compare-and-swap, on either "go" or "abort"; on abort
 touched the shared state and the caller falls back to one region per phase.
 
 :func:`_publish` / :func:`_wait_for` are a one-way signal (a thread waits for a step counter of
-another), for phases where only some threads depend on others.
+another), for phases where only some threads depend on others. :func:`_reduce` sums a few
+counts over the threads at a barrier.
 """
 
 import platform
@@ -152,3 +154,46 @@ def _wait_for(flags, idx, value):
     """Spin until ``flags[idx] >= value`` (set by :func:`_publish` in another thread)."""
     while _atomic_load(flags, idx) < value:
         _cpu_relax()
+
+
+@intrinsic
+def _cycles(typingctx):
+    """The CPU's cycle counter (``llvm.readcyclecounter``; rdtsc on x86), for the profile."""
+
+    def codegen(context, builder, sig, args):
+        fnty = ir.FunctionType(ir.IntType(64), [])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.readcyclecounter")
+        return builder.call(fn, [])
+
+    return types.int64(), codegen
+
+
+#: int64 words per thread in the reduction buffer ``red`` (own cache lines: two sets of
+#: reduction slots, used alternately, the force-done flag and the claim word)
+RED_STRIDE = 16
+R_FLAG = 8  # word of a thread's slots holding the last step whose forces it has finished
+R_CLAIM = 9  # the claim word of the thread's force range (granflow.dem.parallel.steal)
+
+
+@jit
+def _reduce(sw, t, nth, phase, a, b, c):
+    """Sums over the ``nth`` threads of ``a``, ``b``, ``c`` (thread ``t``'s values), read after
+    a barrier; ``phase`` (the count of reductions so far) picks the slot set, so that a thread
+    that runs ahead never overwrites sums another is still reading. One thread: (a, b, c)."""
+    if nth == 1:
+        return a, b, c
+    red = sw.red
+    q0 = 4 * (phase & 1)
+    rb = t * RED_STRIDE + q0
+    red[rb] = a
+    red[rb + 1] = b
+    red[rb + 2] = c
+    _barrier(sw.sync, nth)
+    sa = 0
+    sb = 0
+    sc = 0
+    for q in range(nth):
+        sa += red[q * RED_STRIDE + q0]
+        sb += red[q * RED_STRIDE + q0 + 1]
+        sc += red[q * RED_STRIDE + q0 + 2]
+    return sa, sb, sc

@@ -1,0 +1,223 @@
+r"""The contact law: normal spring-dashpot, tangential spring with Coulomb truncation, torques.
+
+Contract: :func:`_contact_law` evaluates the law on blocks of pairs held in plain 1D arrays;
+:func:`_range_forces` computes every list entry of a range of rows (the force ON ``i`` BY
+``j`` into ``PF``, the spring into ``EH``) and adds the forces that fall on the range's own
+disks to ``F`` in increasing entry index ``k``; :func:`_complete_forces` redoes the sums of
+disks that also receive entries from other ranges, and forms the torques. The state is that
+of :mod:`granflow.dem.state`.
+
+The model (docs/dem.md; Artoni & Richard, PRE 91, 032202 (2015), section IV.A), for disks
+``i``, ``j`` with overlap ``delta = r_i + r_j - |x_j - x_i|``, ``n`` the unit vector from ``i``
+to ``j`` and ``t = (-n_y, n_x)``:
+
+.. math::
+
+    v_n = (v_i - v_j) \cdot n, \qquad v_t = (v_i - v_j) \cdot t + \omega_i r_i + \omega_j r_j,
+
+    F_n = k_n \delta + \gamma_n v_n, \qquad
+    \gamma_n = c(e_n) \sqrt{k_n m_{\rm eff}}, \quad c(e) = -2 \ln e / \sqrt{\pi^2 + \ln^2 e},
+
+    \xi_t \leftarrow \xi_t + v_t\,dt, \qquad F_t = -k_t \xi_t - \gamma_t v_t,
+    \quad |F_t| \le \mu |F_n|
+
+(else ``F_t = ±mu |F_n|`` and ``xi_t = -(F_t + gamma_t v_t) / k_t``, the Coulomb truncation),
+
+force on ``i``: ``-F_n n + F_t t`` (on ``j`` the opposite), torque ``r_i F_t`` on ``i`` and
+``r_j F_t`` on ``j``. The dashpot is not clipped (the restitution is then exactly ``e_n``);
+out of contact the force and the spring are 0.
+"""
+
+import math
+
+import numpy as np
+
+from granflow._numba import jit
+from granflow.dem.neighbours import _min_image
+from granflow.dem.state import FT, FX, FY, GAMMA_N, HIST, OM, TQ, VX, VY, R, X, Y
+
+#: entries per block of the vectorised contact law (block buffers stay in L1)
+PAIR_BLOCK = 256
+
+
+def damping_coefficient_factor(e_n: float) -> float:
+    """``c`` in ``gamma_n = c sqrt(k_n m_eff)`` giving restitution ``e_n`` (0 for ``e_n = 1``):
+    the damped linear oscillator whose velocity ratio over one contact is ``e_n``."""
+    if e_n >= 1.0:
+        return 0.0
+    le = math.log(e_n)
+    return -2.0 * le / math.sqrt(math.pi**2 + le * le)
+
+
+@jit
+def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
+    """The law above on a block of pairs (1D arrays of equal length).
+
+    Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``rmin = min(r_i, r_j)``,
+    ``dvx, dvy`` (v_i - v_j), ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n); ``hist``
+    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t).
+    Branch-free (out of contact everything is multiplied by 0), so LLVM vectorises the loop.
+    ``par``: the :data:`granflow.dem.state.PARAMS` record. Returns the number of contacts
+    whose overlap exceeds ``overlap_limit * rmin``.
+    """
+    p = par[0]
+    dt = p.dt
+    kn = p.k_n
+    kt = p.k_t
+    gt = p.gamma_t
+    mu = p.mu
+    ovlim = p.overlap_limit
+    ikt = 1.0 / kt if kt > 0.0 else 0.0
+    nbad = 0
+    for c in range(dx.shape[0]):
+        ex = dx[c]
+        ey = dy[c]
+        r2 = ex * ex + ey * ey
+        on = 1.0 if r2 < rs[c] * rs[c] else 0.0
+        d = math.sqrt(r2)
+        inv = 1.0 / d
+        nx = ex * inv
+        ny = ey * inv
+        delta = rs[c] - d
+        nbad += 1 if delta > ovlim * rmin[c] else 0
+        vn = dvx[c] * nx + dvy[c] * ny
+        vt = dvy[c] * nx - dvx[c] * ny + wsum[c]
+        fn = (kn * delta + gn[c] * vn) * on
+        xi = (hist[c] + vt * dt) * on
+        ftrial = -kt * xi - gt * vt * on
+        lim = mu * abs(fn)
+        f = min(max(ftrial, -lim), lim)
+        hist[c] = xi if f == ftrial else -(f + gt * vt) * ikt
+        fx[c] = -fn * nx - f * ny
+        fy[c] = -fn * ny + f * nx
+        ft[c] = f
+    return nbad
+
+
+@jit
+def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
+    """Contact law of the list entries b0 <= k < b1 (at most ``PAIR_BLOCK``): the two disks'
+    geometry and velocities gathered into the rows of ``buf`` (shape (7, PAIR_BLOCK)), then
+    :func:`_contact_law` on them, writing ``EH`` and ``PF``. Returns the number of overlaps
+    above the limit. Plain arrays, not the list's namedtuple: the call is made once per block,
+    and numba reference-counts every array it passes."""
+    L = par[0].L_x
+    half = 0.5 * L
+    bdx = buf[0]
+    bdy = buf[1]
+    brs = buf[2]
+    brm = buf[3]
+    bvx = buf[4]
+    bvy = buf[5]
+    bw = buf[6]
+    bi = nbi[b0:b1]
+    bj = nbr[b0:b1]
+    nk = b1 - b0
+    for c in range(nk):
+        # unsigned disk indices and a loop from 0: numba emits no negative-index wraparound
+        i = np.uint32(bi[c])
+        j = np.uint32(bj[c])
+        bdx[c] = _min_image(P[j, X] - P[i, X], L, half)
+        bdy[c] = P[j, Y] - P[i, Y]
+        ri = P[i, R]
+        rj = P[j, R]
+        brs[c] = ri + rj
+        brm[c] = min(ri, rj)
+        bvx[c] = P[i, VX] - P[j, VX]
+        bvy[c] = P[i, VY] - P[j, VY]
+        bw[c] = P[i, OM] * ri + P[j, OM] * rj
+    return _contact_law(
+        bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
+        EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+    )  # fmt: skip
+
+
+@jit
+def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
+    """Add the forces of the entries b0 <= k < b1 to ``F`` in increasing ``k``: to the first
+    disk always, to the second when it is below ``rend`` (Newton's third law). The tangential
+    forces go to ``F[:, FT]``; the torque is formed from their sum (:func:`_complete_forces`)."""
+    bi = nbi[b0:b1]
+    bj = nbr[b0:b1]
+    px = PF[0, b0:b1]
+    py = PF[1, b0:b1]
+    pt = PF[2, b0:b1]
+    for c in range(b1 - b0):
+        i = np.uint32(bi[c])
+        j = np.uint32(bj[c])
+        fx = px[c]
+        fy = py[c]
+        ft = pt[c]
+        F[i, FX] += fx
+        F[i, FY] += fy
+        F[i, FT] += ft
+        if j < rend:
+            F[j, FX] -= fx
+            F[j, FY] -= fy
+            F[j, FT] += ft
+
+
+@jit
+def _zero_forces(i0, i1, F):
+    """F[i] = 0 for the disks i0 <= i < i1 (before a range's force pass)."""
+    for i in range(i0, i1):
+        F[i, FX] = 0.0
+        F[i, FY] = 0.0
+        F[i, TQ] = 0.0
+        F[i, FT] = 0.0
+
+
+@jit
+def _range_forces(i0, i1, P, F, par, nl):
+    """Forces of the rows i0 <= i < i1: zero ``F`` of those disks, the contact law of their
+    list entries in blocks of ``PAIR_BLOCK`` (:func:`_law_block`), each block's forces added
+    right after it to the disks below ``i1`` (:func:`_scatter_block`). With one range over all
+    disks these are the complete force sums; a range writes only its own disks and entries.
+    Returns the number of overlaps above the limit."""
+    _zero_forces(i0, i1, F)
+    nbi = nl.nbi
+    nbr = nl.nbr
+    EH = nl.EH
+    PF = nl.PF
+    k0 = nl.rstart[i0]
+    k1 = nl.rstart[i1]
+    buf = np.empty((7, PAIR_BLOCK))
+    nbad = 0
+    for b0 in range(k0, k1, PAIR_BLOCK):
+        b1 = min(b0 + PAIR_BLOCK, k1)
+        nbad += _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
+        _scatter_block(b0, b1, i1, F, nbi, nbr, PF)
+    return nbad
+
+
+@jit
+def _complete_forces(i0, i1, F, P, nl, bnd, b0, b1):
+    """Disks i0 <= i < i1 after their range's force pass: the disks ``bnd[b0:b1]``, which also
+    receive entries of other ranges' rows, get their sums redone from the list in increasing
+    ``k`` (the entries where they are second, then their own row: the order of the one-range
+    sums); then every torque ``r F_t``."""
+    PF = nl.PF
+    tstart = nl.tstart
+    tidx = nl.tidx
+    rstart = nl.rstart
+    for b in range(b0, b1):
+        j = bnd[b]
+        sx = 0.0
+        sy = 0.0
+        st = 0.0
+        for a in range(tstart[j], tstart[j + 1]):
+            k = tidx[a]
+            sx -= PF[0, k]
+            sy -= PF[1, k]
+            st += PF[2, k]
+        for k in range(rstart[j], rstart[j + 1]):
+            sx += PF[0, k]
+            sy += PF[1, k]
+            st += PF[2, k]
+        F[j, FX] = sx
+        F[j, FY] = sy
+        F[j, FT] = st
+    Fg = F[i0:i1]
+    Pg = P[i0:i1]
+    for c in range(i1 - i0):
+        Fg[c, TQ] = Pg[c, R] * Fg[c, FT]

@@ -1,0 +1,107 @@
+"""What the DEM reports of its state: timeseries rows and the contact table.
+
+Contract: :func:`_sample` writes one timeseries row (columns :data:`TS_COLUMNS`) of the
+current state; :func:`_contacts` writes the contacts (overlap > 0) of the current state, each
+once, from the forces of the last force evaluation. Both read the structures of
+:mod:`granflow.dem.state` and change nothing.
+"""
+
+import math
+
+from granflow._numba import jit
+from granflow.dem.neighbours import _min_image
+from granflow.dem.state import FX, FY, OM, VX, VY, R, X, Y
+
+#: timeseries columns written by _sample
+TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
+
+
+@jit(inline="always")
+def _separation(P, i, j, L, half):
+    """Branch x_j - x_i (minimum image), r_i + r_j and the squared distance."""
+    dx = _min_image(P[j, X] - P[i, X], L, half)
+    dy = P[j, Y] - P[i, Y]
+    return dx, dy, P[i, R] + P[j, R], dx * dx + dy * dy
+
+
+@jit
+def _count_contacts(P, par, nl):
+    """Number of list entries with positive overlap."""
+    n = P.shape[0]
+    L = par[0].L_x
+    half = 0.5 * L
+    rstart = nl.rstart
+    nbr = nl.nbr
+    nc = 0
+    for i in range(n):
+        for k in range(rstart[i], rstart[i + 1]):
+            _dx, _dy, rs, r2 = _separation(P, i, nbr[k], L, half)
+            nc += 1 if r2 < rs * rs else 0
+    return nc
+
+
+@jit
+def _sample(row, d, par, wall, nl, ctr):
+    """One timeseries row: step, t, H, P_w (the y force of the grains on the top-wall disks per
+    length), kinetic energies of the flowing disks (translation, rotation with I = m r^2 / 2),
+    contacts, the x force on the top wall."""
+    P = d.P
+    F = d.F
+    mass = d.mass
+    n = P.shape[0]
+    ket = 0.0
+    ker = 0.0
+    for i in range(d.nf):
+        ket += 0.5 * mass[i] * (P[i, VX] * P[i, VX] + P[i, VY] * P[i, VY])
+        ker += 0.25 * mass[i] * P[i, R] * P[i, R] * P[i, OM] * P[i, OM]
+    sx = 0.0
+    sy = 0.0
+    for i in range(d.it0, n):
+        sx += F[i, FX]
+        sy += F[i, FY]
+    step = ctr[0].step
+    row[0] = step
+    row[1] = step * par[0].dt
+    row[2] = wall[0].H
+    row[3] = sy / par[0].L_x
+    row[4] = ket
+    row[5] = ker
+    row[6] = _count_contacts(P, par, nl)
+    row[7] = sx
+
+
+@jit
+def _contacts(P, par, nl, out_i, out_f):
+    """Contacts (overlap > 0) of the current state, each once.
+
+    ``out_i[c] = (p, q)`` (slots), ``out_f[c] = (fx, fy, lx, ly, fn, ft, overlap)``: force on p
+    by q, branch x_q - x_p (minimum image), normal force (repulsive positive), tangential force
+    along t = (-n_y, n_x), overlap. Returns the count (the outputs must hold every entry).
+    """
+    n = P.shape[0]
+    L = par[0].L_x
+    half = 0.5 * L
+    rstart = nl.rstart
+    nbr = nl.nbr
+    PF = nl.PF
+    c = 0
+    for i in range(n):
+        for k in range(rstart[i], rstart[i + 1]):
+            j = nbr[k]
+            dx, dy, rs, r2 = _separation(P, i, j, L, half)
+            if r2 >= rs * rs:
+                continue
+            d = math.sqrt(r2)
+            nx = dx / d
+            ny = dy / d
+            out_i[c, 0] = i
+            out_i[c, 1] = j
+            out_f[c, 0] = PF[0, k]
+            out_f[c, 1] = PF[1, k]
+            out_f[c, 2] = dx
+            out_f[c, 3] = dy
+            out_f[c, 4] = -(PF[0, k] * nx + PF[1, k] * ny)
+            out_f[c, 5] = PF[2, k]
+            out_f[c, 6] = rs - d
+            c += 1
+    return c

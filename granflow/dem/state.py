@@ -1,0 +1,103 @@
+"""The named structures the DEM kernels work on, and what their fields mean.
+
+Contract: every kernel of :mod:`granflow.dem` takes its state as the structures below (numba
+accepts namedtuples of arrays and NumPy structured records) and writes into them in place;
+:class:`granflow.dem.system.System` allocates them. Nothing here computes.
+
+Disks (:class:`Disks`): flowing first (``0 <= i < nf``), then the bottom wall
+(``nf <= i < it0``), then the top wall (``it0 <= i < n``). The index is a *slot*: the flowing
+disks are re-sorted by cell at every list build, ``ids[slot]`` is the disk id. Per-disk data
+are rows (one cache line each, for the random accesses of the pair loop):
+``P[i] = (x, y, vx, vy, omega, r, 1/m, 1/I)`` (``1/m = 1/I = 0`` for wall disks) and
+``F[i] = (fx, fy, torque, sum of the tangential forces)``; ``mass`` separately; ``x0top`` the
+x of the top-wall disks at shift 0.
+
+Neighbour list (:class:`NeighbourList`): a Verlet half list in CSR form. The entries ``k`` of
+row ``i`` are ``rstart[i] <= k < rstart[i+1]``, ``nbi[k] = i``, ``nbr[k] = j > i``, a disk
+whose centre is closer than ``r_i + r_j + skin`` (wall-wall pairs left out; at most ``W`` per
+row). Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
+``EH[HIST, k]`` the tangential spring, ``EH[GAMMA_N, k]`` the pair's gamma_n; after each force
+evaluation ``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential
+component. The transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose
+second disk is ``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
+
+Force ranges (:class:`Ranges`): the disks split into one range per thread,
+``frng[r] <= i < frng[r+1]``; ``bnd[bstart[r]:bstart[r+1]]`` are the range's *boundary disks*,
+those with an entry in a row of an earlier range (:mod:`granflow.dem.parallel.ranges`).
+
+Records (one-element structured arrays, fields by name): :data:`PARAMS` (model parameters),
+:data:`WALL` (the top wall's state), :data:`COUNTERS` (steps, list builds, the step of an
+error).
+"""
+
+from collections import namedtuple
+
+import numpy as np
+
+Disks = namedtuple("Disks", "nf it0 P F mass ids x0top")
+NeighbourList = namedtuple("NeighbourList", "W rstart nbr nbi EH PF tstart tidx xref yref")
+Ranges = namedtuple("Ranges", "frng bnd bstart")
+
+# columns of P and F, rows of EH and PF
+X, Y, VX, VY, OM, R, IM, II = range(8)
+FX, FY, TQ, FT = range(4)
+HIST, GAMMA_N = 0, 1
+
+f8 = np.float64
+PARAMS = np.dtype([
+    ("dt", f8), ("L_x", f8), ("k_n", f8), ("k_t", f8), ("gamma_t", f8), ("mu", f8), ("P0", f8),
+    ("L_over_g_p", f8),  # L_x / g_p (0 for g_p = inf: H fixed)
+    ("V_top", f8), ("skin", f8),
+    ("compress_speed", f8),  # prescribed dH/dt (WallLaw.PRESCRIBED)
+    ("cell", f8),  # cell size >= 2 r_max + skin
+    ("damping", f8),  # c in gamma_n = c sqrt(k_n m_eff)
+    ("overlap_limit", f8),  # blow-up: overlap > overlap_limit * min(r_i, r_j)
+    ("g_p", f8),
+    ("L_over_g_fast", f8),  # WallLaw.PREPARATION: L_x / g_p of the fluctuations (the paper's)
+    ("filter", f8),  # WallLaw.PREPARATION: dt / tau of the running mean of P_w
+])  # fmt: skip
+WALL = np.dtype([
+    ("H", f8), ("shift", f8),  # height and x shift of the top wall
+    ("vH", f8),  # dH/dt of the last step
+    ("P_w", f8), ("F_shear", f8),  # force per length on the top wall (y), its x force
+    ("P_bar", f8),  # WallLaw.PREPARATION: running mean of P_w
+])  # fmt: skip
+COUNTERS = np.dtype([("step", np.int64), ("builds", np.int64), ("error_step", np.int64)])
+
+# status codes of the step sequence
+OK = 0
+ERR_NAN = 1
+ERR_OVERLAP = 2
+ERR_ROW_OVERFLOW = 3
+ERR_EXTENT = 4
+#: the threads of a parallel call could not all run at once (nothing was changed)
+NOT_RUN = -1
+
+
+def error_message(status: int, params) -> str:
+    """What a status code means, with the parameters it depends on."""
+    return {
+        ERR_NAN: "non-finite position or velocity",
+        ERR_OVERLAP: f"overlap above {float(params['overlap_limit']):g} of the smaller radius "
+        "(overlap_limit)",
+        ERR_ROW_OVERFLOW: "neighbour list overflow (more neighbours of one disk than the row "
+        "width, or than the list capacity)",
+        ERR_EXTENT: "disks spread over more than 1e6 d in y",
+    }[status]
+
+
+def record(dtype, values: dict | None = None) -> np.ndarray:
+    """A one-element structured array of ``dtype`` (fields not given are 0)."""
+    rec = np.zeros(1, dtype)
+    for k, v in (values or {}).items():
+        rec[k] = v
+    return rec
+
+
+def from_vector(dtype, vec) -> np.ndarray:
+    """A record from the plain vector of an older checkpoint (fields in the same order)."""
+    vec = np.asarray(vec)
+    rec = np.zeros(1, dtype)
+    for k, name in enumerate(dtype.names[: vec.shape[0]]):
+        rec[name] = vec[k]
+    return rec

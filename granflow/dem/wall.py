@@ -1,0 +1,132 @@
+"""The top wall: the force of the grains on it, its laws of motion, the placing of its disks.
+
+Contract: :func:`_top_forces` sums the list forces on the top-wall disks; :func:`_wall_update`
+records P_w and the shear force in the :data:`granflow.dem.state.WALL` record and moves the
+wall over one step by one of the :class:`WallLaw` laws (passed to kernels as ``int(law)``);
+:func:`_place_top_wall` puts the top-wall disks of a range where the wall is. The bottom wall
+never moves.
+
+The paper's law (Artoni & Richard 2015, section IV.A), explicit Euler, with P_w the force per
+length with which the grains push the top wall up:
+
+    dH/dt = (P_w - P0) L_x / g_p
+
+(the paper writes P0 - P_w with tension-positive stresses). It is stable for the paper's g_p:
+the dashpots of the wall contacts sum to Gamma ~ 0.2 g_p.
+"""
+
+from enum import IntEnum
+
+from granflow._numba import jit
+from granflow.dem.neighbours import _min_image
+from granflow.dem.state import OM, VX, VY, X, Y
+
+
+class WallLaw(IntEnum):
+    """How the top wall moves."""
+
+    #: the paper's pressure control, dH/dt = (P_w - P0) L_x / g_p
+    PAPER = 0
+    #: dH/dt = ``compress_speed`` (the parameter record's field)
+    PRESCRIBED = 1
+    #: the preparation law: the paper's law split by time scale,
+    #: dH/dt = (Pbar - P0) L_x / g_soft + (P_w - Pbar) L_x / g_fast, Pbar the running mean of
+    #: P_w over tau (dPbar/dt = (P_w - Pbar) / tau), g_soft the current (small) g_p and g_fast
+    #: the paper's. Fluctuations (collisions, elastic waves) meet the paper's stiff wall; the
+    #: mean moves it with the soft g_soft. Both parts are stable, and since <Pbar> = <P_w> the
+    #: fixed point is <P_w> = P0.
+    PREPARATION = 2
+
+
+_PRESCRIBED = int(WallLaw.PRESCRIBED)
+_PAPER = int(WallLaw.PAPER)
+
+
+@jit
+def _top_forces(it0, n, nl):
+    """Force by the grains ON the top wall: the sum over its disks of their list forces (the
+    entries where the disk is second, then its own row: the order of
+    :func:`granflow.dem.contact._complete_forces`), summed in disk order."""
+    rstart = nl.rstart
+    tstart = nl.tstart
+    tidx = nl.tidx
+    PF = nl.PF
+    sx = 0.0
+    sy = 0.0
+    for i in range(it0, n):
+        fx = 0.0
+        fy = 0.0
+        for a in range(tstart[i], tstart[i + 1]):
+            k = tidx[a]
+            fx -= PF[0, k]
+            fy -= PF[1, k]
+        for k in range(rstart[i], rstart[i + 1]):
+            fx += PF[0, k]
+            fy += PF[1, k]
+        sx += fx
+        sy += fy
+    return sx, sy
+
+
+@jit
+def _wall_update(fxw, fyw, wall, par, law):
+    """Record P_w = fyw / L_x and the shear force fxw, then move the top wall over one step
+    by the law ``law`` (:class:`WallLaw`)."""
+    p = par[0]
+    w = wall[0]
+    L = p.L_x
+    dt = p.dt
+    pw = fyw / L
+    w.P_w = pw
+    w.F_shear = fxw
+    if law == _PAPER:
+        vh = (pw - p.P0) * p.L_over_g_p
+    elif law == _PRESCRIBED:
+        vh = p.compress_speed
+    else:
+        pbar = w.P_bar + (pw - w.P_bar) * p.filter
+        w.P_bar = pbar
+        vh = (pbar - p.P0) * p.L_over_g_p + (pw - pbar) * p.L_over_g_fast
+    w.vH = vh
+    w.H = w.H + vh * dt
+    sh = w.shift + p.V_top * dt
+    if sh >= L:
+        sh -= L
+    elif sh < 0.0:
+        sh += L
+    w.shift = sh
+
+
+@jit
+def _place_top_wall(i0, i1, d, wall, par, xref, yref):
+    """Top-wall disks i0 <= i < i1 (of ``it0 <= i < n``) at the wall: x0 + shift, y = H,
+    velocity (V_top, dH/dt), no rotation. Returns (disks that moved more than skin/2 since the
+    last build, disks with a non-finite position)."""
+    P = d.P
+    x0top = d.x0top
+    it0 = d.it0
+    p = par[0]
+    w = wall[0]
+    L = p.L_x
+    half = 0.5 * L
+    lim = 0.5 * p.skin
+    lim2 = lim * lim
+    shift = w.shift
+    H = w.H
+    vtop = p.V_top
+    vh = w.vH
+    nmove = 0
+    nnan = 0
+    for i in range(i0, i1):
+        xn = x0top[i - it0] + shift
+        xn = xn - L if xn >= L else xn
+        P[i, X] = xn
+        P[i, Y] = H
+        P[i, VX] = vtop
+        P[i, VY] = vh
+        P[i, OM] = 0.0
+        nnan += 0 if (abs(xn) < 1e12) & (abs(H) < 1e12) else 1
+        dx = _min_image(xn - xref[i], L, half)
+        dy = P[i, Y] - yref[i]
+        nmove += 1 if dx * dx + dy * dy > lim2 else 0
+    return nmove, nnan
