@@ -1,10 +1,10 @@
 """A run with ``threads: 2`` while another program keeps one core busy.
 
 A 2-thread step runs in lock step and goes at the pace of the slower core, so on a busy core
-it is slower than 1 thread. The run loop's governor (``granflow/dem/parallel/governor.py``) then falls
-back to 1 thread. This benchmark runs one shortened paper-size simulation (N = 2930, the
-whole protocol with short phases) for each of: 1 thread, 2 threads, and 2 threads with the
-governor off (always 2), first on an idle machine and then with a busy loop in another
+it is slower than 1 thread. The run loop's governor (``granflow/dem/parallel/governor.py``)
+then falls back to 1 thread. This benchmark runs one shortened paper-size simulation (N =
+2930, the whole protocol with short phases) for each of: 1 thread, 2 threads, and 2 threads
+with the governor off (always 2), first on an idle machine and then with a busy loop in another
 process, and prints the particle-steps per second and the steps per thread count of each
 run (``run.json``). The trajectories are the same in all of them (the test suite checks that
 bit for bit).
