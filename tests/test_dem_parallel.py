@@ -84,6 +84,20 @@ def test_two_threads_follow_the_one_thread_trajectory(dense_state, one_thread):
     np.testing.assert_array_equal(ts2, ts1)
 
 
+def test_two_threads_without_block_stealing_give_the_same_trajectory(dense_state, one_thread):
+    one, ts1 = one_thread
+    set_threads(2)
+    try:
+        two = System.from_state_dict(dense_state)
+        two.steal = False
+        ts2 = two.advance(2000, ts_every=150)
+    finally:
+        set_threads(numba.config.NUMBA_NUM_THREADS)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
+    np.testing.assert_array_equal(ts2, ts1)
+
+
 def test_list_build_by_one_thread_in_the_region_gives_the_same_trajectory(
     dense_state, one_thread, monkeypatch
 ):

@@ -53,9 +53,10 @@ from granflow.dem.wall import _place_top_wall, _top_forces, _wall_update
 #: the whole state of a run: disks, parameter / wall / counter records, list, force ranges
 State = namedtuple("State", "d par wall ctr nl rg")
 #: buffers of a call: list-build workspace, synchronisation (``sync``, reductions ``red``,
-#: stolen-block flags ``bdone``, ``out`` = (status, steps, rows) of a parallel call) and the
-#: step profile ``prof`` (cycles per thread and phase; empty: no profile)
-Work = namedtuple("Work", "bs sync red bdone out prof")
+#: stolen-block flags ``bdone``, ``out`` = (status, steps, rows) of a parallel call), the
+#: step profile ``prof`` (cycles per thread and phase; empty: no profile) and ``steal``
+#: (whether waiting threads take blocks of other ranges: granflow.dem.parallel.steal)
+Work = namedtuple("Work", "bs sync red bdone out prof steal")
 
 #: the phases of the step profile (rows of ``prof``)
 PHASES = ("kick+drift", "list build", "forces", "completion+kicks+drift", "waiting",

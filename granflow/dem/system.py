@@ -145,6 +145,8 @@ class System:
 
     def _init_python_side(self):
         self.checkin_failures = 0
+        #: waiting threads take blocks of other force ranges (benchmarks switch it off)
+        self.steal = True
         self._build_space = None
 
     # ------------------------------------------------------------------ kernel structures
@@ -177,6 +179,7 @@ class System:
             np.zeros(nth * blocks if nth > 1 else 1, np.int64),
             np.array([S.NOT_RUN, 0, 0], np.int64),
             np.zeros((0, len(PHASES)), np.int64) if prof is None else prof,
+            bool(self.steal),
         )
 
     # ------------------------------------------------------------------ disk data by id

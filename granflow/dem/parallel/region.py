@@ -34,7 +34,7 @@ def _advance_par(nth, nsteps, law, ts_every, s, w, ts):
     frng, bnd, bstart = s.rg
     par, wall, ctr = s.par, s.wall, s.ctr
     cstart, citems, perm, tc, tmp, old_start, old_nbr, old_hist, info = w.bs
-    sync, red, bdone, out, prof = w.sync, w.red, w.bdone, w.out, w.prof
+    sync, red, bdone, out, prof, steal = w.sync, w.red, w.bdone, w.out, w.prof, w.steal
     for t in prange(nth):
         if _check_in(sync, nth, CHECKIN_SPINS):
             st = State(
@@ -43,8 +43,8 @@ def _advance_par(nth, nsteps, law, ts_every, s, w, ts):
                 Ranges(frng, bnd, bstart),
             )  # fmt: skip
             bs = BuildSpace(cstart, citems, perm, tc, tmp, old_start, old_nbr, old_hist, info)
-            status, done, rows = _advance(t, nth, nsteps, law, ts_every, st,
-                                          Work(bs, sync, red, bdone, out, prof), ts)  # fmt: skip
+            wk = Work(bs, sync, red, bdone, out, prof, steal)
+            status, done, rows = _advance(t, nth, nsteps, law, ts_every, st, wk, ts)
             if t == 0:
                 out[0] = status
                 out[1] = done

@@ -4,7 +4,8 @@ Contract: inside one parallel region (:mod:`granflow.dem.parallel.region`), each
 computes the forces of its own force range with :func:`_owner_forces`, block by block of
 ``PAIR_BLOCK`` list entries taken from the front of the range's *claim word*; a thread that
 waits for that range (:func:`_wait_for_earlier`) or is done before the step's barrier
-(:func:`_help_later`) takes blocks from the back (:func:`_steal`): contact law only
+(:func:`_help_later`) takes blocks from the back (:func:`_steal`; not with ``sw.steal``
+False): contact law only
 (:func:`granflow.dem.contact._law_block`), then the block's flag. The owner adds the stolen
 blocks' forces after its own, in order, so every disk receives its entries in increasing
 ``k``: the sums are bit-identical to the owner doing every block itself. Nothing here computes
@@ -131,8 +132,10 @@ def _wait_for_earlier(t, nth, step, d, par, nl, rg, sw):
     nbad = 0
     for q in range(t):
         while _atomic_load(sw.red, q * RED_STRIDE + R_FLAG) < step:
-            taken, nb2 = _steal(q, nth, step, d, par, nl, rg, sw)
-            nbad += nb2
+            taken = 0
+            if sw.steal:
+                taken, nb2 = _steal(q, nth, step, d, par, nl, rg, sw)
+                nbad += nb2
             if taken == 0:
                 _cpu_relax()
     return nbad
@@ -142,6 +145,8 @@ def _wait_for_earlier(t, nth, step, d, par, nl, rg, sw):
 def _help_later(t, nth, step, d, par, nl, rg, sw):
     """Take the blocks left in the ranges after ``t`` (a thread done before the barrier)."""
     nbad = 0
+    if not sw.steal:
+        return nbad
     for q in range(t + 1, nth):
         _taken, nb2 = _steal(q, nth, step, d, par, nl, rg, sw)
         nbad += nb2
