@@ -178,9 +178,10 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
         if need_kd:  # 1. wall, first half kick and drift
             if t == mover:
                 _move_wall(d, par, wall, nl, law)
-            a, b = _move_range(frng[t], frng[t + 1], False, True, d, par, wall, nl)
-            nmove, nnan, _c = _reduce(w, t, nth, phase, a, b, 0)
-            phase += 1
+            nmove, nnan = _move_range(frng[t], frng[t + 1], False, True, d, par, wall, nl)
+            if nth > 1:
+                nmove, nnan, _c = _reduce(w, t, nth, phase, nmove, nnan, 0)
+                phase += 1
             c0 = _tick(prof, t, 0, c0)
         if nnan > 0:
             status = ERR_NAN
@@ -216,11 +217,12 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
         kb = bnd[bf - 1] + 1 if bf > b0 else i0
         a, b = _finish_range(kb, min(i1, nf), bf, bf, drift, d, par, wall, nl, rg)
         c0 = _tick(prof, t, 3, c0)
-        nbad += _wait_for_earlier(t, nth, step, d, par, nl, rg, w)
-        c0 = _tick(prof, t, 4, c0)
-        a2, b2 = _finish_range(i0, kb, b0, bf, drift, d, par, wall, nl, rg)
-        a += a2
-        b += b2
+        if nth > 1:  # (calls that pass the structures cost their reference counting)
+            nbad += _wait_for_earlier(t, nth, step, d, par, nl, rg, w)
+            c0 = _tick(prof, t, 4, c0)
+            a2, b2 = _finish_range(i0, kb, b0, bf, drift, d, par, wall, nl, rg)
+            a += a2
+            b += b2
         if drift and t == mover:
             _move_wall(d, par, wall, nl, law)
         if i1 > nf:  # the last range: the wall disks
@@ -228,10 +230,12 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
             a += a2
             b += b2
         c0 = _tick(prof, t, 3, c0)
-        nbad += _help_later(t, nth, step, d, par, nl, rg, w)
-        nmove, nnan, nbad = _reduce(w, t, nth, phase, a, b, nbad)
-        phase += 1
-        c0 = _tick(prof, t, 5, c0)
+        nmove, nnan = a, b
+        if nth > 1:
+            nbad += _help_later(t, nth, step, d, par, nl, rg, w)
+            nmove, nnan, nbad = _reduce(w, t, nth, phase, a, b, nbad)
+            phase += 1
+            c0 = _tick(prof, t, 5, c0)
         if nbad > 0:
             status = ERR_OVERLAP
             break
