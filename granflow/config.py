@@ -34,6 +34,8 @@ __all__ = [
     "make_config",
     "parse_value",
     "contact_time",
+    "load_yaml",
+    "run_memory_estimate",
 ]
 
 
@@ -265,16 +267,46 @@ def parse_value(text: str):
     return value
 
 
-def _load_yaml(path) -> dict:
+def load_yaml(path):
+    """A YAML file read with the safe loader, refusing a key given twice in one mapping.
+
+    Raises :class:`ConfigError` naming the file and the line for an unreadable file, a YAML
+    syntax error or a duplicate key (PyYAML alone keeps the last value silently).
+    """
     import yaml
 
+    class StrictLoader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader, node, deep=False):
+        seen = {}
+        for key_node, _value in node.value:
+            key = loader.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise ConfigError(
+                    f"config file {str(path)!r}, line {key_node.start_mark.line + 1}: key "
+                    f"{key!r} given twice (first on line {seen[key]}); expected each key once"
+                )
+            seen[key] = key_node.start_mark.line + 1
+        return loader.construct_mapping(node, deep=deep)
+
+    StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text()
     except OSError as exc:
-        raise ConfigError(f"cannot read config file {str(path)!r}: {exc}") from exc
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from None
+    try:
+        return yaml.load(text, Loader=StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise ConfigError(f"config file {str(path)!r} is not valid YAML: {exc}") from exc
+        mark = getattr(exc, "problem_mark", None)
+        where = f", line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(f"config file {str(path)!r}{where}: not valid YAML ({problem})") from None
+
+
+def _load_yaml(path) -> dict:
+    data = load_yaml(path)
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -385,3 +417,36 @@ def _check_consistency(cfg: dict) -> None:
                 f"parameter 'N' must be <= {nmax} (disks that fit a lattice of spacing "
                 f"{cfg['init_spacing']:g} below H_init = {cfg['H_init']:g}), got {cfg['N']!r}"
             )
+
+
+#: calibration of :func:`run_memory_estimate` (bytes; measured with ``ru_maxrss`` on
+#: 2026-12-18: the interpreter with numba, pandas and pyarrow loaded takes ~250 MiB, the state
+#: of a System 410 B per disk at N = 3e5 and 1e6, a snapshot 73 B per disk for its particle
+#: rows and ~68 B per contact row, ~2 contacts per disk in a dense flow)
+MEMORY_BASE = 300 * 2**20
+MEMORY_PER_DISK = 600
+#: a snapshot held until the next checkpoint, plus half again for pandas' concatenation there
+MEMORY_PER_DISK_SNAPSHOT = 320
+#: an upper bound of the simulator's speed (particle-steps per second; measured: ~1e7 on two
+#: cores): how many snapshots at most accumulate between two checkpoints
+MAX_PARTICLE_STEPS_PER_S = 1e8
+
+
+def run_memory_estimate(cfg: dict) -> dict:
+    """Memory (bytes) of ``granflow simulate`` with the validated ``cfg``, by part.
+
+    The state of the disks (wall disks included, ``2 L_x / 1.2`` of them) and, in production,
+    the snapshots taken between two checkpoints (at most all of them, at most as many as the
+    fastest conceivable run takes within ``checkpoint_interval_s``), which stay in memory until
+    the checkpoint writes them.
+    """
+    n = cfg["N"] + 2 * max(1, round(cfg["L_x"] / 1.2))
+    nsnap = max(1, round(cfg["t_production"] / cfg["snapshot_interval"]))
+    snap_steps = max(1, round(cfg["snapshot_interval"] / cfg["dt"]))
+    per_interval = cfg["checkpoint_interval_s"] * MAX_PARTICLE_STEPS_PER_S / (n * snap_steps)
+    pending = min(nsnap, math.ceil(per_interval) + 1)
+    return {
+        "interpreter and libraries": MEMORY_BASE,
+        f"the state of {n} disks": n * MEMORY_PER_DISK,
+        f"{pending} snapshots held until a checkpoint": pending * n * MEMORY_PER_DISK_SNAPSHOT,
+    }

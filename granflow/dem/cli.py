@@ -2,7 +2,10 @@
 
 Without a config file the paper's defaults are used; ``--set`` overrides single parameters
 (values parsed as YAML scalars). Exit codes: 0 success (or the run directory was already
-complete), 2 bad parameters (nothing was run), 3 blow-up (the last checkpoint is intact).
+complete), 2 bad parameters, a bad ``--out``, a damaged run directory or a run that would not
+fit in memory (nothing was run), 3 blow-up (the last checkpoint is intact), 130 / 143
+interrupted by SIGINT / SIGTERM (a checkpoint of that moment is written; the same command
+continues the run). Every error is one line on stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -63,22 +66,27 @@ def parse_overrides(items) -> dict:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        cfg = make_config(parse_overrides(args.set), path=args.config)
-    except ConfigError as exc:
-        print(f"granflow simulate: error: {exc}", file=sys.stderr)
-        return 2
-    from granflow.dem.simulation import run
+    from granflow._io import OutputPathError
+    from granflow._memory import MemoryEstimateError
+    from granflow.dem.simulation import Interrupted, run
     from granflow.dem.system import BlowUpError
 
     try:
+        cfg = make_config(parse_overrides(args.set), path=args.config)
         out = run(cfg, args.out, progress=(cfg["progress"] and not args.no_progress))
-    except ConfigError as exc:
+    except (ConfigError, OutputPathError, MemoryEstimateError) as exc:
         print(f"granflow simulate: error: {exc}", file=sys.stderr)
         return 2
     except BlowUpError as exc:
         print(f"granflow simulate: error: {exc}; the last checkpoint is intact", file=sys.stderr)
         return 3
+    except Interrupted as exc:
+        print(f"granflow simulate: {exc}", file=sys.stderr)
+        return 128 + exc.signum
+    except KeyboardInterrupt:
+        print("granflow simulate: interrupted (SIGINT); the last checkpoint, if any, is intact:"
+              " run the same command again to continue", file=sys.stderr)  # fmt: skip
+        return 130
     print(out)
     return 0
 

@@ -42,7 +42,15 @@ state goes to ``OUT/checkpoint/`` (state + timeseries in ``state.npz``, snapshot
 checkpoint in numbered Parquet chunks, then ``meta.json`` last, all atomic). Running the same
 command again resumes from it; since the kernels are split-invariant and deterministic, the
 result is bit-identical to an uninterrupted run. The checkpoint is removed once the run
-directory is complete (``run.json`` is written last).
+directory is complete (``run.json`` is written last). SIGINT (Ctrl-C) or SIGTERM stops the run
+at the end of the current chunk of steps after writing a checkpoint of that moment
+(:class:`Interrupted`); a second signal stops at once, leaving the previous checkpoint.
+
+Before any work :func:`run` refuses an ``out_dir`` that is empty, a file or not writable
+(:class:`granflow._io.OutputPathError`), a damaged ``run.json`` or checkpoint
+(:class:`CheckpointError`, naming the file) and a run whose memory estimate
+(:func:`granflow.config.run_memory_estimate`) exceeds the available memory
+(:class:`granflow._memory.MemoryEstimateError`).
 """
 
 from __future__ import annotations
@@ -50,31 +58,84 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 import pandas as pd
 
 from granflow import schema
-from granflow._io import atomic_path, write_json_atomic, write_parquet_atomic
+from granflow._io import atomic_path, check_output_dir, write_json_atomic, write_parquet_atomic
+from granflow._memory import check_memory
 from granflow._numba import set_threads
-from granflow.config import ConfigError, make_config
+from granflow.config import ConfigError, make_config, run_memory_estimate
 from granflow.dem.diagnostics import TS_COLUMNS
 from granflow.dem.parallel.governor import ThreadGovernor
 from granflow.dem.setup import initial_state
 from granflow.dem.system import BlowUpError, System
 from granflow.dem.wall import WallLaw
 
-__all__ = ["Simulation", "run", "BlowUpError", "steady_state_test", "RESULT_INDEPENDENT"]
+__all__ = [
+    "Simulation", "run", "BlowUpError", "CheckpointError", "Interrupted", "steady_state_test",
+    "RESULT_INDEPENDENT",
+]  # fmt: skip
 
 #: parameters that do not change the trajectory (may differ when resuming)
 RESULT_INDEPENDENT = ("threads", "checkpoint_interval_s", "progress")
 
 CHECKPOINT_DIR = "checkpoint"
 PREP_TIMESERIES = "timeseries_preparation.parquet"
+
+
+class CheckpointError(ConfigError):
+    """A checkpoint or run.json of the run directory that cannot be read."""
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM stopped the run; a checkpoint of that moment is in ``checkpoint``."""
+
+    def __init__(self, signum: int, step: int, checkpoint: Path):
+        self.signum, self.step, self.checkpoint = signum, step, checkpoint
+        super().__init__(
+            f"interrupted by {signal.Signals(signum).name} at step {step}; checkpoint written "
+            f"to {checkpoint}: run the same command again to continue"
+        )
+
+
+class _StopRequest:
+    """Installs SIGINT/SIGTERM handlers that only note the signal (main thread only); the first
+    signal restores the previous handlers, so a second one acts at once."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum = None
+        self._old = {}
+
+    def _note(self, signum, _frame):
+        self.signum = signum
+        self._restore()
+
+    def _restore(self):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
+
+    def __enter__(self):
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._old[sig] = signal.signal(sig, self._note)
+        return self
+
+    def __exit__(self, *exc):
+        self._restore()
+        return False
 
 
 def _steps(t: float, dt: float) -> int:
@@ -298,22 +359,25 @@ class _Runner:
         meta_path = self.ckdir / "meta.json"
         if not meta_path.exists():
             return False
-        meta = json.loads(meta_path.read_text())
+        meta = self._read_meta(meta_path)
         if meta["config"] != json.loads(json.dumps(_result_config(self.cfg))):
             raise ConfigError(
                 f"run directory {str(self.out)!r} holds a checkpoint of a different configuration;"
                 " use another --out or delete it"
             )
-        with np.load(self.ckdir / meta["state"]) as z:
-            d = {k: z[k] for k in z.files}
+        d = self._read_state(self.ckdir / str(meta["state"]))
         self.sim = Simulation.__new__(Simulation)
         self.sim.config = self.cfg
         set_threads(self.cfg["threads"])
         self.sim.kind = d.pop("kind")
         ts_prep = d.pop("ts_prep")
         ts_prod = d.pop("ts_prod")
-        self.sim.system = System.from_state_dict(d)
-        self.sim.law = WallLaw(int(meta["mode"]))
+        try:
+            self.sim.system = System.from_state_dict(d)
+            self.sim.law = WallLaw(int(meta["mode"]))
+        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            what = f"not a state this granflow can continue ({exc})"
+            raise self._damaged(self.ckdir / str(meta["state"]), what) from None
         self.phase = meta["phase"]
         self.phase_start = int(meta["phase_start"])
         self.ts_prep = [ts_prep] if len(ts_prep) else []
@@ -323,6 +387,42 @@ class _Runner:
         self.pending = []
         self.info = meta["info"]
         return True
+
+    _META_KEYS = ("config", "state", "mode", "phase", "phase_start", "snap_done", "chunks", "info")
+
+    def _damaged(self, path: Path, what: str) -> CheckpointError:
+        return CheckpointError(
+            f"{path}: {what}; the checkpoint cannot be resumed: delete {self.ckdir} to start "
+            "the run afresh, or use another --out"
+        )
+
+    def _read_meta(self, path: Path) -> dict:
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise self._damaged(path, f"not readable as JSON ({exc})") from None
+        missing = [k for k in self._META_KEYS if not isinstance(meta, dict) or k not in meta]
+        if missing:
+            raise self._damaged(path, f"keys {missing} missing (expected {list(self._META_KEYS)})")
+        for names in meta["chunks"]:
+            for name in names:
+                if not (self.ckdir / name).is_file():
+                    raise self._damaged(self.ckdir / name, "snapshot chunk listed in meta.json "
+                                        "is missing")  # fmt: skip
+        return meta
+
+    def _read_state(self, path: Path) -> dict:
+        if not path.is_file():
+            raise self._damaged(path, "state file named by meta.json is missing")
+        try:
+            with np.load(path) as z:
+                d = {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError) as exc:
+            raise self._damaged(path, f"not readable as a NumPy .npz file ({exc})") from None
+        missing = [k for k in ("kind", "ts_prep", "ts_prod") if k not in d]
+        if missing:
+            raise self._damaged(path, f"arrays {missing} missing")
+        return d
 
     def checkpoint(self):
         self.ckdir.mkdir(parents=True, exist_ok=True)
@@ -493,6 +593,14 @@ class _Runner:
         # core); the trajectory does not depend on it
         governor = ThreadGovernor(set_threads(cfg["threads"]))
         nth = governor.configured
+        if nth < cfg["threads"]:
+            print(
+                f"granflow simulate: warning: threads = {cfg['threads']} but numba has "
+                f"{numba.config.NUMBA_NUM_THREADS} (NUMBA_NUM_THREADS, by default the cores of "
+                f"this machine): running with {nth}",
+                file=sys.stderr,
+            )
+        stop_req = _StopRequest().__enter__()
         try:
             while self.phase != "done":
                 if progress and bar_phase != self.phase:
@@ -526,29 +634,40 @@ class _Runner:
                     if bar is not None:
                         bar.update(n)
                         bar.set_postfix(H=f"{self.sim.H:.2f}", refresh=False)
-                    if (
-                        self.sim.step < stop
-                        and time.monotonic() - last_ck >= cfg["checkpoint_interval_s"]
+                    if self.sim.step < stop and (
+                        stop_req.signum
+                        or time.monotonic() - last_ck >= cfg["checkpoint_interval_s"]
                     ):
                         self.checkpoint()
                         last_ck = time.monotonic()
+                        self._stop_if(stop_req)
                 self._decide()
                 if self.phase != "done" and (
-                    time.monotonic() - last_ck >= cfg["checkpoint_interval_s"]
+                    stop_req.signum or time.monotonic() - last_ck >= cfg["checkpoint_interval_s"]
                 ):
                     self.checkpoint()
                     last_ck = time.monotonic()
+                    self._stop_if(stop_req)
         finally:
+            stop_req.__exit__()
             if bar is not None:
                 bar.close()
         set_threads(cfg["threads"])
         wall = time.monotonic() - t_wall0
         self.info["wall_seconds_last_session"] = wall
-        self.info["threads_last_session"] = governor.summary()
+        self.info["threads_last_session"] = {
+            **governor.summary(),
+            "requested": cfg["threads"],
+            "numba_num_threads": numba.config.NUMBA_NUM_THREADS,
+        }
         if wall > 0:
             self.info["particle_steps_per_s"] = (
                 (self.sim.step - steps0) * self.sim.n_particles / wall
             )
+
+    def _stop_if(self, stop_req: _StopRequest) -> None:
+        if stop_req.signum:
+            raise Interrupted(stop_req.signum, self.sim.step, self.ckdir)
 
     def finish(self) -> Path:
         out = self.out
@@ -635,18 +754,29 @@ def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
     Raises
     ------
     granflow.config.ConfigError
-        Bad parameters, or a run directory that belongs to another configuration.
+        Bad parameters, or a run directory that belongs to another configuration
+        (:class:`CheckpointError`: a damaged run.json or checkpoint, naming the file).
+    granflow._io.OutputPathError, granflow._memory.MemoryEstimateError
+        ``out_dir`` empty, a file or not writable; the run would not fit in memory.
     granflow.dem.system.BlowUpError
         The integration blew up; the message names the step. The last checkpoint is intact.
+    Interrupted
+        SIGINT or SIGTERM; a checkpoint of that moment was written.
     """
     cfg = make_config(config)
-    out = Path(out_dir)
+    out = check_output_dir(out_dir)
     rj = out / schema.RUN_JSON
     if rj.exists():
         try:
             done = json.loads(rj.read_text())
-        except (OSError, ValueError):
-            done = {}
+            problem = None if isinstance(done, dict) else "not a JSON object"
+        except (OSError, ValueError) as exc:
+            problem = f"not readable as JSON ({exc})"
+        if problem:
+            raise CheckpointError(
+                f"{rj}: {problem}; expected the run.json of a complete run: use another --out, "
+                "or remove the damaged run.json"
+            )
         if done.get("complete") and _result_config(done.get("parameters", {})) == json.loads(
             json.dumps(_result_config(cfg))
         ):
@@ -655,6 +785,8 @@ def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
             f"run directory {str(out)!r} already holds a run of another configuration; "
             "use another --out"
         )
+    parts = run_memory_estimate(cfg)
+    check_memory(sum(parts.values()), f"the run (N = {cfg['N']})", parts)
     out.mkdir(parents=True, exist_ok=True)
     runner = _Runner(cfg, out)
     if not runner.resume():
