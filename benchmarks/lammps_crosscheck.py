@@ -33,7 +33,9 @@ row is marked ``unresolved``. z = (granflow - LAMMPS) / sqrt(se_g^2 + se_L^2).
         [--work /tmp/granflow-crosscheck] [--bench-dir /tmp/granflow-bench] [--np 1] [--parallel]
 
 LAMMPS comes from PyPI (``lammps[mpi]``) in ``--bench-dir``/lmpvenv, installed when missing.
-The table is printed and written to ``--work``/crosscheck.json.
+A LAMMPS run already imported in ``--work``/V<V_top>/run is reused (only the reduction runs).
+The table is printed and written to ``--work``/crosscheck.json; the measured table, its date
+and the commands are in docs/interop.md.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ import argparse
 import glob
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -80,11 +83,12 @@ def ensure_lammps(bench_dir: Path) -> dict:
 # ----------------------------------------------------------------------------- handover
 
 
-def write_data(run_dir: Path, path: Path) -> dict:
-    """LAMMPS data file of the last snapshot of ``run_dir``; returns the facts of that state."""
+def write_data(run_dir: Path, path: Path, which: int = -1) -> dict:
+    """LAMMPS data file of snapshot ``which`` (position; -1: the last) of ``run_dir``."""
     params = json.loads((run_dir / schema.RUN_JSON).read_text())
     P = pd.read_parquet(run_dir / schema.PARTICLES)
-    last = P[P.snapshot == P.snapshot.max()].sort_values("id")
+    label = np.unique(P.snapshot.to_numpy())[which]
+    last = P[P.snapshot == label].sort_values("id")
     L_x = float(params["L_x"])
     flow = last[last.kind == schema.KIND_FLOWING]
     m_expected = 4.0 * flow.radius**2  # m = d^2: LAMMPS density/disc 4/pi gives it
@@ -105,14 +109,14 @@ def write_data(run_dir: Path, path: Path) -> dict:
     path.write_text("\n".join(lines) + "\n")
     top = last[last.kind == schema.KIND_TOP_WALL].y.mean()
     bot = last[last.kind == schema.KIND_BOTTOM_WALL].y.mean()
-    return {"params": params, "H": float(top - bot), "t": float(last.t.iloc[0]),
+    return {"params": params, "H": float(top - bot), "t_handover": float(last.t.iloc[0]),
             "N": int(len(flow)), "atoms": int(len(last))}  # fmt: skip
 
 
 def run_lammps(lmp, run_dir: Path, work: Path, args) -> tuple[Path, dict]:
     """LAMMPS continuation of ``run_dir`` in ``work``; returns the imported run directory."""
     work.mkdir(parents=True, exist_ok=True)
-    state = write_data(run_dir, work / "state.data")
+    state = write_data(run_dir, work / "state.data", args.snapshot)
     p = state["params"]["parameters"]
     dt = float(p["dt"])
     V = float(p["V_top"])
@@ -147,9 +151,20 @@ def run_lammps(lmp, run_dir: Path, work: Path, args) -> tuple[Path, dict]:
                        "--kind", "3=top", "--log", str(work / "log.lammps")])  # fmt: skip
         if rc != 0:
             raise SystemExit(f"granflow import lammps failed on {work}")
+    nprod = json.loads((out / schema.RUN_JSON).read_text())["timesteps"][-1]  # as run
+    m = re.search(r"SETTLE START nsettle=(\d+)", (work / "log.lammps").read_text())
+    nsettle = int(m.group(1)) if m else nsettle
     fs = work / "seconds.txt"
     seconds = float(fs.read_text()) if fs.exists() else float("nan")
-    state.update(nsettle=nsettle, nprod=nprod, t_prod=nprod * dt, V_top=V, dt=dt, seconds=seconds)
+    state.update(
+        settle_strain=nsettle * dt * abs(V) / state["H"],
+        nsettle=nsettle,
+        nprod=nprod,
+        t_prod=nprod * dt,
+        V_top=V,
+        dt=dt,
+        seconds=seconds,
+    )
     return out, state
 
 
@@ -267,6 +282,8 @@ def main(argv=None) -> int:
     ap.add_argument("runs", nargs="+", type=Path, help="granflow run directories (one per V_top)")
     ap.add_argument("--production", type=float, help="LAMMPS production (default: granflow's)")
     ap.add_argument("--settle-strain", type=float, default=1.0)
+    ap.add_argument("--snapshot", type=int, default=-1,
+                    help="granflow snapshot handed over (position; -1: the last)")  # fmt: skip
     ap.add_argument("--bulk-margin", type=float, default=15.0)
     ap.add_argument("--block-time", type=float, default=16.0, help="block length (time units)")
     ap.add_argument("--np", type=int, default=1, help="MPI ranks of LAMMPS")
@@ -302,7 +319,8 @@ def main(argv=None) -> int:
         lam = reduce(lrun, lw, args.bulk_margin, args.block_time)
         t_g = float(params["parameters"]["t_production"])
         row = {"V_top": V, "H": state["H"], "t_granflow": t_g, "t_lammps": state["t_prod"],
-               "settle_strain": args.settle_strain, "lammps_seconds": state["seconds"]}  # fmt: skip
+               "settle_strain": state["settle_strain"],
+               "lammps_seconds": state["seconds"]}  # fmt: skip
         for q in g:
             se = np.hypot(g[q]["se"], lam[q]["se"])
             z = (g[q]["mean"] - lam[q]["mean"]) / se if se > 0 else float("nan")
@@ -323,7 +341,8 @@ def main(argv=None) -> int:
                 f"{fmt(c['lammps'])} | {c['z']:+.2f} | {c['granflow']['tau']:.2g} / "
                 f"{c['lammps']['tau']:.2g} | {verdict} |"
             )
-    print("\n(* block shorter than 5 tau: error not trustworthy.) production: granflow "
+    print("\nLAMMPS settle strain: " + ", ".join(f"{r['settle_strain']:.2g}" for r in table))
+    print("(* block shorter than 5 tau: error not trustworthy.) production: granflow "
           + ", ".join(f"{r['t_granflow']:g}" for r in table) + "; LAMMPS "
           + ", ".join(f"{r['t_lammps']:g}" for r in table) + " time units")  # fmt: skip
     return 0
