@@ -343,6 +343,7 @@ def profile_granflow(spec: dict) -> dict:
     steps = spec["steps"]
     hz = cycle_rate()
     seconds = {"profiled": [], "plain": []}
+    counted = []  # the profile of each profiled call
     for _ in range(2):
         for variant in seconds:
             prof = np.zeros((nth, len(PHASES)), np.int64)
@@ -351,7 +352,9 @@ def profile_granflow(spec: dict) -> dict:
             s.advance(steps, law=sim.law, profile=prof if variant == "profiled" else None)
             seconds[variant].append(time.perf_counter() - t0)
             if variant == "profiled":
-                per_step = (prof / hz / steps).tolist()
+                counted.append((prof / hz / steps).tolist())
+    best = min(range(2), key=lambda k: seconds["profiled"][k])
+    per_step = counted[best]
     return {
         "threads": nth,
         "threading_layer": numba.threading_layer(),
@@ -362,7 +365,7 @@ def profile_granflow(spec: dict) -> dict:
         "list_entries_per_disk": float(len(s.neighbour_pairs()) / s.n),
         "phases": list(PHASES),
         "per_step_s": per_step,
-        "profiled_s_per_step": min(seconds["profiled"]) / steps,
+        "profiled_s_per_step": seconds["profiled"][best] / steps,
         "plain_s_per_step": min(seconds["plain"]) / steps,
     }
 

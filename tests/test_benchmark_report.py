@@ -141,6 +141,9 @@ def test_profile_comes_from_the_phase_counters(gbench, monkeypatch, capsys):
     for phase in ("kick+drift", "list build", "forces", "completion+kicks+drift"):
         assert per[phase] > 0, phase
     assert prof["builds"] > 0
+    # the phases add up to that call's time, less its Python part (consistency of the counters
+    # and their calibration, not a speed)
+    assert 0.5 < sum(per.values()) / prof["profiled_s_per_step"] < 1.05
     gbench.print_profile(prof)
     assert "forces" in capsys.readouterr().out
 

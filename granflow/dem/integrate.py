@@ -172,7 +172,7 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
     nmove = 0
     nnan = 0
     status = OK
-    c0 = _tick(prof, t, 0, 0)
+    c0 = _cycles() if prof.shape[0] > 0 else 0
     while done < nsteps:
         step = step0 + done + 1
         if need_kd:  # 1. wall, first half kick and drift
