@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from granflow.dem import runner  # noqa: E402
 from granflow.dem import simulation as S  # noqa: E402
 
 
@@ -42,7 +43,7 @@ def config(threads: int, scale: float) -> dict:
     }
 
 
-class AlwaysConfigured(S.ThreadGovernor):
+class AlwaysConfigured(runner.ThreadGovernor):
     """The governor switched off: every chunk on the configured count."""
 
     def next_threads(self):
@@ -50,16 +51,16 @@ class AlwaysConfigured(S.ThreadGovernor):
 
 
 def one_run(threads: int, governor: bool, scale: float, workdir: Path) -> dict:
-    original = S.ThreadGovernor
+    original = runner.ThreadGovernor
     if not governor:
-        S.ThreadGovernor = AlwaysConfigured
+        runner.ThreadGovernor = AlwaysConfigured
     try:
         out = Path(tempfile.mkdtemp(dir=workdir)) / "run"
         t0 = time.perf_counter()
         S.run(config(threads, scale), out)
         wall = time.perf_counter() - t0
     finally:
-        S.ThreadGovernor = original
+        runner.ThreadGovernor = original
     meta = json.loads((out / "run.json").read_text())
     return {
         "threads": threads,

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from granflow import schema
+from granflow.dem import runner
 from granflow.dem import simulation as S
 from granflow.dem import state as DS
 from granflow.dem.cli import main
@@ -186,7 +187,7 @@ def test_switching_thread_counts_chunk_by_chunk_gives_the_same_run(reference, tm
     thread on a busy core): here it alternates 2, 1, 2, ... and the run is bit-identical."""
     used = []
 
-    class Alternating(S.ThreadGovernor):
+    class Alternating(runner.ThreadGovernor):
         def next_threads(self):
             return 1 + len(used) % 2
 
@@ -194,7 +195,7 @@ def test_switching_thread_counts_chunk_by_chunk_gives_the_same_run(reference, tm
             used.append(threads)
             super().record(threads, steps, seconds)
 
-    monkeypatch.setattr(S, "ThreadGovernor", Alternating)
+    monkeypatch.setattr(runner, "ThreadGovernor", Alternating)
     out = tmp_path / "alternating"
     S.run(dict(TINY, threads=2), out)
     assert_same_run(reference, out)
