@@ -7,6 +7,7 @@ its bookkeeping on synthetic results (the medians and the exact last line) and i
 
 import importlib.util
 import re
+import sys
 import threading
 from pathlib import Path
 
@@ -21,9 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def load_benchmark(name):
-    """A script of benchmarks/ as a module (they are scripts, not part of the package)."""
+    """A script of benchmarks/ as a module (they are scripts, not part of the package),
+    registered under its name: numba's cache of its kernels imports it by that name."""
     spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
 
