@@ -164,12 +164,14 @@ def main(argv=None) -> int:
     for r in range(1, args.rounds + 1):
         cap = compute_capacity()
         trip = cross_core_round_trip_ns()
+        t0 = time.perf_counter()
         gaps = stalls(args.seconds, f_mhz)
+        elapsed = time.perf_counter() - t0  # a stall at the very end runs past args.seconds
         caps.append(cap)
         trips.append(trip)
         per_core = []
         for g in gaps:
-            frac = g.sum() / (args.seconds * 1e6)
+            frac = g.sum() / (elapsed * 1e6)
             lost.append(frac)
             per_core.append(
                 f"{len(g) / args.seconds:.0f}/s, median {np.median(g) if len(g) else 0:.1f} us, "
