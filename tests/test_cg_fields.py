@@ -22,8 +22,10 @@ GDOT = 1.5
 
 @pytest.fixture(scope="module")
 def shear_dir(tmp_path_factory):
-    return shear_run(tmp_path_factory.mktemp("shear"), n=2500, L_x=25.0, H=30.0,
-                     gamma_dot=GDOT, y_ref=15.0, sigma=SIGMA, n_snapshots=12, seed=1,
+    # 700 disks: solid fraction 0.72 (the reader refuses more than 1); 43 snapshots keep the
+    # disk-snapshots (the statistics) of the former 2500 x 12
+    return shear_run(tmp_path_factory.mktemp("shear"), n=700, L_x=25.0, H=30.0,
+                     gamma_dot=GDOT, y_ref=15.0, sigma=SIGMA, n_snapshots=43, seed=1,
                      contacts_per_snapshot=50)  # fmt: skip
 
 
@@ -142,7 +144,7 @@ def test_output_table_columns(shear_profiles):
     for name in FIELDS:
         assert name in df and f"{name}_se" in df
     assert "snapshot_times" not in df.columns  # non-scalar run.json entries are left out
-    assert (df.n_snapshots == 12).all()
+    assert (df.n_snapshots == 43).all()
     bulk = _bulk(df, 2.0, "artoni")
     assert (bulk.rho_se > 0).all() and (bulk.rho_se < 0.1 * bulk.rho).all()
     # gamma_gamma = Tcs_yx dvx_dy (Eq. ggg) holds as an identity

@@ -305,7 +305,7 @@ def test_streams_snapshot_by_snapshot(tmp_path, monkeypatch):
     snaps_a, snaps_p = [], []
     for s in range(150):
         rows = [[i + 1, 1, float(rng.uniform(0, LX)), float(rng.uniform(0, 4)), 0.0,
-                 float(rng.normal()), float(rng.normal()), 0.0, 0.5, 1.0]
+                 float(rng.normal()), float(rng.normal()), 0.0, 0.15, 1.0]
                 for i in range(n)]  # fmt: skip
         snaps_a.append((s, ACOLS, rows, BOX))
         snaps_p.append((s, PCOLS, [], BOX))

@@ -14,16 +14,31 @@ and what was expected:
   required column (message gives the snapshot), a ``kind`` outside {0, 1, 2}, a non-positive
   ``radius`` or ``mass``, a duplicated ``id`` within a snapshot;
 * a negative ``id``;
+* ``L_x`` of ``run.json`` inconsistent with the particles: an ``x`` outside ``[0, L_x]`` (the
+  contract wants x wrapped into ``[0, L_x)``; a too small ``L_x`` shows here), flowing disks
+  covering more than the whole area of a snapshot (solid fraction above :data:`NU_MAX`), or,
+  in every snapshot, an empty strip along x wider than any sheared cell can hold (a too large
+  ``L_x``, :func:`_check_L_x`);
 * a contact whose ``snapshot`` has no particles, or whose ``p`` or ``q`` names an id absent from
-  that snapshot, or with ``p == q``, or whose branch ``(lx, ly)`` is not
-  :math:`\vec x_q - \vec x_p` (minimum image in x) within :data:`BRANCH_TOL` (this catches the
-  opposite sign convention, which would flip every contact stress).
+  that snapshot, or with ``p == q``, or the same pair twice in a snapshot (``p, q`` or ``q, p``;
+  each contact must appear once), or whose branch ``(lx, ly)`` is not
+  :math:`\vec x_q - \vec x_p` (minimum image in x) within :data:`BRANCH_TOL` (a branch vector
+  of the opposite sign);
+* forces of the opposite convention (:func:`_check_force_sign`): with ``f`` the force ON ``p``
+  BY ``q`` and ``l = x_q - x_p`` a repulsive contact has ``f . l < 0``; the file is refused when
+  that fails for most repulsive contacts (those with ``fn > 0`` if ``fn`` is given, where it
+  must hold for :data:`SIGN_MIN_FN` of them, otherwise for more than :data:`SIGN_MIN_ANY` of all
+  contacts, since a few contacts of a damped collision are attractive), as a file holding the
+  force on ``q`` by ``p`` would flip the sign of every contact stress.
 
 :func:`check_window` refuses a window wider than the cell (the extent in y of the disk centres,
-walls included, in the snapshot where it is smallest) or a non-positive window or grid spacing.
+walls included, in the snapshot where it is smallest) or a non-positive window or grid spacing;
+:func:`check_grid_memory` refuses a grid whose arrays (estimated from the number of snapshots
+and grid points) exceed the available memory (:mod:`granflow._memory`).
 """
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +46,7 @@ import numpy as np
 import pandas as pd
 
 from granflow import schema
+from granflow._memory import check_memory
 
 
 class RunDirError(ValueError):
@@ -128,6 +144,11 @@ def _check_finite(df: pd.DataFrame, f: Path, cols) -> None:
                 )
 
 
+def _first(mask: np.ndarray) -> int | None:
+    """Index of the first True of ``mask``, None if there is none."""
+    return int(np.flatnonzero(mask)[0]) if mask.any() else None
+
+
 #: largest accepted deviation of (lx, ly) from the particle positions (units of d)
 BRANCH_TOL = 1e-6
 
@@ -141,14 +162,106 @@ def _check_branches(C, P, rows, L_x, fc) -> None:
     dx -= L_x * np.round(dx / L_x)
     dy = y[q] - y[p] - C["ly"].to_numpy()
     for col, d, what in (("lx", dx, "x_q - x_p (minimum image)"), ("ly", dy, "y_q - y_p")):
-        bad = np.abs(d) > BRANCH_TOL
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
+        i = _first(np.abs(d) > BRANCH_TOL)
+        if i is not None:
             raise RunDirError(
                 f"{fc}: column {col!r} differs from {what} of the particles by {d[i]:.3g} "
                 f"(contact {C['p'].iat[i]}-{C['q'].iat[i]} in snapshot {C['snapshot'].iat[i]}; "
                 f"expected {col} = {what} within {BRANCH_TOL:g})"
             )
+
+
+#: largest solid fraction of the flowing disks over a snapshot's area L_x (y extent of the disks)
+#: that is accepted: disks cannot cover more than the whole area (the densest packing of equal
+#: disks is pi / (2 sqrt 3) = 0.907)
+NU_MAX = 1.0
+#: a largest empty strip along x that an ideal gas of n centres leaves with probability below
+#: this is refused (together with a width of 2 diameters), when it occurs in every snapshot
+GAP_PROBABILITY = 1e-9
+
+
+def _check_L_x(P, poff, L_x, fp, fj) -> None:
+    """x inside [0, L_x], solid fraction <= NU_MAX, no empty strip that means a too large L_x."""
+    x = P["x"].to_numpy()
+    i = _first((x < 0) | (x > L_x))
+    if i is not None:
+        raise RunDirError(
+            f"{fp}: column 'x' holds {x[i]:.6g} (snapshot {P['snapshot'].iat[i]}), outside "
+            f"[0, L_x) with L_x = {L_x:g} of {fj}; expected x wrapped into [0, L_x) (x spans "
+            f"{x.min():.6g} to {x.max():.6g}: is L_x in run.json right?)"
+        )
+    y, r, kind = P["y"].to_numpy(), P["radius"].to_numpy(), P["kind"].to_numpy()
+    start = poff[:-1]
+    top = np.maximum.reduceat(y + r, start)
+    bottom = np.minimum.reduceat(y - r, start)
+    flow_area = np.add.reduceat(np.where(kind == schema.KIND_FLOWING, np.pi * r * r, 0.0), start)
+    nu = flow_area / (L_x * (top - bottom))
+    if (nu > NU_MAX).any():
+        s = int(np.argmax(nu))
+        raise RunDirError(
+            f"{fp}: the flowing disks cover {nu[s]:.3g} of the area L_x x height = {L_x:g} x "
+            f"{top[s] - bottom[s]:.6g} of snapshot {P['snapshot'].iat[start[s]]} (L_x of {fj}); "
+            f"expected a solid fraction <= {NU_MAX:g}: is L_x in run.json right?"
+        )
+    gaps = []
+    for s in range(len(start)):
+        xs = np.sort(x[poff[s] : poff[s + 1]])
+        n = len(xs)
+        gap = max(float(np.max(np.diff(xs))) if n > 1 else 0.0, xs[0] + L_x - xs[-1])
+        # largest gap g L_x of n uniform centres on a circle: P(gap > g) <= n (1 - g)^(n - 1)
+        g_rare = 1.0 - (GAP_PROBABILITY / n) ** (1.0 / (n - 1)) if n > 1 else 1.0
+        d_max = 2.0 * float(r[poff[s] : poff[s + 1]].max())
+        gaps.append((gap, max(2.0 * d_max, g_rare * L_x)))
+    if all(gap > limit for gap, limit in gaps):
+        gap, limit = min(gaps)
+        raise RunDirError(
+            f"{fp}: column 'x': in every snapshot the disk centres leave an empty strip along x "
+            f"(at least {gap:.6g} wide, expected below {limit:.3g}) of the period L_x = {L_x:g} "
+            f"of {fj}; expected disks spread over the whole period: is L_x in run.json right?"
+        )
+
+
+#: least fraction of the contacts with fn > 0 (repulsive) that must have f . l < 0
+SIGN_MIN_FN = 0.9
+#: least fraction of all contacts with f . l != 0 that must have f . l < 0 when fn is not given
+SIGN_MIN_ANY = 0.5
+
+
+def _check_force_sign(C, fc) -> None:
+    """Repulsive contacts must have f . l < 0 (f on p by q, l = x_q - x_p); see module doc."""
+    fl = C["fx"].to_numpy() * C["lx"].to_numpy() + C["fy"].to_numpy() * C["ly"].to_numpy()
+    if "fn" in C.columns:
+        sel, least, which = C["fn"].to_numpy() > 0, SIGN_MIN_FN, "repulsive contacts (fn > 0)"
+    else:
+        sel, least, which = fl != 0, SIGN_MIN_ANY, "contacts"
+    n = int(sel.sum())
+    if n == 0:
+        return
+    good = int((fl[sel] < 0).sum())
+    if good < least * n:
+        raise RunDirError(
+            f"{fc}: columns 'fx', 'fy': only {good} of {n} {which} have f . l < 0 (l = (lx, ly) "
+            f"= x_q - x_p); expected that for at least {least:.0%} of them, as fx, fy must be "
+            "the force ON p BY q (repulsive: pointing from q to p). "
+            + ("The file holds the opposite convention (the force on q by p): negate fx, fy."
+               if good < (1 - least) * n else "")
+        )  # fmt: skip
+
+
+def _check_duplicate_contacts(C, rows, n_rows, fc) -> None:
+    """Each contact once per snapshot: no pair (p, q) twice, nor as (p, q) and (q, p)."""
+    lo = np.minimum(rows["p"], rows["q"]).astype(np.int64)
+    hi = np.maximum(rows["p"], rows["q"]).astype(np.int64)
+    key = np.sort(lo * n_rows + hi)  # rows are unique across snapshots
+    dup = key[1:] == key[:-1]
+    if dup.any():
+        k = int(key[1:][dup][0])
+        i = int(np.flatnonzero(lo * n_rows + hi == k)[0])
+        raise RunDirError(
+            f"{fc}: contact {C['p'].iat[i]}-{C['q'].iat[i]} appears {int((key == k).sum())} "
+            f"times in snapshot {C['snapshot'].iat[i]} (as p, q or q, p); expected each "
+            "contact once per snapshot"
+        )
 
 
 def read_run(run_dir) -> Run:
@@ -198,6 +311,7 @@ def read_run(run_dir) -> Run:
             "snapshot)"
         )
     t = P["t"].to_numpy()[start]
+    _check_L_x(P, poff, float(params["L_x"]), fp, path / schema.RUN_JSON)
 
     # contacts: resolve (snapshot, id) -> particle row
     C = C.sort_values("snapshot", kind="stable", ignore_index=True)
@@ -228,7 +342,9 @@ def read_run(run_dir) -> Run:
         rows[col] = rc.astype(np.int64)
     if (rows["p"] == rows["q"]).any():
         raise RunDirError(f"{fc}: columns 'p' and 'q' name the same disk (expected p != q)")
+    _check_duplicate_contacts(C, rows, len(P), fc)
     _check_branches(C, P, rows, float(params["L_x"]), fc)
+    _check_force_sign(C, fc)
     cstart = np.searchsorted(csnap, snapshots, side="left")
     coff = np.append(cstart, len(C)).astype(np.int64)
 
@@ -272,3 +388,15 @@ def check_window(run: Run, W: float, dy: float) -> None:
             f"{fp}: window W = {W} is wider than the cell (column 'y': disk centres span "
             f"{H:.6g} in the narrowest snapshot; expected W <= {H:.6g})"
         )
+
+
+def check_grid_memory(run: Run, dy: float, bytes_per_point: float, what: str) -> None:
+    """Refuse a grid whose arrays would not fit in memory (``bytes_per_point`` per snapshot and
+    grid point, the grid spanning the disk centres with spacing ``dy``)."""
+    ny = math.ceil((float(run.y.max()) - float(run.y.min())) / dy) + 2
+    need = run.n_snapshots * ny * bytes_per_point
+    check_memory(
+        need,
+        f"{what} on a grid of {ny} points (dy = {dy:g}) x {run.n_snapshots} snapshots",
+        {f"{bytes_per_point:g} bytes per grid point and snapshot": need},
+    )
