@@ -1,14 +1,36 @@
 """``granflow average`` and ``granflow layering``: the CLI of :mod:`granflow.cg`.
 
 Both write one Parquet table atomically (:func:`granflow._io.write_parquet_atomic`) and return an
-exit code: 0 on success, 2 on a bad run directory or bad option (message on stderr).
+exit code: 0 on success, 2 on a bad run directory or bad option (one line on stderr naming the
+file, column or option and what was expected; nothing is written). ``--out`` is checked before
+any work: not empty, not a directory, writable, and not a file of the input run directory.
 """
 
 import argparse
+import math
 import sys
 
-from granflow._io import write_parquet_atomic
-from granflow.cg.rundir import RunDirError
+from granflow._io import check_output_file, write_parquet_atomic
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
 
 
 def _average_parser() -> argparse.ArgumentParser:
@@ -17,13 +39,15 @@ def _average_parser() -> argparse.ArgumentParser:
         description="Coarse-grain a run directory into profiles (Artoni & Richard 2015).",
     )
     ap.add_argument("run_dir", help="run directory (run.json, particles/contacts.parquet)")
-    ap.add_argument("--window", type=float, nargs="+", default=[1.0, 2.0, 5.0],
+    ap.add_argument("--window", type=_positive_float, nargs="+", default=[1.0, 2.0, 5.0],
                     help="full widths W of the weighting function (d); default 1 2 5")  # fmt: skip
     ap.add_argument("--method", nargs="+", default=["babic", "artoni"],
                     choices=["babic", "artoni"], help="fluctuation decomposition(s)")  # fmt: skip
     ap.add_argument("--kernel", default="heaviside", choices=["heaviside", "lucy", "gaussian"])
-    ap.add_argument("--dy", type=float, default=0.1, help="grid spacing (d); default 0.1")
-    ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
+    ap.add_argument("--dy", type=_positive_float, default=0.1,
+                    help="grid spacing (d); default 0.1")  # fmt: skip
+    ap.add_argument("--threads", type=_positive_int, default=None,
+                    help="numba threads (default: all)")  # fmt: skip
     ap.add_argument("--out", required=True, help="output Parquet file")
     return ap
 
@@ -34,29 +58,41 @@ def _layering_parser() -> argparse.ArgumentParser:
         description="Solid fraction on lines, slices and windows (paper Fig. 7).",
     )
     ap.add_argument("run_dir")
-    ap.add_argument("--dy", type=float, default=0.1, help="grid spacing (d); default 0.1")
-    ap.add_argument("--slice-width", type=float, default=1.0, help="slab width (d); default 1")
-    ap.add_argument("--window", type=float, default=1.0, help="window width W (d); default 1")
+    ap.add_argument("--dy", type=_positive_float, default=0.1,
+                    help="grid spacing (d); default 0.1")  # fmt: skip
+    ap.add_argument("--slice-width", type=_positive_float, default=1.0,
+                    help="slab width (d); default 1")  # fmt: skip
+    ap.add_argument("--window", type=_positive_float, default=1.0,
+                    help="window width W (d); default 1")  # fmt: skip
     ap.add_argument("--out", required=True, help="output Parquet file")
     return ap
 
 
-def _threads(n) -> None:
+def _threads(name, n) -> None:
     if n is not None:
         from granflow._numba import set_threads
 
-        set_threads(n)
+        used = set_threads(n)
+        if used < n:
+            import numba
+
+            print(f"granflow {name}: warning: --threads {n} but numba has "
+                  f"{numba.config.NUMBA_NUM_THREADS} (NUMBA_NUM_THREADS): running with {used}",
+                  file=sys.stderr)  # fmt: skip
 
 
-def _write(name, compute, out) -> int:
-    """Compute the table and write it atomically; on a bad input return 2 with a message."""
+def _write(name, compute, args) -> int:
+    """Check --out, compute the table and write it atomically; on a bad input return 2 with a
+    one-line message."""
     try:
+        check_output_file(args.out, "--out", protect=[args.run_dir])
+        _threads(name, getattr(args, "threads", None))
         df = compute()
-    except (RunDirError, ValueError) as exc:
-        print(f"granflow {name}: {exc}", file=sys.stderr)
+    except ValueError as exc:  # RunDirError, OutputPathError, MemoryEstimateError, bad option
+        print(f"granflow {name}: error: {exc}", file=sys.stderr)
         return 2
-    write_parquet_atomic(df, out)
-    print(f"granflow {name}: {len(df)} rows -> {out}")
+    write_parquet_atomic(df, args.out)
+    print(f"granflow {name}: {len(df)} rows -> {args.out}")
     return 0
 
 
@@ -65,12 +101,11 @@ def average_main(argv=None) -> int:
     args = _average_parser().parse_args(argv)
     from granflow.cg.fields import average
 
-    _threads(args.threads)
     return _write(
         "average",
         lambda: average(args.run_dir, windows=args.window, methods=args.method,
                         kernel=args.kernel, dy=args.dy),
-        args.out,
+        args,
     )  # fmt: skip
 
 
@@ -83,5 +118,5 @@ def layering_main(argv=None) -> int:
         "layering",
         lambda: layering(args.run_dir, dy=args.dy, slice_width=args.slice_width,
                          window=args.window),
-        args.out,
+        args,
     )  # fmt: skip

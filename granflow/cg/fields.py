@@ -84,7 +84,7 @@ import pandas as pd
 
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
-from granflow.cg.rundir import Run, check_window, read_run
+from granflow.cg.rundir import Run, check_grid_memory, check_window, read_run
 from granflow.cg.weights import kernel_code
 
 #: the field columns of :func:`average`, in output order
@@ -255,6 +255,32 @@ def _check_methods(methods) -> None:
     for m in methods:
         if m not in K.METHODS:
             raise ValueError(f"unknown method {m!r}: expected one of {sorted(K.METHODS)}")
+    _check_distinct("method", methods)
+
+
+def _check_distinct(name, values) -> None:
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise ValueError(f"{name} {v!r} given twice; expected each {name} once")
+        seen.add(v)
+
+
+def with_run_parameters(df: pd.DataFrame, params: dict) -> pd.DataFrame:
+    """``df`` with the scalar run parameters (:func:`run_parameters`) as constant columns,
+    added in one step (column by column, pandas warns of a fragmented frame)."""
+    cols = run_parameters(params, set(df.columns))
+    if not cols:
+        return df
+    extra = pd.DataFrame({k: [v] * len(df) for k, v in cols.items()}, index=df.index)
+    return pd.concat([df, extra], axis=1)
+
+
+def bytes_per_grid_point(n_methods: int) -> int:
+    """Memory of :func:`average` per grid point and snapshot, for one window: the kernels' sums
+    (14 + 8 per method, float64) and the complex-step error propagation of one method (~100
+    complex arrays); measured 910-950 B with 2 methods (S = 64, ny = 4001 and 8001)."""
+    return 8 * (len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))) + 800
 
 
 def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
@@ -278,8 +304,10 @@ def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="hea
     _check_methods(methods)
     dy = float(dy)
     windows = [float(w) for w in windows]
+    _check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)
+    check_grid_memory(run, dy, bytes_per_grid_point(len(methods)), "the averaging")
     y0, ny = grid(run, dy)
     y = np.round(y0 + np.arange(ny) * dy, 10)
     frames = []
@@ -291,8 +319,4 @@ def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="hea
             cols.update(values)
             cols.update({f"{k}_se": se[k] for k in FIELDS})
             frames.append(pd.DataFrame(cols))
-    df = pd.concat(frames, ignore_index=True)
-    params = run_parameters(run.params, set(df.columns))
-    for k, v in params.items():
-        df[k] = v
-    return df
+    return with_run_parameters(pd.concat(frames, ignore_index=True), run.params)

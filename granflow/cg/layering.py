@@ -21,8 +21,8 @@ import pandas as pd
 
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
-from granflow.cg.fields import grid, run_parameters
-from granflow.cg.rundir import Run, RunDirError, check_window, read_run
+from granflow.cg.fields import grid, with_run_parameters
+from granflow.cg.rundir import Run, RunDirError, check_grid_memory, check_window, read_run
 
 LAYERING_FIELDS = ("nu_line", "nu_slice", "nu_window")
 
@@ -34,6 +34,8 @@ def layering(run_dir, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
     check_window(run, window, dy)
     if not (np.isfinite(slice_width) and slice_width > 0):
         raise RunDirError(f"slice_width = {slice_width!r}: expected a positive number")
+    # two kernel outputs (2 + 6 + 8 columns) and the series (3), float64
+    check_grid_memory(run, dy, 8 * 19, "the layering")
     y0, ny = grid(run, dy)
     S = run.n_snapshots
     out = K.zeros(S, ny, 2)
@@ -61,7 +63,4 @@ def layering(run_dir, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
         cols[name] = series[name].mean(axis=0)
     for name in LAYERING_FIELDS:
         cols[f"{name}_se"] = block_se(series[name])[0]
-    df = pd.DataFrame(cols)
-    for k, v in run_parameters(run.params, set(df.columns)).items():
-        df[k] = v
-    return df
+    return with_run_parameters(pd.DataFrame(cols), run.params)

@@ -1,0 +1,230 @@
+"""`granflow average` and `granflow layering` refuse bad input with exit code 2 and one line
+naming the file, column or option and what was expected, before any work; the input run
+directory and an existing output stay byte-identical. The run-directory checks sit in the
+reader (granflow.cg.read_run), so every reader of a run directory gets them."""
+
+import json
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from bad_input import assert_one_line_error, digest  # noqa: E402
+from cg_synthetic import shear_run, write_run  # noqa: E402
+from test_bad_input_simulate import read_only_dir  # noqa: E402
+
+from granflow.cg import average, read_run  # noqa: E402
+from granflow.cli import main  # noqa: E402
+
+L_X = 8.0
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    d = shear_run(tmp_path_factory.mktemp("good"), n=60, L_x=L_X, H=8.0, n_snapshots=3,
+                  contacts_per_snapshot=40)  # fmt: skip
+    return (pd.read_parquet(d / "particles.parquet"), pd.read_parquet(d / "contacts.parquet"),
+            json.loads((d / "run.json").read_text()))  # fmt: skip
+
+
+def run_cli(capsys, tmp_path, run, *args, command="average"):
+    """Run the command with an existing output file; return (code, stderr) and assert that the
+    run directory and that output are byte-identical afterwards."""
+    out_default = tmp_path / "existing.parquet"
+    out_default.write_bytes(b"an earlier result")
+    argv = [command, str(run), *args]
+    if "--out" not in args:
+        argv += ["--out", str(out_default)]
+    before = digest(run), digest(out_default)
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert (digest(run), digest(out_default)) == before
+    return rc, err
+
+
+def _variant(tmp_path, good, P=None, C=None, params=None):
+    P0, C0, params0 = good
+    return write_run(tmp_path / "run", P0 if P is None else P, C0 if C is None else C,
+                     params0 if params is None else params)  # fmt: skip
+
+
+# -------------------------------------------------------------------- silently wrong results
+def _lx(value):
+    return lambda P, C, params: (P, C, dict(params, L_x=value))
+
+
+def _wrapped_small_lx(P, C, params):
+    half = L_X / 2
+    return P.assign(x=np.mod(P.x, half)), C, dict(params, L_x=half)
+
+
+def _large_lx(P, C, params):
+    return P, C, dict(params, L_x=4 * L_X)
+
+
+def _reversed_forces(P, C, params):
+    return P, C.assign(fx=-C.fx, fy=-C.fy), params
+
+
+def _reversed_forces_without_fn(P, C, params):
+    return P, C.assign(fx=-C.fx, fy=-C.fy).drop(columns=["fn", "ft", "overlap"]), params
+
+
+def _duplicate_row(P, C, params):
+    return P, pd.concat([C, C.iloc[[5]]], ignore_index=True), params
+
+
+def _duplicate_swapped(P, C, params):
+    row = C.iloc[[5]].copy()
+    row[["p", "q"]] = row[["q", "p"]].to_numpy()
+    row[["lx", "ly", "fx", "fy"]] = -row[["lx", "ly", "fx", "fy"]].to_numpy()
+    return P, pd.concat([C, row], ignore_index=True), params
+
+
+@pytest.mark.parametrize(
+    "make,fragments",
+    [
+        (_lx(L_X / 2), ["particles.parquet", "column 'x'", "L_x = 4", "run.json",
+                        "expected x wrapped into [0, L_x)"]),
+        (_lx(1.0), ["particles.parquet", "column 'x'", "L_x = 1", "run.json"]),
+        (_wrapped_small_lx, ["particles.parquet", "solid fraction", "L_x", "run.json"]),
+        (_large_lx, ["particles.parquet", "column 'x'", "empty strip", "L_x = 32", "run.json"]),
+        (_reversed_forces, ["contacts.parquet", "'fx', 'fy'", "f . l < 0", "force ON p BY q",
+                            "opposite convention", "repulsive contacts (fn > 0)"]),
+        (_reversed_forces_without_fn, ["contacts.parquet", "'fx', 'fy'", "opposite convention"]),
+        (_duplicate_row, ["contacts.parquet", "appears 2 times", "expected each contact once"]),
+        (_duplicate_swapped, ["contacts.parquet", "appears 2 times", "q, p"]),
+    ],
+    ids=["L_x-half", "L_x-1", "L_x-half-wrapped", "L_x-4x", "force-on-q-by-p",
+         "force-on-q-by-p-no-fn", "duplicate-contact", "duplicate-contact-swapped"],
+)  # fmt: skip
+@pytest.mark.parametrize("command", ["average", "layering"])
+def test_inconsistent_run_directory_is_refused(good, tmp_path, capsys, make, fragments, command):
+    run = _variant(tmp_path, good, *make(*good))
+    rc, err = run_cli(capsys, tmp_path, run, command=command)
+    assert rc == 2
+    assert_one_line_error(err, *fragments)
+
+
+def test_the_unmodified_run_reads_and_simulator_conventions_pass(good, tmp_path):
+    run = read_run(_variant(tmp_path, good))
+    assert run.L_x == L_X and run.n_snapshots == 3
+
+
+def test_a_few_attractive_contacts_are_accepted(good, tmp_path):
+    """A damped collision ends slightly attractive (fn < 0, f . l > 0): 13 % of the contacts of
+    the quick V_top = 100 run. Without fn, up to half of the contacts may be so."""
+    P, C, params = good
+    flip = np.arange(len(C)) % 3 == 0
+    C2 = C.assign(fx=np.where(flip, -C.fx, C.fx), fy=np.where(flip, -C.fy, C.fy),
+                  fn=np.where(flip, -C.fn, C.fn))  # fmt: skip
+    read_run(_variant(tmp_path, good, C=C2))
+    read_run(_variant(tmp_path / "b", good, C=C2.drop(columns=["fn"])))
+
+
+# -------------------------------------------------------------------- options
+@pytest.mark.parametrize(
+    "args,fragments",
+    [
+        (["--window", "2", "2"], ["window 2.0 given twice", "expected each window once"]),
+        (["--method", "babic", "babic"], ["method 'babic' given twice"]),
+        (["--dy", "1e-9"], ["needs about", "GiB", "dy = 1e-09", "snapshots", "available"]),
+    ],
+    ids=["duplicate-window", "duplicate-method", "grid-too-fine"],
+)
+def test_bad_averaging_option_is_refused(good, tmp_path, capsys, args, fragments):
+    rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), *args)
+    assert rc == 2
+    assert_one_line_error(err, *fragments)
+
+
+def test_too_fine_layering_grid_is_refused(good, tmp_path, capsys):
+    rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), "--dy", "1e-10",
+                      command="layering")  # fmt: skip
+    assert rc == 2
+    assert_one_line_error(err, "the layering", "needs about", "dy = 1e-10")
+
+
+@pytest.mark.parametrize(
+    "command,args,option",
+    [
+        ("average", ["--threads", "0"], "--threads"),
+        ("average", ["--threads", "two"], "--threads"),
+        ("average", ["--dy", "0"], "--dy"),
+        ("average", ["--dy", "nan"], "--dy"),
+        ("average", ["--window", "-1"], "--window"),
+        ("layering", ["--slice-width", "-1"], "--slice-width"),
+        ("layering", ["--window", "inf"], "--window"),
+    ],
+)
+def test_bad_option_value_is_an_argparse_error(good, tmp_path, capsys, command, args, option):
+    with pytest.raises(SystemExit) as exc:
+        run_cli(capsys, tmp_path, _variant(tmp_path, good), *args, command=command)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert_one_line_error(err, f"argument {option}", "expected a")
+
+
+def test_too_many_threads_are_said(good, tmp_path, capsys):
+    import numba
+
+    out = tmp_path / "p.parquet"
+    rc = main(["average", str(_variant(tmp_path, good)), "--window", "1", "--threads", "999",
+               "--out", str(out)])  # fmt: skip
+    assert rc == 0 and out.exists()
+    assert f"--threads 999 but numba has {numba.config.NUMBA_NUM_THREADS}" in (
+        capsys.readouterr().err
+    )
+
+
+# -------------------------------------------------------------------- --out
+def _symlink_to_input(tmp_path, run):
+    link = tmp_path / "link.parquet"
+    link.symlink_to(run / "contacts.parquet")
+    return link
+
+
+@pytest.mark.parametrize(
+    "make_out,fragments",
+    [
+        (lambda t, r: r / "particles.parquet", ["is the input", "particles.parquet", "destroy"]),
+        (lambda t, r: r / "run.json", ["is the input", "run.json"]),
+        (lambda t, r: r / "timeseries.parquet", ["is the input", "timeseries.parquet"]),
+        (_symlink_to_input, ["is the input", "contacts.parquet"]),
+        (lambda t, r: r, ["is a directory", "expected a file path"]),
+        (lambda t, r: t, ["is a directory"]),
+        (lambda t, r: "", ["--out is empty"]),
+        (lambda t, r: read_only_dir(t) / "p.parquet", ["cannot write", "writable location"]),
+        (lambda t, r: r / "particles.parquet" / "p.parquet", ["is a file", "expected a dir"]),
+    ],
+    ids=["particles", "run.json", "timeseries", "symlink", "run-dir", "dir", "empty",
+         "read-only", "below-a-file"],
+)  # fmt: skip
+@pytest.mark.parametrize("command", ["average", "layering"])
+def test_bad_out_is_refused_before_work(good, tmp_path, capsys, make_out, fragments, command):
+    run = _variant(tmp_path, good)
+    (run / "timeseries.parquet").write_bytes(b"timeseries")
+    out = make_out(tmp_path, run)
+    rc, err = run_cli(capsys, tmp_path, run, "--out", str(out), command=command)
+    assert rc == 2
+    assert_one_line_error(err, "--out", *fragments)
+
+
+def test_a_new_file_in_the_run_directory_is_allowed(good, tmp_path, capsys):
+    run = _variant(tmp_path, good)
+    before = digest(run)
+    assert main(["layering", str(run), "--out", str(run / "layering.parquet")]) == 0
+    after = digest(run)
+    assert {k: v for k, v in after.items() if k != "layering.parquet"} == before
+
+
+def test_average_prints_no_pandas_warning(good, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        df = average(_variant(tmp_path, good), windows=(1, 2), dy=0.2)
+    assert (df.L_x == L_X).all() and (df.note == "synthetic").all()
