@@ -3,9 +3,18 @@
 #   snakemake -j2 --configfile workflow/config/quick.yaml   the same on a small cell, < 5 min
 # See docs/workflow.md for outputs, profiles (default, slurm) and running one V_top or seed.
 
+import os
+
 from snakemake.utils import min_version, validate
 
+from granflow.config import load_yaml
+
 min_version("9.0")
+
+# snakemake's own YAML error names neither file nor line: read the default config first with
+# granflow's loader, which does and also refuses a key given twice (docs/errors.md)
+if os.path.exists("workflow/config/config.yaml"):
+    load_yaml("workflow/config/config.yaml")
 
 
 configfile: "workflow/config/config.yaml"

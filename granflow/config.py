@@ -35,6 +35,7 @@ __all__ = [
     "parse_value",
     "contact_time",
     "load_yaml",
+    "max_cell_height",
     "run_memory_estimate",
 ]
 
@@ -450,3 +451,17 @@ def run_memory_estimate(cfg: dict) -> dict:
         f"the state of {n} disks": n * MEMORY_PER_DISK,
         f"{pending} snapshots held until a checkpoint": pending * n * MEMORY_PER_DISK_SNAPSHOT,
     }
+
+
+#: the most dilute sheared cell :func:`max_cell_height` allows for (solid fraction); the
+#: collisional runs of the study have 0.25 (quick cell, V_top = 100) to 0.46 (paper cell)
+NU_MIN_PLAUSIBLE = 0.05
+
+
+def max_cell_height(cfg: dict, nu_min: float = NU_MIN_PLAUSIBLE) -> float:
+    """Height (d) the cell of ``cfg`` would have at solid fraction ``nu_min``: an upper bound of
+    the cell height of any run of these parameters, for checks before the run (a window wider
+    than this cannot fit)."""
+    p = cfg["polydispersity"]
+    area = cfg["N"] * math.pi / 4.0 * (1.0 + p * p / 3.0)  # <d^2> of diameters in [1-p, 1+p]
+    return area / (cfg["L_x"] * nu_min) + 2.0 * (1.0 + p)

@@ -11,7 +11,7 @@ rule average:
         windows=" ".join(str(w) for w in AVG["windows"]),
         methods=" ".join(AVG["methods"]),
         kernel=AVG["kernel"],
-        extra=AVG.get("extra_args", ""),
+        extra=AVG_EXTRA,
     log:
         f"{R}/logs/average/V{{V}}_seed{{seed}}.log",
     threads: res("average", "threads")

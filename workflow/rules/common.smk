@@ -1,9 +1,11 @@
 # Shared names and helpers of the study workflow (no rules here).
 
 import os
+import shlex
 import shutil
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 R = config["results"]
 V_TOPS = [f"{float(v):g}" for v in config["V_top"]]
@@ -34,11 +36,64 @@ def _check_config():
         problems.append(f"analysis.figure_window = {ANALYSIS['figure_window']} is not in average.windows")
     if "artoni" not in AVG["methods"]:
         problems.append("average.methods must include artoni (the figures and checks use it)")
-    if problems:
-        raise ValueError("invalid config: " + "; ".join(problems))
+    return problems
 
 
-_check_config()
+def _check_sweep():
+    """Before any job: every sweep point's `granflow simulate --set ...` through the simulator's
+    own validation (granflow.config.make_config), `average.extra_args` through `granflow
+    average`'s parser, and each window against the tallest cell the parameters allow
+    (granflow.config.max_cell_height); a key given twice in a --configfile is refused."""
+    import shlex
+
+    from granflow.cg.cli import _average_parser
+    from granflow.config import ConfigError, load_yaml, make_config, max_cell_height
+    from granflow.dem.cli import parse_overrides
+
+    problems = []
+    try:
+        for f in workflow.config_settings.configfiles:
+            load_yaml(f)
+    except ConfigError as exc:
+        problems.append(str(exc))
+    tallest = 0.0
+    failed = {}  # message -> runs
+    for v, v_text in zip(config["V_top"], V_TOPS):
+        for s in SEEDS:
+            sets = simulate_sets(SimpleNamespace(V=v_text, seed=s), res("simulate", "threads"))
+            try:
+                cfg = make_config(parse_overrides([shlex.split(sets)[1:]]))
+            except ConfigError as exc:
+                where = f"V_top = {v!r}" if "'V_top'" in str(exc) else "simulate"
+                failed.setdefault(f"{where}: {exc}", []).append(f"V{v_text}/seed{s}")
+                continue
+            tallest = max(tallest, max_cell_height(cfg))
+    problems += [f"{msg} (runs {', '.join(runs)})" for msg, runs in failed.items()]
+    for w in AVG["windows"]:
+        if tallest and float(w) > tallest:
+            problems.append(
+                f"average.windows: W = {w} is wider than any cell of these runs can be (at most "
+                f"{tallest:.4g} d high, at solid fraction 0.05); expected W below that"
+            )
+    parser = _average_parser()
+
+    def refuse(message):
+        raise ValueError(message)
+
+    parser.error = refuse
+    own = ("--window", "--method", "--kernel", "--threads", "--out")
+    try:
+        extra = shlex.split(AVG.get("extra_args", ""))
+        taken = [a for a in extra if a.split("=")[0] in own]
+        if taken:
+            problems.append(
+                f"average.extra_args: {taken[0]} is set by the workflow (average.windows, "
+                "methods, kernel, resources); expected other `granflow average` options"
+            )
+        parser.parse_args(["RUN", "--out", "OUT", *extra])
+    except ValueError as exc:
+        problems.append(f"average.extra_args = {AVG.get('extra_args')!r}: {exc}")
+    return problems
 
 # The rules call the `granflow` CLI of the Python environment that runs snakemake (e.g. .venv),
 # also when that environment is not activated.
@@ -69,7 +124,17 @@ def run_inputs(wildcards):
 def simulate_sets(wildcards, threads):
     """`--set key=value ...` of one run: the config's simulate section, V_top, seed, threads."""
     items = dict(config["simulate"], V_top=wildcards.V, seed=wildcards.seed, threads=threads)
-    return "--set " + " ".join(f"{k}={'null' if v is None else v}" for k, v in items.items())
+    return "--set " + " ".join(
+        shlex.quote(f"{k}={'null' if v is None else v}") for k, v in items.items()
+    )
+
+
+#: `average.extra_args`, each word quoted for the shell
+AVG_EXTRA = " ".join(shlex.quote(a) for a in shlex.split(AVG.get("extra_args", "")))
+
+_problems = _check_config() + _check_sweep()
+if _problems:
+    raise ValueError("invalid config: " + "; ".join(_problems))
 
 
 def all_runs(pattern):
