@@ -2,7 +2,9 @@
 
 Each subcommand's parser and implementation live with its package (:mod:`granflow.dem.cli`,
 :mod:`granflow.cg.cli`, :mod:`granflow.io.cli`); this module only dispatches, so
-``granflow --help`` stays cheap.
+``granflow --help`` stays cheap. The subcommands report bad input themselves (one line, exit
+code 2, docs/errors.md); what reaches this level is reported in one line too: Ctrl-C (exit
+code 130), an out-of-memory or an operating-system error such as a full disk (exit code 1).
 """
 
 import sys
@@ -40,8 +42,20 @@ def main(argv=None) -> int:
     module_name, func_name, _ = COMMANDS[name]
     import importlib
 
-    func = getattr(importlib.import_module(module_name), func_name)
-    return int(func(rest) or 0)
+    try:
+        func = getattr(importlib.import_module(module_name), func_name)
+        return int(func(rest) or 0)
+    except KeyboardInterrupt:
+        print(f"granflow {name}: interrupted (SIGINT)", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print(f"granflow {name}: error: out of memory (set GRANFLOW_MAX_MEMORY_MB to what this "
+              "machine can give, so that the estimate refuses such a job before it starts)",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    except OSError as exc:
+        print(f"granflow {name}: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
