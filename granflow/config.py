@@ -422,7 +422,7 @@ def _check_consistency(cfg: dict) -> None:
 
 #: calibration of :func:`run_memory_estimate` (bytes; measured with ``ru_maxrss`` on
 #: 2026-12-18: the interpreter with numba, pandas and pyarrow loaded takes ~250 MiB, the state
-#: of a System 410 B per disk at N = 3e5 and 1e6, a snapshot 73 B per disk for its particle
+#: of a System ~510 B per disk at N = 3e5 and 1e6, a snapshot 73 B per disk for its particle
 #: rows and ~68 B per contact row, ~2 contacts per disk in a dense flow)
 MEMORY_BASE = 300 * 2**20
 MEMORY_PER_DISK = 600
