@@ -251,3 +251,45 @@ def test_sigint_ends_with_one_line_and_a_checkpoint_the_same_command_resumes(tmp
         a, b = pd.read_parquet(out / name), pd.read_parquet(ref / name)
         pd.testing.assert_frame_equal(a, b, check_exact=True)
     assert np.isfinite(json.loads((out / schema.RUN_JSON).read_text())["steps"])
+
+
+@pytest.mark.parametrize(
+    "text,fragments",
+    [
+        ("N: 100\nL_x: 12\nN: 200\n", ["c.yaml", "line 3", "key 'N' given twice",
+                                       "first on line 1"]),
+        ("N: [100\n", ["c.yaml", "line 2", "not valid YAML"]),
+        ("N: 100\n  L_x: 12\n", ["c.yaml", "line 2", "not valid YAML"]),
+        ("- 1\n", ["c.yaml", "must hold a mapping"]),
+        (None, ["c.yaml", "cannot read config file", "No such file"]),
+    ],
+    ids=["duplicate-key", "unclosed-list", "bad-indent", "not-a-mapping", "missing"],
+)  # fmt: skip
+def test_bad_config_file_names_file_and_line(tmp_path, capsys, text, fragments):
+    path = tmp_path / "c.yaml"
+    if text is not None:
+        path.write_text(text)
+    out = tmp_path / "run"
+    rc = main([str(path), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert_one_line_error(err, *fragments)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "sets,fragments",
+    [
+        (["N"], ["--set expects KEY=VALUE, got 'N'"]),
+        (["N="], ["parameter 'N' must be an integer", "got null"]),
+        (["seed=1e30"], ["parameter 'seed' must be an integer in [0,"]),
+        (["V_top=.nan"], ["parameter 'V_top' must be a number in [-10000, 10000]", "nan"]),
+    ],
+    ids=["no-equals", "empty-value", "seed-too-large", "V_top-nan"],
+)
+def test_bad_set_is_refused(tmp_path, capsys, sets, fragments):
+    out = tmp_path / "run"
+    rc = main(["--out", str(out), "--set", *sets])
+    assert rc == 2
+    assert_one_line_error(capsys.readouterr().err, *fragments)
+    assert not out.exists()
