@@ -82,8 +82,8 @@ def test_extxyz_read_by_ase(run_dir, tmp_path):
     for s, (ts, _, c) in enumerate(local):
         ref = C[C.snapshot == s]
         assert ts == s
-        np.testing.assert_array_equal(c["id1"], ref.p)
-        np.testing.assert_array_equal(c["id2"], ref.q)
+        np.testing.assert_array_equal(c["ParticleIdentifiers.A"], ref.p)
+        np.testing.assert_array_equal(c["ParticleIdentifiers.B"], ref.q)
         for col in ("fx", "fy", "lx", "ly"):
             np.testing.assert_array_equal(c[col], ref[col], err_msg=col)
         # normal force, repulsive positive: minus the force along the unit branch

@@ -9,8 +9,9 @@ digits (they read back bit for bit):
     ``particles.extxyz``: one frame per snapshot, ``Properties=pos:R:3:velo:R:3:radius:R:1:
     omega:R:1:kind:I:1:id:I:1:mass:R:1`` (z = 0), ``Lattice`` L_x by the top of the highest disk,
     ``pbc="T F F"``, ``Time`` and ``snapshot`` in the comment line; ``contacts.dump``: the
-    contacts as a LAMMPS ``dump local`` (columns ``id1 id2 fx fy fn ft lx ly``: ids, force on
-    id1 by id2, normal force, tangential force, branch x_id2 - x_id1).
+    contacts as a LAMMPS ``dump local`` (columns ``ParticleIdentifiers.A ParticleIdentifiers.B
+    fx fy fn ft lx ly``: the ids, named so that OVITO maps them to its bond topology, the force
+    on A by B, normal force, tangential force, branch x_B - x_A).
 ``lammps``
     ``atoms.dump`` (``dump custom``: ``id type x y z vx vy vz omegaz radius mass``, type = kind
     + 1, box ``pp ff pp`` from 0 to L_x in x) and ``pairs.dump`` in the recipe's layout
@@ -46,6 +47,8 @@ from granflow._io import atomic_path
 from granflow.io.dump import InteropError
 
 FORMATS = ("extxyz", "lammps", "vtk")
+#: columns of the extxyz export's contacts.dump (OVITO maps the first two to its bond topology)
+OVITO_CONTACT_COLUMNS = "ParticleIdentifiers.A ParticleIdentifiers.B fx fy fn ft lx ly"
 
 
 class ExportError(InteropError):
@@ -189,7 +192,7 @@ def _extxyz(out, L_x, P, C, picked):
         frames.append(_rows(_f(p["x"]), _f(p["y"]), z, _f(p["vx"]), _f(p["vy"]), z,
                             _f(p["radius"]), _f(p["omega"]), [str(k) for k in p["kind"].tolist()],
                             [str(i) for i in p["id"].tolist()], _f(p["mass"])))  # fmt: skip
-        local.append(_local_header(s, len(c), L_x, p, "id1 id2 fx fy fn ft lx ly"))
+        local.append(_local_header(s, len(c), L_x, p, OVITO_CONTACT_COLUMNS))
         fnx, fny, ftx, fty, fn, ft = _normal_tangential(c)
         local.append(_rows([str(i) for i in c["p"].tolist()], [str(i) for i in c["q"].tolist()],
                            _f(c["fx"]), _f(c["fy"]), _f(fn), _f(ft), _f(c["lx"]),
