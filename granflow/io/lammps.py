@@ -84,7 +84,7 @@ KIND_NAMES = {
 PAIR_NAMES = ("p", "q", "dx", "dy", "fnx", "fny", "ftx", "fty")
 PAIR_REQUIRED = ("p", "q", "fnx", "fny")
 #: largest Parquet row group (rows) buffered before it is written
-ROWS_PER_GROUP = 200_000
+ROWS_PER_GROUP = 65_536
 #: accepted mismatch of |dx|, |dy| of the pairs dump vs the positions, in units of r_p + r_q
 DX_TOL = 1e-3
 _INT32_MAX = 2**31 - 1
