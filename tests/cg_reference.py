@@ -173,9 +173,13 @@ def reference(run_dir, W, method, kernel="heaviside", dy=0.1):
     out["Tk_xy"] = [-v for v in acc2["Kxy"]]
     out["Tk_yy"] = [-v for v in acc2["Kyy"]]
     out["Tg_xx"] = [-acc["m2"][k] * g[k] ** 2 for k in range(ny)]
-    out["T_xx"] = [out["Tc_xx"][k] + out["Tk_xx"][k] + out["Tg_xx"][k] for k in range(ny)]
+    out["T_xx"] = [out["Tc_xx"][k] + out["Tk_xx"][k] for k in range(ny)]
     out["T_xy"] = [out["Tc_xy"][k] + out["Tk_xy"][k] for k in range(ny)]
+    out["T_yx"] = [out["Tc_yx"][k] + out["Tk_xy"][k] for k in range(ny)]
     out["T_yy"] = [out["Tc_yy"][k] + out["Tk_yy"][k] for k in range(ny)]
+    out["Tc_asym"] = [out["Tc_xy"][k] - out["Tc_yx"][k] for k in range(ny)]
+    for cmp in comps:
+        out[f"dTcs_{cmp}"] = [out[f"Tc_{cmp}"][k] - out[f"Tcs_{cmp}"][k] for k in range(ny)]
     out["E_mean"] = [
         0.5 * (acc["px"][k] ** 2 + acc["py"][k] ** 2) / rho[k] if rho[k] > 0 else nan
         for k in range(ny)

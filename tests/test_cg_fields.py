@@ -147,7 +147,7 @@ def test_output_table_columns(shear_profiles):
     assert (df.n_snapshots == 43).all()
     bulk = _bulk(df, 2.0, "artoni")
     assert (bulk.rho_se > 0).all() and (bulk.rho_se < 0.1 * bulk.rho).all()
-    # gamma_gamma = Tcs_yx dvx_dy (Eq. ggg) holds as an identity
+    # gamma_gamma = Tcs_yx dvx_dy (Eq. (20) [ggg]) holds as an identity
     assert np.allclose(df.gamma_gamma, df.Tcs_yx * df.dvx_dy, equal_nan=True)
 
 

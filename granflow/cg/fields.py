@@ -30,8 +30,8 @@ The pass-1 profile used in pass 2 is treated as exact (its error is not propagat
 
 (``rho``, ``nu``, ``vx``, ``vy``, ``Xy``, ``Dy``; appendix A, appendix B). ``dvx_dy`` is the
 central difference of the time-averaged ``vx`` profile, :math:`(\bar v_x(y_{k+1}) -
-\bar v_x(y_{k-1}))/(2\Delta y)`, one-sided at the grid ends. Contact stresses (Eq. tc and
-:math:`T^{c*}`), :math:`T_{ij} = \sum w\, l_i f_j`:
+\bar v_x(y_{k-1}))/(2\Delta y)`, one-sided at the grid ends. Contact stresses (Eq. (9) [tc] and
+:math:`T^{c*}`, Eq. (21)), :math:`T_{ij} = \sum w\, l_i f_j`:
 ``Tc_ij`` with :math:`w^F`, ``Tcs_ij`` with :math:`w^S`.
 
 **Pass 2** measures fluctuations against the pass-1 time-averaged profile
@@ -48,31 +48,39 @@ then Babic's :math:`\gamma^k` is exactly the contact power
 
 .. math::
 
-    T^k = -\sum_p w_p m_p \tilde{\vec v}_p\tilde{\vec v}_p \ \text{(Eq. tk)}, \quad
-    \rho\varepsilon_T = \tfrac12\sum_p w_p m_p |\tilde{\vec v}_p|^2 \ \text{(Eq. epsilonT)},
+    T^k = -\sum_p w_p m_p \tilde{\vec v}_p\tilde{\vec v}_p \ \text{(Eq. (10) [tk])}, \quad
+    \rho\varepsilon_T = \tfrac12\sum_p w_p m_p |\tilde{\vec v}_p|^2 \ \text{(Eq. (15))},
 
     \vec q^k = -\tfrac12\sum_p w_p m_p |\tilde{\vec v}_p|^2 \tilde{\vec v}_p, \quad
     \vec q^c = \tfrac12\sum w^F_{pq}\, \vec f_{pq}\cdot(\tilde{\vec v}_p + \tilde{\vec v}_q)\,
     \vec l_{pq}, \quad
     \gamma^k = -\sum w^S_{pq}\, \vec f_{pq}\cdot(\tilde{\vec v}_p - \tilde{\vec v}_q)
 
-(appendix A). With the fully developed flow of section III the velocity gradient is
+(appendix A; equation numbers are the paper's printed ones). With the fully developed flow of
+section III the velocity gradient is
 :math:`(\nabla\bar{\vec v})_{yx} = \partial_y\bar v_x` only (``dvx_dy``; :math:`\partial_y \bar v_y`
 is not used). With :math:`T^\dagger:\nabla\bar v = \sum_{ij} T_{ij}\,\partial_i \bar v_j`:
 
 .. math::
 
-    T^\gamma_{xx} = -\rho (D_y\partial_y\bar v_x)^2 \ \text{(Eq. Tgxx)}, \quad
+    T^\gamma_{xx} = -\rho (D_y\partial_y\bar v_x)^2 \ \text{(Eq. (24) [Tgxx])}, \quad
     \rho E^\gamma_T = \tfrac12 \rho (D_y\partial_y\bar v_x)^2, \quad
     \rho E_T = \tfrac12\rho|\bar{\vec v}|^2,
 
-    \gamma^\gamma = T^{c*}_{yx}\partial_y\bar v_x \ \text{(Eq. ggg, identical to Eq. gg)}, \quad
+    \gamma^\gamma = T^{c*}_{yx}\partial_y\bar v_x \ \text{(Eq. (20), = Eq. (18))}, \quad
     P^c = T^c_{yx}\partial_y\bar v_x, \quad P^k = T^k_{xy}\partial_y\bar v_x,
 
     \text{balance}_k = P^k + \partial_y(q^k_y + q^c_y) - \gamma^k \ \text{(residual of Eq.
-    fluc1D3b)}.
+    (29) [fluc1D3b])}.
 
-Totals: ``T_xx = Tc_xx + Tk_xx + Tg_xx``, ``T_xy = Tc_xy + Tk_xy``, ``T_yy = Tc_yy + Tk_yy``.
+Totals: :math:`T = T^c + T^k`, the stress of the 1D momentum balance, Eq. (26) [mom1D2]
+(``T_xx = Tc_xx + Tk_xx``, ``T_xy = Tc_xy + Tk_xy``, ``T_yx = Tc_yx + Tk_xy``,
+``T_yy = Tc_yy + Tk_yy``); :math:`T^\gamma` (only ``Tg_xx``) does no work and drops out of it.
+For ``babic``, ``Tk_xx`` already holds :math:`-\rho D_y^2 (\partial_y\bar v_x)^2` to leading
+order, so ``Tg_xx`` is not added again. In plane shear :math:`\partial_y T_{yx} = 0` makes
+``T_yx`` the uniform shear component; ``Tc_asym = Tc_xy - Tc_yx`` (the torque density) and
+``dTcs_ij = Tc_ij - Tcs_ij`` (the paper's :math:`T^c - T^{c*}`) are given with their own
+errors.
 Stresses are Cauchy stresses, tension positive (a compressed contact has
 :math:`\vec l\vec f` negative-definite).
 """
@@ -82,6 +90,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from granflow import schema
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
 from granflow.cg.rundir import Run, check_grid_memory, check_window, read_run
@@ -91,7 +100,8 @@ from granflow.cg.weights import kernel_code
 FIELDS = (
     "rho", "nu", "vx", "vy", "dvx_dy", "Xy", "Dy",
     "Tc_xx", "Tc_xy", "Tc_yx", "Tc_yy", "Tcs_xx", "Tcs_xy", "Tcs_yx", "Tcs_yy",
-    "Tk_xx", "Tk_xy", "Tk_yy", "Tg_xx", "T_xx", "T_xy", "T_yy",
+    "Tk_xx", "Tk_xy", "Tk_yy", "Tg_xx", "T_xx", "T_xy", "T_yx", "T_yy",
+    "Tc_asym", "dTcs_xx", "dTcs_xy", "dTcs_yx", "dTcs_yy",
     "E_mean", "E_gamma", "eps", "qk_x", "qk_y", "qc_x", "qc_y",
     "gamma_k", "gamma_gamma", "power_c", "power_k", "balance_k",
 )  # fmt: skip
@@ -125,9 +135,13 @@ def derive(a: dict, dy: float) -> dict:
             f[name] = a[name]
         f["Tk_xx"], f["Tk_xy"], f["Tk_yy"] = -a["Kxx"], -a["Kxy"], -a["Kyy"]
         f["Tg_xx"] = -m2 * g * g
-        f["T_xx"] = f["Tc_xx"] + f["Tk_xx"] + f["Tg_xx"]
+        f["T_xx"] = f["Tc_xx"] + f["Tk_xx"]
         f["T_xy"] = f["Tc_xy"] + f["Tk_xy"]
+        f["T_yx"] = f["Tc_yx"] + f["Tk_xy"]
         f["T_yy"] = f["Tc_yy"] + f["Tk_yy"]
+        f["Tc_asym"] = f["Tc_xy"] - f["Tc_yx"]
+        for c in ("xx", "xy", "yx", "yy"):
+            f[f"dTcs_{c}"] = f[f"Tc_{c}"] - f[f"Tcs_{c}"]
         f["E_mean"] = 0.5 * (a["px"] * a["px"] + a["py"] * a["py"]) / m0
         f["E_gamma"] = 0.5 * m2 * g * g
         f["eps"] = 0.5 * (a["Kxx"] + a["Kyy"])
@@ -194,17 +208,26 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     return result
 
 
-def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:
-    """Time-averaged fields, blocking standard errors and chosen block levels (per y)."""
+def linearised(series: dict, dy: float) -> tuple[dict, dict]:
+    """Time-averaged fields ``F`` (per y) and their linearised per-snapshot series ``F'_s``
+    (shape ``(S, ny)``, time mean zero), see the module doc."""
     means = {k: v.mean(axis=0) for k, v in series.items()}
     values = derive(means, dy)
     pert = {k: means[k] + 1j * _H * (series[k] - means[k]) for k in series}
     lin = derive(pert, dy)
+    return (
+        {k: np.real(v) for k, v in values.items()},
+        {k: np.imag(v) / _H for k, v in lin.items()},
+    )
+
+
+def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:
+    """Time-averaged fields, blocking standard errors and chosen block levels (per y)."""
+    values, lin = linearised(series, dy)
     se, level = {}, {}
     for name in FIELDS:
-        x = np.imag(lin[name]) / _H
-        se[name], level[name] = block_se(x)
-    return {k: np.real(v) for k, v in values.items()}, se, level
+        se[name], level[name] = block_se(lin[name])
+    return values, se, level
 
 
 def _scalar(v) -> bool:
@@ -281,6 +304,72 @@ def bytes_per_grid_point(n_methods: int) -> int:
     (14 + 8 per method, float64) and the complex-step error propagation of one method (~100
     complex arrays); measured 910-950 B with 2 methods (S = 64, ny = 4001 and 8001)."""
     return 8 * (len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))) + 800
+
+
+def snapshot_wall_power(run: Run) -> pd.DataFrame:
+    """Per snapshot: ``F_top_x``, the x force of the flowing disks on the top-wall disks
+    (``kind`` 2), and ``contact_power``, the power of all contact forces on the relative
+    motion, ``-sum_c f_pq . (v_p - v_q)`` over every contact of the snapshot (divide by L_x for
+    the dissipation per unit length; its time mean is the total dissipation rate in a steady
+    state, elastic storage averaging out)."""
+    S = run.n_snapshots
+    snap = np.repeat(np.arange(S), np.diff(run.coff))
+    p, q = run.cp, run.cq
+    power = -(run.fx * (run.vx[p] - run.vx[q]) + run.fy * (run.vy[p] - run.vy[q]))
+    top = schema.KIND_TOP_WALL
+    on_q = (run.kind[q] == top) & (run.kind[p] != top)  # force on q by p is -f
+    on_p = (run.kind[p] == top) & (run.kind[q] != top)
+    fx_top = np.where(on_q, -run.fx, 0.0) + np.where(on_p, run.fx, 0.0)
+    return pd.DataFrame(
+        {
+            "snapshot": run.snapshots,
+            "t": run.t,
+            "F_top_x": np.bincount(snap, weights=fx_top, minlength=S),
+            "contact_power": np.bincount(snap, weights=power, minlength=S),
+        }
+    )
+
+
+def region_series(run_dir, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
+                  kernel="heaviside", dy=0.1) -> pd.DataFrame:  # fmt: skip
+    """Per-snapshot series of the region means of every field, for errors of region means.
+
+    ``masks(y, W)`` returns ``{region: boolean array over the grid y}`` for a window ``W``.
+    For every window, method, region and snapshot ``s`` the column of field ``F`` holds
+    ``mean_R F + mean_R F'_s``: the region mean of the time-averaged profile plus the region
+    mean of its linearised series (module doc). Its time mean is exactly the region mean of the
+    profile that :func:`average` returns, and the blocking error of the column
+    (:func:`granflow.cg.blocking.block_se`) is the standard error of that region mean, with the
+    correlations between grid points and between snapshots included. ``n_points`` is the number
+    of grid points of the region; a field undefined at a point (NaN: no flowing disk ever in
+    the window) counts as zero there, so ``n_points * dy * mean`` is the integral over the
+    region.
+    """
+    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
+    kernel_code(kernel)
+    _check_methods(methods)
+    dy = float(dy)
+    y0, ny = grid(run, dy)
+    y = np.round(y0 + np.arange(ny) * dy, 10)
+    frames = []
+    for W in [float(w) for w in windows]:
+        check_window(run, W, dy)
+        regions = masks(y, W)
+        for method, series in sums(run, W, kernel, dy, methods).items():
+            values, lin = linearised(series, dy)
+            for region, mask in regions.items():
+                mask = np.asarray(mask, dtype=bool)
+                if mask.shape != y.shape or not mask.any():
+                    raise ValueError(f"region {region!r}: no grid point (window W = {W})")
+                cols = {"window": W, "kernel": kernel, "method": method, "region": region,
+                        "n_points": int(mask.sum()), "snapshot": run.snapshots,
+                        "t": run.t}  # fmt: skip
+                for name in FIELDS:
+                    v = np.where(np.isfinite(values[name]), values[name], 0.0)[mask]
+                    d = np.nan_to_num(lin[name][:, mask], nan=0.0, posinf=0.0, neginf=0.0)
+                    cols[name] = v.mean() + d.mean(axis=1)
+                frames.append(pd.DataFrame(cols))
+    return pd.concat(frames, ignore_index=True)
 
 
 def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",

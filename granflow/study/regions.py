@@ -18,12 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from granflow.cg.fields import FIELDS as CG_FIELDS
+
 #: the profile fields of ``granflow average`` (each has a ``<name>_se`` column)
-FIELDS = (
-    "rho nu vx vy dvx_dy Xy Dy "
-    "Tc_xx Tc_xy Tc_yx Tc_yy Tcs_xx Tcs_xy Tcs_yx Tcs_yy Tk_xx Tk_xy Tk_yy Tg_xx T_xx T_xy T_yy "
-    "E_mean E_gamma eps qk_x qk_y qc_x qc_y gamma_k gamma_gamma power_c power_k balance_k"
-).split()
+FIELDS = list(CG_FIELDS)
 SE_FIELDS = [f"{f}_se" for f in FIELDS]
 #: identify one profile (one averaging of one run)
 PROFILE_KEYS = ["V_top", "seed", "window", "kernel", "method"]
