@@ -9,7 +9,12 @@ from granflow.study.dissipation import dissipation_checks
 from granflow.study.layering import layering_table
 from granflow.study.profiles import profile_table
 from granflow.study.scale_dependence import scale_dependence
-from granflow.study.synthetic import synthetic_layering, synthetic_profiles
+from granflow.study.synthetic import (
+    synthetic_layering,
+    synthetic_profiles,
+    synthetic_series,
+    synthetic_walls,
+)
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +24,10 @@ def tables():
     lay = layering_table(
         pd.concat([synthetic_layering(v, s) for v in (10.0, 100.0) for s in (1, 2)])
     )
-    return prof, scale_dependence(prof), lay, dissipation_checks(prof)
+    series = pd.concat([synthetic_series(v, s, n_snapshots=64, asym=0.05)
+                        for v in (10.0, 100.0) for s in (1, 2)])  # fmt: skip
+    walls = {(v, s): synthetic_walls(v) for v in (10.0, 100.0) for s in (1, 2)}
+    return prof, scale_dependence(prof), lay, dissipation_checks(series, prof, walls)
 
 
 def _particles(n=200, L_x=20.0):
@@ -45,6 +53,29 @@ def test_profile_figures(tables, tmp_path):
     _written(figures.fig_energy_scale(prof, scale, 100.0), tmp_path, "fig3")
     _written(figures.fig_layering(lay, 100.0, zone=10.0), tmp_path, "fig7")
     _written(figures.fig_checks(checks), tmp_path, "checks")
+    _written(figures.fig_shear_balance(prof, checks, 100.0), tmp_path, "fig8")
+    _written(figures.fig_tc_tcs(prof, 100.0), tmp_path, "fig9")
+
+
+def test_stress_total_is_tc_plus_tk_with_tgamma_apart(tables):
+    """Fig. 4(c): T = T^c + T^k (paper), T^gamma_xx its own curve."""
+    prof = tables[0]
+    fig = figures.fig_stress(prof, 10.0)
+    labels = [line.get_label() for line in fig.axes[2].get_lines()]
+    assert figures.LABELS["Tg_xx"] in labels and figures.LABELS["T_yx"] in labels
+    p = prof[(prof.stat == "mean") & (prof.V_top == 10.0) & (prof.method == "artoni")]
+    np.testing.assert_allclose(p["T_xx"], p["Tc_xx"] + p["Tk_xx"])
+
+
+def test_checks_figure_shows_three_states(tables):
+    checks = tables[3].copy()
+    rows = checks.index[(checks.stat == "mean") & (checks.check == "mismatch_k")]
+    checks.loc[rows[:1], "status"] = "fail"
+    checks.loc[rows[1:2], "status"] = "unresolved"
+    fig = figures.fig_checks(checks)
+    ax = fig.axes[list(figures.CHECKS).index("mismatch_k")]
+    markers = {line.get_marker() for line in ax.get_lines() if len(line.get_xdata())}
+    assert {"o", "X", "^"} <= markers
 
 
 def test_snapshot_figure(tmp_path):

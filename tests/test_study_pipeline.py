@@ -7,17 +7,22 @@ import pandas as pd
 import pytest
 
 from granflow.study import pipeline
-from granflow.study.synthetic import synthetic_layering, synthetic_profiles
+from granflow.study.synthetic import synthetic_layering, synthetic_profiles, synthetic_series
 
 ANALYSIS = {"bulk_margin": 15, "wall_zone": 10, "edge": 1,
             "reference": {"method": "artoni", "window": 1}, "figure_window": 2,
             "layering_zone": 10}  # fmt: skip
 
 
-def _fake_run(path, y_top, n=50, L_x=20.0):
+def _fake_run(path, y_top, n=50, L_x=20.0, seed=1, v_top=10.0):
     rng = np.random.default_rng(1)
     path.mkdir(parents=True)
-    (path / "run.json").write_text(json.dumps({"L_x": L_x}))
+    params = {"L_x": L_x, "seed": seed, "parameters": {"V_top": v_top}}
+    (path / "run.json").write_text(json.dumps(params))
+    tau = 0.3  # synthetic_walls: mu P
+    pd.DataFrame({"t": np.arange(64.0), "F_shear_top": -tau * L_x + 0.01 * rng.standard_normal(64),
+                  "P_w": 1.0 + 0.01 * rng.standard_normal(64)}).to_parquet(
+        path / "timeseries.parquet")  # fmt: skip
     rows = []
     for snap in range(2):
         kind = np.r_[np.zeros(n), np.ones(10), 2 * np.ones(10)].astype("int8")
@@ -33,8 +38,12 @@ def _fake_run(path, y_top, n=50, L_x=20.0):
 def study(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("study")
     runs, profs, lays = [], [], []
+    series = []
     for s in (1, 2):
-        run = _fake_run(tmp / f"runs/V10/seed{s}", 40.0)
+        run = _fake_run(tmp / f"runs/V10/seed{s}", 40.0, seed=s)
+        series.append(tmp / f"series/V10_seed{s}.parquet")
+        series[-1].parent.mkdir(exist_ok=True)
+        synthetic_series(10.0, s, n_snapshots=64, L_x=20.0).to_parquet(series[-1])
         prof = tmp / f"profiles/V10_seed{s}.parquet"
         lay = tmp / f"layering/V10_seed{s}.parquet"
         prof.parent.mkdir(exist_ok=True)
@@ -47,7 +56,8 @@ def study(tmp_path_factory):
     t = tmp / "tables"
     pipeline.build_profiles(profs, runs, t / "profiles.parquet")
     pipeline.build_scale_dependence(t / "profiles.parquet", t / "scale.parquet", ANALYSIS)
-    pipeline.build_dissipation_checks(t / "profiles.parquet", t / "checks.parquet", ANALYSIS)
+    pipeline.build_dissipation_checks(t / "profiles.parquet", series, runs, t / "checks.parquet",
+                                      ANALYSIS)  # fmt: skip
     pipeline.build_layering(lays, runs, t / "layering.parquet", ANALYSIS)
     return tmp, runs
 
@@ -64,7 +74,8 @@ def test_tables_written_with_y_top(study):
 @pytest.mark.parametrize(
     "name",
     ["fig1_snapshot", "fig2_velocity_density", "fig3_energy_scale", "fig4_stress",
-     "fig5_fluxes", "fig6_powers", "fig7_layering", "checks_summary"],
+     "fig5_fluxes", "fig6_powers", "fig7_layering", "fig8_shear_balance", "fig9_tc_tcs",
+     "checks_summary"],
 )  # fmt: skip
 def test_every_figure(study, name):
     tmp, runs = study
@@ -79,4 +90,4 @@ def test_every_figure(study, name):
 
 def test_unknown_figure(study):
     with pytest.raises(ValueError, match="unknown figure"):
-        pipeline.build_figure("fig9", 10.0, [], ANALYSIS)
+        pipeline.build_figure("fig10", 10.0, [], ANALYSIS)

@@ -4,12 +4,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from granflow.study.dissipation import TOLERANCES, dissipation_checks, evaluate
+from granflow.study.dissipation import CHECKS, COLUMNS, RUN_METHOD, dissipation_checks
 from granflow.study.layering import layering_table
 from granflow.study.profiles import profile_table
 from granflow.study.regions import FIELDS, Regions
 from granflow.study.scale_dependence import scale_dependence
-from granflow.study.synthetic import synthetic_layering, synthetic_profiles
+from granflow.study.stats import STATES
+from granflow.study.synthetic import (
+    synthetic_layering,
+    synthetic_profiles,
+    synthetic_series,
+    synthetic_walls,
+)
 
 
 @pytest.fixture(scope="module")
@@ -71,31 +77,110 @@ def test_bulk_margin_must_leave_a_bulk(table):
         scale_dependence(table, regions=Regions(bulk_margin=25.0))
 
 
-def test_dissipation_checks_recover_synthetic_values(table):
-    checks = dissipation_checks(table)
+def _checks(series_kw=None, seeds=(1, 2, 3), v_tops=(10.0,), walls_kw=None, windows=(2.0,)):
+    series_kw, walls_kw = series_kw or {}, walls_kw or {}
+    runs = [synthetic_profiles(v, s, windows=windows) for v in v_tops for s in seeds]
+    series = pd.concat([synthetic_series(v, s, windows=windows, **series_kw)
+                        for v in v_tops for s in seeds])  # fmt: skip
+    walls = {(v, s): synthetic_walls(v, **walls_kw) for v in v_tops for s in seeds}
+    return dissipation_checks(series, profile_table(runs), walls)
+
+
+def _get(checks, check, method="artoni", stat="mean", **where):
+    c = checks[(checks.check == check) & (checks.method == method) & (checks.stat == stat)]
+    for k, v in where.items():
+        c = c[c[k] == v]
+    assert len(c) >= 1, (check, method, stat)
+    return c
+
+
+@pytest.fixture(scope="module")
+def checks():
+    return _checks(v_tops=(1.0, 10.0))
+
+
+def test_checks_table_columns_and_states(checks):
+    assert list(checks.columns) == COLUMNS
     assert set(checks["stat"]) == {"run", "mean"}
-    assert len(checks[checks.stat == "run"]) == 2 * 3 * 3 * 2
-    np.testing.assert_allclose(checks["mismatch_c"], 0.01 / 1.01)
-    np.testing.assert_allclose(checks["mismatch_k"], 0.02 / 1.02)
-    np.testing.assert_allclose(checks["Dy_ratio"], 1.0)
-    np.testing.assert_allclose(checks["Tc_Tcs_rel"], 1e-3, rtol=1e-6)
-    np.testing.assert_allclose(checks["P_over_P0"], 1.0)
-    np.testing.assert_allclose(checks["mu_eff"], 0.3)
-    np.testing.assert_allclose(checks["Tyy_spread"], 0.0, atol=1e-12)
-    np.testing.assert_allclose(checks["balance_k_rel_bottom"], 0.0)
-    gd = checks["V_top"] / 40.0
-    np.testing.assert_allclose(checks["gamma_dot"], gd)
-    np.testing.assert_allclose(checks["I"], gd / np.sqrt(np.pi / 4))
-    np.testing.assert_allclose(checks["H"], 40.0)
-    ev = evaluate(checks)
-    assert set(ev["check"]) == set(TOLERANCES) and ev["passed"].all()
+    assert set(CHECKS) <= set(checks["check"])
+    with_tol = checks[checks["check"].isin(list(CHECKS))]
+    assert set(with_tol["status"]) <= set(STATES)
+    assert checks[~checks["check"].isin(list(CHECKS))]["status"].isna().all()
+    assert set(checks["kind"]) == {"physics", "identity", "measure"}
 
 
-def test_dissipation_checks_flag_a_mismatch():
-    t = profile_table([synthetic_profiles(10.0, 1, c_mismatch=0.5)])
-    ev = evaluate(dissipation_checks(t))
-    bad = ev[~ev["passed"]]
-    assert set(bad["check"]) == {"mismatch_c"}
+def test_checks_recover_synthetic_values(checks):
+    mk = _get(checks, "mismatch_k")
+    np.testing.assert_allclose(mk["value"], 0.02 / 1.02, rtol=0.05)
+    assert (mk["status"] == "pass").all()
+    # Babic's gamma_k holds gamma_gamma: his kinetic "mismatch" is -power_c/power_k
+    mb = _get(checks, "mismatch_k", "babic")
+    np.testing.assert_allclose(mb["value"], 1 - (0.1 + 1) / 0.102, rtol=0.01)
+    assert (mb["status"] == "fail").all()
+    pred = _get(checks, "mismatch_k_from_artoni", "babic")
+    np.testing.assert_allclose(pred["value"].to_numpy(), mb["value"].to_numpy(), rtol=0.01)
+    for name in ("babic_gamma_k", "babic_Tk_xy"):
+        assert (_get(checks, name, "babic")["status"] == "pass").all()
+    np.testing.assert_allclose(_get(checks, "mu_eff")["value"], 0.3, rtol=0.01)
+    np.testing.assert_allclose(_get(checks, "P_over_P0")["value"], 1.0, rtol=0.01)
+    gd = _get(checks, "gamma_dot")
+    np.testing.assert_allclose(_get(checks, "I")["value"], gd["value"] / np.sqrt(np.pi / 4),
+                               rtol=0.01)  # fmt: skip
+    for name in ("energy_budget", "energy_budget_ts"):
+        e = _get(checks, name, RUN_METHOD)
+        assert e["window"].isna().all() and (e["status"] == "pass").all()
+    np.testing.assert_allclose(_get(checks, "TcTcs_bulk")["value"], 1e-3, rtol=0.01)
+
+
+def test_the_shear_check_uses_T_yx():
+    """T_xy = T_yx + 0.05 next to the walls (wall torque): T_yx stays uniform and carries the
+    wall's shear force; T_xy would read a 17 % non-uniformity."""
+    c = _checks({"asym": 0.05})
+    for zone in ("bottom", "top"):
+        u = _get(c, f"Tyx_uniform_{zone}")
+        assert abs(u["value"].iloc[0]) < 0.005 and (u["status"] == "pass").all()
+        a = _get(c, f"Tasym_{zone}")
+        np.testing.assert_allclose(a["value"], 0.05 / 0.3, rtol=0.02)
+    assert (_get(c, "Tyx_wall")["status"] == "pass").all()
+    np.testing.assert_allclose(_get(c, "mu_eff")["value"], 0.3, rtol=0.01)
+    np.testing.assert_allclose(_get(c, "Txy_over_Tyx")["value"], 1.0, rtol=0.01)  # bulk
+
+
+def test_checks_fail_outside_and_unresolved_with_noise():
+    c = _checks({"budget": 0.2, "pressure": 1.16}, walls_kw={"pressure": 1.16})
+    assert (_get(c, "energy_budget", RUN_METHOD)["status"] == "fail").all()
+    assert (_get(c, "P_over_P0")["status"] == "fail").all()
+    assert (_get(c, "Tyy_wall")["status"] == "pass").all()  # the wall pressure is 1.16 too
+    noisy = _checks({"noise": 0.5})
+    st = _get(noisy, "mismatch_k")["status"]
+    assert (st == "unresolved").all()
+    assert (_get(noisy, "mismatch_k")["resolve_factor"] > 1).all()
+
+
+def test_run_errors_see_the_correlation_of_snapshots():
+    """AR(1) noise with phi = 0.9: the blocking error of a run is ~sqrt(19) times that of
+    independent snapshots."""
+    indep = _get(_checks({"phi": 0.0}, seeds=(1,)), "P_over_P0", stat="run")["se"].iloc[0]
+    corr = _get(_checks({"phi": 0.9}, seeds=(1,)), "P_over_P0", stat="run")["se"].iloc[0]
+    assert corr / indep == pytest.approx(np.sqrt(19.0), rel=0.35)
+
+
+def test_ensemble_error_is_the_seed_scatter():
+    runs = [synthetic_profiles(10.0, s, windows=(2.0,)) for s in (1, 2, 3)]
+    ks = (0.0, 0.05, 0.10)
+    series = pd.concat([synthetic_series(10.0, s, windows=(2.0,), k_mismatch=k, noise=1e-4)
+                        for s, k in zip((1, 2, 3), ks, strict=True)])  # fmt: skip
+    walls = {(10.0, s): synthetic_walls(10.0) for s in (1, 2, 3)}
+    c = dissipation_checks(series, profile_table(runs), walls)
+    per_seed = np.array([k / (1 + k) for k in ks])
+    m = _get(c, "mismatch_k")
+    np.testing.assert_allclose(m["value"], per_seed.mean(), rtol=1e-3)
+    np.testing.assert_allclose(m["se"], per_seed.std(ddof=1) / np.sqrt(3), rtol=1e-2)
+    r = _get(c, "mismatch_k", stat="run")
+    np.testing.assert_allclose(m["se_blocking"], np.sqrt((r["se"] ** 2).sum()) / 3, rtol=1e-9)
+    one = dissipation_checks(series[series.seed == 1], profile_table(runs[:1]),
+                             {(10.0, 1): walls[(10.0, 1)]})  # fmt: skip
+    assert (_get(one, "mismatch_k")["status"] == "unresolved").all()  # no seed scatter
 
 
 def test_layering_table_rms():

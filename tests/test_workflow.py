@@ -2,9 +2,9 @@
 
 The end-to-end test runs workflow/config/quick.yaml into a temporary working directory with 2
 cores and asserts on the produced tables: every documented column present, no NaN in the bulk,
-and the dissipation checks of the artoni seed-ensemble rows within
-granflow.study.dissipation.TOLERANCES (see docs/workflow.md). It is skipped only while the
-simulator or averaging CLI (granflow.dem.cli, granflow.cg.cli) cannot be imported.
+and the checks table in its three states (granflow.study.dissipation.CHECKS,
+docs/workflow.md). It is skipped only while the simulator or averaging CLI (granflow.dem.cli,
+granflow.cg.cli) cannot be imported.
 """
 
 import importlib
@@ -20,6 +20,7 @@ import yaml
 
 from granflow.study import dissipation, layering, scale_dependence
 from granflow.study.regions import FIELDS, SE_FIELDS, Regions
+from granflow.study.stats import STATES
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "workflow" / "config" / "quick.yaml"
@@ -90,8 +91,10 @@ def test_quick_outputs_exist(quick):
                 assert (res / f"runs/V{v:g}/seed{s}/{f}").is_file()
             assert (res / f"profiles/V{v:g}_seed{s}.parquet").is_file()
             assert (res / f"layering/V{v:g}_seed{s}.parquet").is_file()
+            assert (res / f"series/V{v:g}_seed{s}.parquet").is_file()
         for fig in ("fig1_snapshot", "fig2_velocity_density", "fig3_energy_scale", "fig4_stress",
-                    "fig5_fluxes", "fig6_powers", "fig7_layering"):  # fmt: skip
+                    "fig5_fluxes", "fig6_powers", "fig7_layering", "fig8_shear_balance",
+                    "fig9_tc_tcs"):  # fmt: skip
             for ext in ("png", "pdf"):
                 assert (res / f"figures/{fig}_V{v:g}.{ext}").stat().st_size > 1000
     assert (res / "figures/checks_summary.png").is_file()
@@ -151,16 +154,27 @@ def test_quick_layering(quick):
 
 
 def test_quick_dissipation_checks(quick):
+    """The checks table: every run and seed mean, value, error, z, three-state status. The
+    identities must not fail; Babic's kinetic mismatch must (the paper's point); the physics
+    checks of these short runs may be unresolved or fail, and are printed."""
     _, res, cfg, _ = quick
     checks = pd.read_parquet(res / "tables/dissipation_checks.parquet")
     assert list(checks.columns) == dissipation.COLUMNS
-    n = len(cfg["V_top"]) * len(cfg["average"]["windows"]) * len(cfg["average"]["methods"])
-    assert len(checks[checks.stat == "run"]) == n * len(cfg["seeds"])
-    assert len(checks[checks.stat == "mean"]) == n
-    artoni = checks[checks.method == "artoni"]
-    assert artoni.drop(columns=["kernel", "method", "stat"]).notna().all().all()
-    ev = dissipation.evaluate(artoni[artoni.stat == "mean"])
-    with pd.option_context("display.width", 200, "display.max_rows", 200):
-        print(ev.drop(columns=["kernel", "stat", "seed"]).to_string())
-    failed = ev[~ev["passed"]]
-    assert failed.empty, "checks outside tolerance:\n" + failed.to_string()
+    runs = checks[checks.stat == "run"]
+    assert runs.groupby(["V_top", "seed"]).ngroups == len(cfg["V_top"]) * len(cfg["seeds"])
+    mean = checks[checks.stat == "mean"]
+    assert (mean["n_seeds"] == len(cfg["seeds"])).all()
+    assert set(dissipation.CHECKS) <= set(checks["check"])
+    rated = checks[checks["status"].notna()]
+    assert set(rated["status"]) <= set(STATES) and set(rated["check"]) <= set(dissipation.CHECKS)
+    assert rated[["value", "se"]].notna().all().all()
+    with pd.option_context("display.width", 200, "display.max_rows", 400):
+        show = mean[mean["status"].notna() & mean["method"].isin(["artoni", "-"])]
+        print(show[["V_top", "window", "check", "kind", "value", "se", "status"]].to_string())
+    ident = mean[(mean["kind"] == "identity") & mean["status"].notna()]
+    assert not (ident["status"] == "fail").any(), ident[ident["status"] == "fail"].to_string()
+    top = max(float(v) for v in cfg["V_top"])
+    babic = mean[(mean.check == "mismatch_k") & (mean.method == "babic") & (mean.V_top == top)]
+    assert (babic["status"] == "fail").all(), babic.to_string()
+    budget = runs[runs.check == "energy_budget"]
+    assert budget["window"].isna().all() and len(budget) == len(cfg["V_top"]) * len(cfg["seeds"])

@@ -1,205 +1,463 @@
-"""Local-dissipation and consistency checks of the averaged fields (paper sections III, IV.C).
+r"""The study's checks (paper sections III, IV): one row per run (or seed ensemble) and check.
 
-One row per ``V_top, seed, window, method, kernel`` (``seed = -1``: the seed-ensemble mean
-profiles). Regions as in :mod:`granflow.study.regions`; ``<.>`` is a mean over the region.
+Inputs: the per-snapshot region-mean series of every run (:func:`granflow.cg.fields.region_series`
+over the regions of :func:`region_masks`), the study profile table (pointwise quantities) and a
+summary of each run's wall timeseries (:func:`wall_summary`). Equation numbers are the printed
+numbers of Artoni & Richard, PRE 91, 032202 (2015), LaTeX labels in brackets.
+:math:`\langle\cdot\rangle_R` is a mean over region :math:`R` (``bulk``, ``bottom``, ``top``:
+:mod:`granflow.study.regions`; the zones and the interior leave out ``edge + W/2`` next to the
+walls; ``all``: the whole grid), :math:`g = \partial_y\bar v_x`, :math:`\tau_w = -\langle
+F_{shear,top}\rangle / L_x` and :math:`P_w` the wall stresses, :math:`\dot W = -\langle
+F_{shear,top}\rangle V_{top}/L_x` the power the top wall puts in (per unit length of the cell).
 
-``mismatch_c``
-    bulk: ``|<power_c> - <gamma_gamma>| / |<power_c>|`` (contact stress power dissipated
-    locally by the affine motion, Eq. ggg with T^c ~ T^c*).
-``mismatch_k``
-    bulk: ``|<power_k> - <gamma_k>| / |<power_k>|`` (no energy flux in the bulk).
-``*_se``, ``*_z``
-    ``sqrt(se_a^2 + se_b^2) / |<a>|`` with ``se`` the mean point error over the region, and
-    the z-score ``|<a> - <b>| / sqrt(se_a^2 + se_b^2)`` (conservative: the point errors are
-    not divided by the number of independent points).
-``balance_k_rel_bottom`` / ``_top``
-    within ``wall_zone`` of that wall, where the window lies wholly ``edge`` or more away from
-    the wall (distance >= edge + W/2): ``rms(balance_k) / rms_terms`` with
-    ``rms_terms = sqrt(<power_k^2 + div_q^2 + gamma_k^2>)``, ``div_q = d(qk_y + qc_y)/dy``
-    as implied by ``balance_k = power_k + div_q - gamma_k``; ``balance_k_z_*``:
-    ``rms(balance_k / balance_k_se)`` over the same zone (about 1 if the residual is noise).
-``Txy_spread`` / ``Tyy_spread``
-    over the interior (distance >= edge + W/2): ``std(T) / |mean(T)|`` across y;
-    ``*_spread_z``: ``std(T) / rms(T_se)`` (about 1 if the variation is noise).
-``Dy_ratio``, ``Dy_ratio_maxdev``
-    bulk mean of ``Dy sqrt(12) / W`` (1 for the Heaviside window) and the largest ``|. - 1|``.
-``Tc_Tcs_rel`` / ``Tc_Tcs_rel_interior``
-    ``sqrt(sum_ij <(Tc_ij - Tcs_ij)^2>) / sqrt(sum_ij <Tc_ij^2>)`` over the bulk / interior.
-bulk state
-    ``gamma_dot = <dvx_dy>``, ``P = -<T_yy>``, ``P_over_P0``, ``P_z = |P - P0| / <T_yy_se>``,
-    inertial number
-    ``I = gamma_dot d / sqrt(P / rho_s)`` with ``rho_s = 4/pi`` (m = d^2 per disk),
-    ``I_global`` from ``V_top / H`` and ``P0``, ``mu_eff = |<T_xy> / <T_yy>|``, ``nu = <nu>``,
-    ``H = y_top`` (mean top-wall height).
+Every row has a ``kind``: ``physics`` (could come out otherwise: it tests the DEM's dynamics or
+one of the paper's assumptions), ``identity`` (holds by construction of the averaging, to the
+order stated; a consistency test) or ``measure`` (a quantity, no tolerance). Errors, the
+three-state ``status`` and ``resolve_factor`` are those of :mod:`granflow.study.stats`: blocking
+of the per-snapshot series of the check for one run, seed scatter for a seed ensemble
+(``stat = mean``), never an average of point errors.
+
+The checks (:data:`CHECKS`: kind, target, tolerance, range of W; outside its range a check
+has no status):
+
+``mismatch_k`` (physics)
+    bulk :math:`(\langle T^k_{xy} g\rangle - \langle\gamma^k\rangle)/\langle T^k_{xy}g\rangle`:
+    the kinetic balance, Eq. (29) [fluc1D3b], without the flux divergence, which vanishes in
+    a uniform bulk.
+``balance_k_bottom`` / ``_top`` (physics)
+    :math:`\langle \text{balance}_k\rangle_R / \langle\gamma^k\rangle_R` in the near-wall
+    zone: Eq. (29) with the flux divergence, where it matters.
+``balance_full_bottom`` / ``_top`` (physics)
+    the same with the contact terms, :math:`\langle \text{balance}_k + T^c_{yx}g -
+    \gamma^\gamma\rangle_R / \langle\gamma^k\rangle_R`: the residual of Eq. (27) [fluc1D2],
+    which does not assume :math:`T^c \approx T^{c*}`; where ``balance_k`` fails and this holds,
+    the failure is the :math:`(T^c - T^{c*}):\nabla\bar v` term.
+``Tyx_uniform_*``, ``Tyy_uniform_*`` (physics)
+    :math:`\langle T_{yx}\rangle_R / \langle T_{yx}\rangle_{bulk} - 1` (and T_yy) for each
+    near-wall zone: the momentum balance Eq. (26) [mom1D2], :math:`\partial_y T_{yx} =
+    \partial_y T_{yy} = 0` with :math:`T = T^c + T^k`. The uniform shear component is
+    :math:`T_{yx}` (:math:`\partial_i T_{ij}` with :math:`\partial_x = 0` leaves
+    :math:`\partial_y T_{yx}`); :math:`T^c_{xy} - T^c_{yx} = \sum w^F |l| f_t` (``Tc_asym``)
+    is the torque density, non-zero where the non-rotating wall disks take torque.
+``Tyx_wall``, ``Tyy_wall`` (physics)
+    :math:`\langle T_{yx}\rangle_{bulk}/\tau_w - 1` and :math:`-\langle T_{yy}\rangle_{bulk}
+    /\langle P_w\rangle - 1`, wall forces from the run's whole production timeseries; the
+    bulk stress must carry the wall's force (momentum balance).
+``P_over_P0`` (physics)
+    :math:`-\langle T_{yy}\rangle_{bulk}/P_0`: did the run's wall control deliver P0.
+``TcTcs_bulk``, ``TcTcs_bottom``, ``TcTcs_top`` (physics)
+    the paper's assumption :math:`T^c \approx T^{c*}` (below Eq. (28)), pointwise:
+    :math:`\sqrt{(\langle\sum_{ij}(T^c_{ij}-T^{c*}_{ij})^2\rangle_R - n^2)/\langle\sum_{ij}
+    (T^c_{ij})^2\rangle_R}` with the noise :math:`n^2 = \langle\sum_{ij}
+    \sigma^2(T^c_{ij}-T^{c*}_{ij})\rangle_R` subtracted; error :math:`n/\sqrt{\langle\sum
+    (T^c_{ij})^2\rangle_R}` (the pointwise noise: conservative). Per component and region also
+    as measures ``TcTcs_<ij>_<region>`` (rms of :math:`(T^c_{ij}-T^{c*}_{ij})/|T^c_{ij}|`).
+``energy_budget`` (physics, per run: ``window`` NaN, ``method`` ``-``)
+    :math:`(D + \dot E)/\dot W - 1` over the snapshots, with :math:`D = -\langle\sum_c
+    \vec f_{pq}\cdot(\vec v_p - \vec v_q)\rangle / L_x` the power of all contact forces (the
+    dissipation rate: elastic storage and the torque work on the rotations average out),
+    :math:`\dot E` the rate of change of the kinetic energy per length over the production
+    (``ke_rate``, from the timeseries) and :math:`\dot W` from the x force of the grains on the
+    top-wall disks in the same snapshots: the energy the wall puts in is dissipated or stored.
+``energy_budget_ts`` (physics, per run)
+    the same with :math:`\dot W` from the whole production timeseries (12 800 rows instead of
+    the 256 snapshots); errors combined in quadrature.
+``steady_ke`` (physics, per run)
+    :math:`\dot E/\dot W`: is the production steady (0 in a steady state).
+``dissipation_cg`` (identity)
+    :math:`\int(\gamma^k + \gamma^\gamma)\,dy / D - 1` over the grid: with the wall disks'
+    own velocities Babic's :math:`\gamma^k` is the contact power, and the paper's
+    :math:`\gamma^k + \gamma^\gamma` equals it to leading order (appendix A). The grid ends at
+    the wall-disk centres, so the part of the wall contacts' weight outside the grid is missing
+    (about a quarter of a wall contact's weight at W = 1 d, more for wider windows): evaluated
+    for W ≤ 2 d only.
+``mismatch_c`` (identity)
+    bulk :math:`(\langle T^c_{yx}g\rangle - \langle\gamma^\gamma\rangle)/\langle T^c_{yx}
+    g\rangle`. By Eq. (20) [ggg] :math:`\gamma^\gamma = T^{c*}_{yx} g`, so this is
+    :math:`\langle (T^c_{yx} - T^{c*}_{yx})g\rangle / \langle T^c_{yx} g\rangle` for any
+    contact law: once :math:`T^c \approx T^{c*}` (``TcTcs_*``, the content), "the contact
+    stress power is dissipated locally" follows by construction. Its bulk value is small also
+    because, with a Heaviside window, the w^F and w^S weights of every branch sum to the same
+    total over the grid.
+``Dy_ratio`` (identity)
+    :math:`\langle D_y\rangle_{bulk}\sqrt{12}/W` (Heaviside only): 1 for a locally uniform
+    density (appendix B).
+``babic_gamma_k``, ``babic_Tk_xy`` (identity, ``babic`` rows)
+    :math:`(\langle\gamma^k_B\rangle - \langle\gamma^k\rangle - \langle\gamma^\gamma\rangle)
+    /\langle\gamma^k_B\rangle` and :math:`\langle T^k_{xy,B}\rangle/\langle T^k_{xy}\rangle -
+    1` in the bulk, B = Babic's fluctuations against v̄ at the window centre: to leading order
+    Babic's γ^k holds the affine part γ^γ and his T^k_xy is the paper's. So Babic's kinetic
+    mismatch is :math:`\approx -\langle P^c\rangle/\langle P^k\rangle` (measure
+    ``mismatch_k_from_artoni``); T^γ has only an xx component and does no work.
+
+Measures: ``gamma_dot`` (bulk g), ``P`` (:math:`-\langle T_{yy}\rangle_{bulk}`, the run's own
+pressure), ``I`` (:math:`g d/\sqrt{P/\rho_s}` with the run's own P, :math:`\rho_s = 4/\pi`),
+``I_global`` (:math:`V_{top}/H` and P0), ``ke_rate`` (:math:`\dot E`), ``mu_eff``
+(:math:`\langle T_{yx}\rangle/(-\langle T_{yy}\rangle)`, bulk), ``nu``, ``H`` (y_top),
+``tau_wall``, ``P_wall``, ``wall_power``, ``wall_power_snap``, ``dissipation``,
+``stress_power_budget`` (:math:`\int (T^c_{yx} + T^k_{xy}) g\,dy/\dot W - 1`: short of 0 by
+the slip of the grains at the walls, where the wall's work is dissipated without a mean
+velocity gradient on the grid), ``Tasym_bottom`` / ``_top`` (:math:`\langle T^c_{xy} -
+T^c_{yx}\rangle_R / \langle T_{yx}\rangle_{bulk}`), ``Txy_over_Tyx`` (bulk),
+``mismatch_k_from_artoni``.
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from granflow.study import stats
 from granflow.study.regions import RHO_SOLID, Regions, require_columns
 
 GROUP = ["V_top", "seed", "window", "method", "kernel"]
 TENSOR = ("xx", "xy", "yx", "yy")
+ZONES = ("bottom", "top")
+RUN_METHOD = "-"  # method of the per-run rows (energy budget, wall forces)
 
-#: check -> (target, tolerance, z-score column or None, smallest W it applies to). A check
-#: passes when ``|value - target| <= tolerance``, or, where a z-score column is given, when the
-#: data cannot resolve that tolerance but agree with the relation within ``Z_MAX`` standard
-#: errors. T^c ~ T^c* is claimed for windows wider than one diameter only (paper, section III).
-#: Asserted on the artoni seed-ensemble rows of the quick case (tests/test_workflow.py).
-TOLERANCES = {
-    "mismatch_c": (0.0, 0.05, "mismatch_c_z", 0.0),
-    "mismatch_k": (0.0, 0.10, "mismatch_k_z", 0.0),
-    "balance_k_rel_bottom": (0.0, 0.20, "balance_k_z_bottom", 0.0),
-    "balance_k_rel_top": (0.0, 0.20, "balance_k_z_top", 0.0),
-    "Txy_spread": (0.0, 0.05, "Txy_spread_z", 0.0),
-    "Tyy_spread": (0.0, 0.05, "Tyy_spread_z", 0.0),
-    "P_over_P0": (1.0, 0.05, "P_z", 0.0),
-    "Dy_ratio": (1.0, 0.02, None, 0.0),
-    "Tc_Tcs_rel": (0.0, 0.05, None, 2.0),
+
+@dataclass(frozen=True)
+class Check:
+    kind: str  # physics | identity
+    target: float
+    tolerance: float
+    min_window: float = 0.0  # the check is evaluated for min_window <= W <= max_window
+    max_window: float = np.inf
+
+
+#: the checks with a tolerance (module doc); asserted on the quick case by tests/test_workflow.py
+CHECKS = {
+    "mismatch_k": Check("physics", 0.0, 0.10),
+    "balance_k_bottom": Check("physics", 0.0, 0.20),
+    "balance_k_top": Check("physics", 0.0, 0.20),
+    "balance_full_bottom": Check("physics", 0.0, 0.20),
+    "balance_full_top": Check("physics", 0.0, 0.20),
+    "Tyx_uniform_bottom": Check("physics", 0.0, 0.05),
+    "Tyx_uniform_top": Check("physics", 0.0, 0.05),
+    "Tyy_uniform_bottom": Check("physics", 0.0, 0.05),
+    "Tyy_uniform_top": Check("physics", 0.0, 0.05),
+    "Tyx_wall": Check("physics", 0.0, 0.05),
+    "Tyy_wall": Check("physics", 0.0, 0.05),
+    "P_over_P0": Check("physics", 1.0, 0.05),
+    "TcTcs_bulk": Check("physics", 0.0, 0.05),
+    "TcTcs_bottom": Check("physics", 0.0, 0.05),
+    "TcTcs_top": Check("physics", 0.0, 0.05),
+    "energy_budget": Check("physics", 0.0, 0.05),
+    "energy_budget_ts": Check("physics", 0.0, 0.05),
+    "steady_ke": Check("physics", 0.0, 0.05),
+    "dissipation_cg": Check("identity", 0.0, 0.05, max_window=2.0),
+    "mismatch_c": Check("identity", 0.0, 0.05),
+    "Dy_ratio": Check("identity", 1.0, 0.02),
+    "babic_gamma_k": Check("identity", 0.0, 0.05),
+    "babic_Tk_xy": Check("identity", 0.0, 0.05),
 }
-Z_MAX = 3.0
 
 COLUMNS = GROUP + [
     "stat",
+    "n_seeds",
     "n_snapshots",
-    "n_bulk",
-    "mismatch_c",
-    "mismatch_c_se",
-    "mismatch_c_z",
-    "mismatch_k",
-    "mismatch_k_se",
-    "mismatch_k_z",
-    "balance_k_rel_bottom",
-    "balance_k_rel_top",
-    "balance_k_z_bottom",
-    "balance_k_z_top",
-    "Txy_spread",
-    "Tyy_spread",
-    "Txy_spread_z",
-    "Tyy_spread_z",
-    "Dy_ratio",
-    "Dy_ratio_maxdev",
-    "Tc_Tcs_rel",
-    "Tc_Tcs_rel_interior",
-    "gamma_dot",
-    "P",
-    "P_over_P0",
-    "P_z",
-    "I",
-    "I_global",
-    "mu_eff",
-    "nu",
-    "H",
+    "check",
+    "kind",
+    "value",
+    "se",
+    "se_blocking",
+    "z",
+    "target",
+    "tolerance",
+    "status",
+    "resolve_factor",
+    "alpha",
 ]
 
-
-def _mismatch(p: pd.DataFrame, a: str, b: str) -> tuple[float, float, float]:
-    ma, mb = p[a].mean(), p[b].mean()
-    se = np.hypot(p[f"{a}_se"].mean(), p[f"{b}_se"].mean())
-    return abs(ma - mb) / abs(ma), se / abs(ma), abs(ma - mb) / se
+SERIES_REGIONS = ("bulk", "bottom", "top", "interior", "all")
 
 
-def _rms(x) -> float:
-    return float(np.sqrt(np.mean(np.square(x))))
-
-
-def _balance_rel(p: pd.DataFrame) -> tuple[float, float]:
-    if p.empty:
-        return np.nan, np.nan
-    div_q = p["balance_k"] - p["power_k"] + p["gamma_k"]
-    terms = np.sqrt(np.mean(p["power_k"] ** 2 + div_q**2 + p["gamma_k"] ** 2))
-    return _rms(p["balance_k"]) / terms, _rms(p["balance_k"] / p["balance_k_se"])
-
-
-def _spread(p: pd.DataFrame, col: str) -> tuple[float, float]:
-    std = p[col].std(ddof=0)
-    return float(std / abs(p[col].mean())), float(std / _rms(p[f"{col}_se"]))
-
-
-def _tc_tcs(p: pd.DataFrame) -> float:
-    diff = sum(np.mean((p[f"Tc_{c}"] - p[f"Tcs_{c}"]) ** 2) for c in TENSOR)
-    norm = sum(np.mean(p[f"Tc_{c}"] ** 2) for c in TENSOR)
-    return float(np.sqrt(diff / norm))
-
-
-def check_one(prof: pd.DataFrame, regions: Regions) -> dict:
-    """The checks of one profile (one run or ensemble, one window, method, kernel)."""
-    prof = prof.sort_values("y")
-    y, y_top, w = prof["y"].to_numpy(), float(prof["y_top"].mean()), float(prof["window"].iloc[0])
+def region_masks(regions: Regions, y_top: float):
+    """The ``masks(y, W)`` of :func:`granflow.cg.fields.region_series` for a run of height
+    ``y_top``: bulk, near-wall zones and interior (``edge + W/2`` from the walls), all."""
     regions.check_has_bulk(y_top)
-    bulk = prof[regions.mask("bulk", y, y_top)]
-    inner = prof[regions.mask("interior", y, y_top, extra=w / 2)]
-    p0 = float(prof["P0"].iloc[0]) if "P0" in prof.columns else 1.0
-    v_top = float(prof["V_top"].iloc[0])
-    gamma_dot = bulk["dvx_dy"].mean()
-    pressure = -bulk["T_yy"].mean()
-    mc, mc_se, mc_z = _mismatch(bulk, "power_c", "gamma_gamma")
-    mk, mk_se, mk_z = _mismatch(bulk, "power_k", "gamma_k")
-    bal_bottom, z_bottom = _balance_rel(prof[regions.mask("bottom", y, y_top, w / 2)])
-    bal_top, z_top = _balance_rel(prof[regions.mask("top", y, y_top, w / 2)])
-    txy, txy_z = _spread(inner, "T_xy")
-    tyy, tyy_z = _spread(inner, "T_yy")
-    dy_ratio = bulk["Dy"] * np.sqrt(12.0) / w
-    return {
-        "n_snapshots": int(prof["n_snapshots"].min()) if "n_snapshots" in prof else -1,
-        "n_bulk": len(bulk),
-        "mismatch_c": mc,
-        "mismatch_c_se": mc_se,
-        "mismatch_c_z": mc_z,
-        "mismatch_k": mk,
-        "mismatch_k_se": mk_se,
-        "mismatch_k_z": mk_z,
-        "balance_k_rel_bottom": bal_bottom,
-        "balance_k_rel_top": bal_top,
-        "balance_k_z_bottom": z_bottom,
-        "balance_k_z_top": z_top,
-        "Txy_spread": txy,
-        "Tyy_spread": tyy,
-        "Txy_spread_z": txy_z,
-        "Tyy_spread_z": tyy_z,
-        "Dy_ratio": float(dy_ratio.mean()),
-        "Dy_ratio_maxdev": float(np.abs(dy_ratio - 1.0).max()),
-        "Tc_Tcs_rel": _tc_tcs(bulk),
-        "Tc_Tcs_rel_interior": _tc_tcs(inner),
-        "gamma_dot": gamma_dot,
-        "P": pressure,
-        "P_over_P0": pressure / p0,
-        "P_z": abs(pressure - p0) / bulk["T_yy_se"].mean(),
-        "I": gamma_dot / np.sqrt(pressure / RHO_SOLID),
-        "I_global": (v_top / y_top) / np.sqrt(p0 / RHO_SOLID),
-        "mu_eff": abs(bulk["T_xy"].mean() / bulk["T_yy"].mean()),
-        "nu": bulk["nu"].mean(),
-        "H": y_top,
-    }
+
+    def masks(y, W):
+        return {
+            "bulk": regions.mask("bulk", y, y_top),
+            "bottom": regions.mask("bottom", y, y_top, W / 2),
+            "top": regions.mask("top", y, y_top, W / 2),
+            "interior": regions.mask("interior", y, y_top, W / 2),
+            "all": np.ones(len(y), dtype=bool),
+        }
+
+    return masks
 
 
-def dissipation_checks(profiles: pd.DataFrame, regions: Regions | None = None) -> pd.DataFrame:
-    """The check table of the study profile table: its ``run`` rows and ``mean`` rows."""
-    regions = regions or Regions()
-    need = ["y", "y_top", "stat", "dvx_dy", "T_xy", "T_yy", "Dy", "nu", "balance_k"]
-    need += ["power_c", "gamma_gamma", "power_k", "gamma_k"]
-    require_columns(profiles, GROUP + need, "profiles")
+def wall_summary(ts: pd.DataFrame, L_x: float, v_top: float) -> dict:
+    """Means and blocking errors of a production timeseries: ``tau_wall`` (-F_shear_top/L_x),
+    ``P_wall`` (P_w), ``wall_power`` (-F_shear_top V_top / L_x), and ``ke_rate``, the rate of
+    change of the kinetic energy (translational + rotational) per length, from the means of
+    the two halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; each with ``<name>_se``."""
+    require_columns(ts, ["t", "F_shear_top", "P_w", "ke_trans", "ke_rot"], "timeseries")
+    out = {}
+    for name, x in (
+        ("tau_wall", -ts["F_shear_top"].to_numpy() / L_x),
+        ("P_wall", ts["P_w"].to_numpy()),
+        ("wall_power", -ts["F_shear_top"].to_numpy() * v_top / L_x),
+    ):
+        out[name] = float(np.mean(x))
+        out[f"{name}_se"] = stats.series_error(x)[0]
+    e = (ts["ke_trans"] + ts["ke_rot"]).to_numpy() / L_x
+    t = ts["t"].to_numpy()
+    half = len(e) // 2
+    span = 0.5 * (t[-1] - t[0]) if len(t) > 1 else np.nan
+    first, second = e[:half], e[half : 2 * half]
+    out["ke_rate"] = float((second.mean() - first.mean()) / span)
+    se = np.hypot(stats.series_error(first)[0], stats.series_error(second)[0])
+    out["ke_rate_se"] = float(se / span)
+    return out
+
+
+def _series_of(sub: pd.DataFrame) -> dict:
+    """``{region: {column: array over snapshots}}`` of one run, window and method."""
+    sub = sub.sort_values(["region", "snapshot"])
+    num = [c for c in sub.columns if sub[c].dtype.kind in "fiu"]
+    vals = sub[num].to_numpy(dtype=float)
+    region = sub["region"].to_numpy(dtype=object)
+    out = {}
+    for r in pd.unique(region):
+        block = vals[region == r]
+        out[r] = {c: block[:, j] for j, c in enumerate(num)}
+    return out
+
+
+def _ratio_minus_1(a, b):
+    return lambda m: m[a] / m[b] - 1.0
+
+
+def _row(check, value, x=None, se=None, kind=None):
+    """One result: value and either its per-snapshot series ``x`` or a given error ``se``."""
+    alpha = np.nan
+    if x is not None:
+        se, alpha = stats.series_error(x)
+    kind = kind or (CHECKS[check].kind if check in CHECKS else "measure")
+    return {"check": check, "kind": kind, "value": float(value), "se": float(se),
+            "alpha": alpha}  # fmt: skip
+
+
+def _profile_checks(R: dict, W: float, method: str, kernel: str, p0: float, y_top: float,
+                    v_top: float, wall: dict) -> list[dict]:  # fmt: skip
+    """Checks of one run, window and method from its region series ``R``."""
+    bulk = R["bulk"]
     rows = []
-    sub = profiles[profiles["stat"].isin(["run", "mean"])]
-    for (stat, *key), prof in sub.groupby(["stat"] + GROUP, sort=True):
-        rows.append(
-            {**dict(zip(GROUP, key, strict=True)), "stat": stat, **check_one(prof, regions)}
-        )
-    return pd.DataFrame(rows)[COLUMNS]
+
+    def add(name, fn, cols):
+        value, x = stats.combine(fn, cols)
+        rows.append(_row(name, value, x))
+
+    add("mismatch_k", lambda m: (m["p"] - m["g"]) / m["p"],
+        {"p": bulk["power_k"], "g": bulk["gamma_k"]})  # fmt: skip
+    add("mismatch_c", lambda m: (m["p"] - m["g"]) / m["p"],
+        {"p": bulk["power_c"], "g": bulk["gamma_gamma"]})  # fmt: skip
+    for zone in ZONES:
+        z = R[zone]
+        add(f"balance_k_{zone}", lambda m: m["b"] / m["g"],
+            {"b": z["balance_k"], "g": z["gamma_k"]})  # fmt: skip
+        add(f"balance_full_{zone}", lambda m: (m["b"] + m["p"] - m["gg"]) / m["g"],
+            {"b": z["balance_k"], "p": z["power_c"], "gg": z["gamma_gamma"],
+             "g": z["gamma_k"]})  # fmt: skip
+        for comp in ("yx", "yy"):
+            add(f"T{comp}_uniform_{zone}", _ratio_minus_1("z", "b"),
+                {"z": z[f"T_{comp}"], "b": bulk[f"T_{comp}"]})  # fmt: skip
+        add(f"Tasym_{zone}", lambda m: m["a"] / m["b"],
+            {"a": z["Tc_asym"], "b": bulk["T_yx"]})  # fmt: skip
+    add("P_over_P0", lambda m: -m["t"] / p0, {"t": bulk["T_yy"]})
+    if kernel == "heaviside":
+        add("Dy_ratio", lambda m: m["d"] * np.sqrt(12.0) / W, {"d": bulk["Dy"]})
+    add("gamma_dot", lambda m: m["g"], {"g": bulk["dvx_dy"]})
+    add("P", lambda m: -m["t"], {"t": bulk["T_yy"]})
+    add("I", lambda m: m["g"] / np.sqrt(-m["t"] / RHO_SOLID),
+        {"g": bulk["dvx_dy"], "t": bulk["T_yy"]})  # fmt: skip
+    add("mu_eff", lambda m: -m["s"] / m["t"], {"s": bulk["T_yx"], "t": bulk["T_yy"]})
+    add("Txy_over_Tyx", lambda m: m["a"] / m["b"], {"a": bulk["T_xy"], "b": bulk["T_yx"]})
+    add("nu", lambda m: m["n"], {"n": bulk["nu"]})
+    rows.append(_row("H", y_top, se=np.nan))
+    rows.append(_row("I_global", (v_top / y_top) / np.sqrt(p0 / RHO_SOLID), se=np.nan))
+
+    # bulk stresses against the wall forces of the whole production timeseries
+    for name, field, sign, w in (("Tyx_wall", "T_yx", 1.0, "tau_wall"),
+                                 ("Tyy_wall", "T_yy", -1.0, "P_wall")):  # fmt: skip
+        x = sign * bulk[field]
+        x_se, alpha = stats.series_error(x)
+        mean, ref, ref_se = float(x.mean()), wall[w], wall[f"{w}_se"]
+        rows.append(_row(name, mean / ref - 1.0, se=np.hypot(x_se / ref, mean * ref_se / ref**2)))
+        rows[-1]["alpha"] = alpha
+
+    # energy: the coarse-grained dissipation and stress power integrated over the grid
+    a = R["all"]
+    length = float(a["n_points"][0] * a["dy"][0])
+    L_x = float(a["L_x"][0])
+    # Babic's gamma_k already holds the affine part gamma_gamma (module doc)
+    gg = np.zeros_like(a["gamma_gamma"]) if method == "babic" else a["gamma_gamma"]
+    diss = {"gk": a["gamma_k"], "gg": gg, "cp": a["contact_power"]}
+    add("dissipation_cg", lambda m: length * (m["gk"] + m["gg"]) / (m["cp"] / L_x) - 1.0, diss)
+    power = {"pc": a["power_c"], "pk": a["power_k"], "f": a["F_top_x"]}
+    add("stress_power_budget",
+        lambda m: length * (m["pc"] + m["pk"]) / (-m["f"] * v_top / L_x) - 1.0, power)  # fmt: skip
+    return rows
 
 
-def evaluate(checks: pd.DataFrame, tolerances=None, z_max: float = Z_MAX) -> pd.DataFrame:
-    """Long table ``check, target, tolerance, value, z, within_tolerance, passed`` of the rows
-    of ``checks`` each check applies to (``window >= `` its smallest W)."""
-    tolerances = TOLERANCES if tolerances is None else tolerances
-    parts = []
-    for name, (target, tol, z_col, min_window) in tolerances.items():
-        rows = checks[checks["window"] >= min_window]
-        part = rows[GROUP + ["stat"]].copy()
-        part["check"], part["target"], part["tolerance"] = name, target, tol
-        part["value"] = rows[name].to_numpy()
-        part["z"] = rows[z_col].to_numpy() if z_col else np.nan
-        part["within_tolerance"] = np.abs(part["value"] - target) <= tol
-        part["passed"] = part["within_tolerance"] | (part["z"] <= z_max)
-        parts.append(part)
-    return pd.concat(parts, ignore_index=True)
+def _run_checks(R: dict, v_top: float, wall: dict) -> list[dict]:
+    """Per-run checks (any window): the energy budget and the wall forces in the snapshots."""
+    a = R["all"]
+    L_x = float(a["L_x"][0])
+    cols = {"cp": a["contact_power"], "f": a["F_top_x"]}
+    rows = []
+    rate, rate_se = wall["ke_rate"], wall["ke_rate_se"]
+    # D + dE/dt = W: the wall's power is dissipated or stored as kinetic energy
+    value, x = stats.combine(lambda m: (m["cp"] / L_x + rate) / (-m["f"] * v_top / L_x) - 1.0,
+                             cols)  # fmt: skip
+    se = np.hypot(stats.series_error(x)[0], rate_se / (-np.mean(a["F_top_x"]) * v_top / L_x))
+    rows.append(_row("energy_budget", value, se=se))
+    d_se = stats.series_error(a["contact_power"] / L_x)[0]
+    d = float(a["contact_power"].mean()) / L_x
+    w, w_se = wall["wall_power"], wall["wall_power_se"]
+    se = np.sqrt(d_se**2 + rate_se**2 + ((d + rate) * w_se / w) ** 2) / w
+    rows.append(_row("energy_budget_ts", (d + rate) / w - 1.0, se=se))
+    rows.append(_row("steady_ke", rate / w, se=np.hypot(rate_se / w, rate * w_se / w**2)))
+    rows.append(_row("ke_rate", rate, se=rate_se))
+    rows.append(_row("dissipation", d, a["contact_power"] / L_x))
+    rows.append(_row("wall_power_snap", -a["F_top_x"].mean() * v_top / L_x,
+                     -a["F_top_x"] * v_top / L_x))  # fmt: skip
+    for name in ("wall_power", "tau_wall", "P_wall"):
+        rows.append(_row(name, wall[name], se=wall[f"{name}_se"]))
+    return rows
+
+
+def _babic_checks(B: dict, A: dict) -> list[dict]:
+    """Babic's kinetic terms against the paper's (same run and window), bulk means."""
+    bb, ab = B["bulk"], A["bulk"]
+    rows = []
+    cols = {"gb": bb["gamma_k"], "ga": ab["gamma_k"], "gg": ab["gamma_gamma"],
+            "kb": bb["Tk_xy"], "ka": ab["Tk_xy"], "pa": ab["power_k"]}  # fmt: skip
+    for name, fn in (
+        ("babic_gamma_k", lambda m: (m["gb"] - m["ga"] - m["gg"]) / m["gb"]),
+        ("babic_Tk_xy", lambda m: m["kb"] / m["ka"] - 1.0),
+        ("mismatch_k_from_artoni", lambda m: (m["pa"] - m["ga"] - m["gg"]) / m["pa"]),
+    ):
+        value, x = stats.combine(fn, cols)
+        rows.append(_row(name, value, x))
+    return rows
+
+
+def _pointwise_tc_tcs(prof: pd.DataFrame, regions: Regions, W: float) -> list[dict]:
+    """T^c vs T^c* pointwise over the bulk and the near-wall zones of one run profile."""
+    y, y_top = prof["y"].to_numpy(), float(prof["y_top"].iloc[0])
+    cols = {}
+    for c in TENSOR:
+        for name in (f"dTcs_{c}", f"dTcs_{c}_se", f"Tc_{c}"):
+            cols[name] = prof[name].to_numpy()
+    rows = []
+    for region in ("bulk",) + ZONES:
+        m = regions.mask(region, y, y_top, 0.0 if region == "bulk" else W / 2)
+        d = {c: cols[f"dTcs_{c}"][m] for c in TENSOR}
+        e = {c: cols[f"dTcs_{c}_se"][m] for c in TENSOR}
+        t = {c: cols[f"Tc_{c}"][m] for c in TENSOR}
+        num = sum(np.mean(d[c] ** 2) for c in TENSOR)
+        noise = sum(np.mean(e[c] ** 2) for c in TENSOR)
+        den = sum(np.mean(t[c] ** 2) for c in TENSOR)
+        value = np.sqrt(max(num - noise, 0.0) / den)
+        rows.append(_row(f"TcTcs_{region}", value, se=np.sqrt(noise / den)))
+        for c in TENSOR:
+            scale = np.abs(t[c])
+            rel = np.sqrt(np.mean((d[c] / scale) ** 2))
+            rows.append(_row(f"TcTcs_{c}_{region}", rel, se=np.sqrt(np.mean((e[c] / scale) ** 2))))
+    return rows
+
+
+def _finish(df: pd.DataFrame) -> pd.DataFrame:
+    """Targets, tolerances, z, status and resolve factor from value and se."""
+    spec = df["check"].map(CHECKS)
+    w = df["window"].to_numpy()
+
+    def applies(c, x):  # per-run checks (window NaN) always apply
+        return isinstance(c, Check) and (np.isnan(x) or c.min_window <= x <= c.max_window)
+
+    has = np.array([applies(c, x) for c, x in zip(spec, w, strict=True)], dtype=bool)
+    df["target"] = [c.target if isinstance(c, Check) else np.nan for c in spec]
+    df["tolerance"] = [c.tolerance if isinstance(c, Check) else np.nan for c in spec]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        df["z"] = (df["value"] - df["target"]) / df["se"]
+    st = stats.status(df["value"], df["se"], df["target"], df["tolerance"])
+    df["status"] = np.where(has, st, None)
+    rf = stats.resolve_factor(df["value"], df["se"], df["target"], df["tolerance"])
+    df["resolve_factor"] = np.where(has, rf, np.nan)
+    return df
+
+
+def run_checks(series: pd.DataFrame, profiles: pd.DataFrame, walls: dict,
+               regions: Regions | None = None) -> pd.DataFrame:  # fmt: skip
+    """The ``stat = run`` rows: every check of every run, window and method.
+
+    ``series``: concatenated :func:`~granflow.cg.fields.region_series` of the runs with the
+    columns ``V_top, seed, y_top, L_x, P0, dy, F_top_x, contact_power``; ``profiles``: the
+    study profile table (its ``run`` rows are used); ``walls``: ``{(V_top, seed):
+    wall_summary(...)}``.
+    """
+    regions = regions or Regions()
+    need = ["V_top", "seed", "window", "method", "kernel", "region", "snapshot", "y_top", "L_x",
+            "P0", "dy", "F_top_x", "contact_power", "n_points"]  # fmt: skip
+    require_columns(series, need, "series")
+    rows = []
+    for (v_top, seed, kernel), run in series.groupby(["V_top", "seed", "kernel"], sort=True):
+        wall = walls[(v_top, seed)]
+        y_top, p0 = float(run["y_top"].iloc[0]), float(run["P0"].iloc[0])
+        n_snap = int(run["snapshot"].nunique())
+        key = {"V_top": v_top, "seed": seed, "kernel": kernel, "n_snapshots": n_snap}
+        by = {(w, m): _series_of(g) for (w, m), g in run.groupby(["window", "method"])}
+        first = next(iter(by.values()))
+        for r in _run_checks(first, v_top, wall):
+            rows.append({**key, "window": np.nan, "method": RUN_METHOD, **r})
+        sel = (profiles["stat"] == "run") & (profiles["V_top"] == v_top)
+        prof_run = profiles[sel & (profiles["seed"] == seed) & (profiles["kernel"] == kernel)]
+        for (W, method), R in by.items():
+            base = {**key, "window": W, "method": method}
+            out = _profile_checks(R, W, method, kernel, p0, y_top, v_top, wall)
+            p = prof_run[(np.isclose(prof_run["window"], W)) & (prof_run["method"] == method)]
+            if len(p):
+                out += _pointwise_tc_tcs(p.sort_values("y"), regions, W)
+            if method == "babic" and (W, "artoni") in by:
+                out += _babic_checks(R, by[(W, "artoni")])
+            rows += [{**base, **r} for r in out]
+    df = pd.DataFrame(rows)
+    df["stat"], df["n_seeds"], df["se_blocking"] = "run", 1, df["se"]
+    return df
+
+
+def ensemble_checks(runs: pd.DataFrame) -> pd.DataFrame:
+    """The ``stat = mean`` rows: per V_top, window, method, kernel and check, the mean over
+    seeds, its error from the seed scatter ``std / sqrt(n_seeds)`` (NaN with one seed) and the
+    error propagated from the runs' blocking errors, ``sqrt(sum se^2) / n_seeds``."""
+    keys = ["V_top", "window", "method", "kernel", "check", "kind"]
+    g = runs.assign(se2=runs["se"] ** 2).groupby(keys, sort=True, dropna=False)
+    out = g.agg(value=("value", "mean"), sd=("value", "std"), n_seeds=("seed", "nunique"),
+                se2=("se2", "sum"), n_snapshots=("n_snapshots", "min"),
+                alpha=("alpha", "mean")).reset_index()  # fmt: skip
+    n = out["n_seeds"].astype(float)
+    out["se"] = (out["sd"] / np.sqrt(n)).where(n >= 2)
+    out["se_blocking"] = np.sqrt(out["se2"]) / n
+    return out.drop(columns=["sd", "se2"]).assign(seed=-1, stat="mean")
+
+
+def dissipation_checks(series, profiles, walls, regions: Regions | None = None) -> pd.DataFrame:
+    """The checks table: ``run`` rows and seed-ensemble ``mean`` rows (module doc)."""
+    runs = run_checks(series, profiles, walls, regions)
+    table = pd.concat([runs, ensemble_checks(runs)], ignore_index=True)
+    table = _finish(table)
+    table["seed"] = table["seed"].astype("int64")
+    table["n_seeds"] = table["n_seeds"].astype("int64")
+    order = ["stat", "V_top", "seed", "method", "window", "check"]
+    return table[COLUMNS].sort_values(order, ignore_index=True, na_position="first")
+
+
+def wide(checks: pd.DataFrame, column: str = "value") -> pd.DataFrame:
+    """One row per ``V_top, seed, window, method, kernel, stat``, one column per check."""
+    idx = GROUP + ["stat"]
+    c = checks.assign(window=checks["window"].fillna(-1.0))
+    return c.pivot_table(index=idx, columns="check", values=column, aggfunc="first")

@@ -19,7 +19,7 @@ from matplotlib.collections import EllipseCollection  # noqa: E402
 
 from granflow._io import atomic_path  # noqa: E402
 from granflow.schema import KIND_FLOWING  # noqa: E402
-from granflow.study.dissipation import TOLERANCES  # noqa: E402
+from granflow.study.dissipation import CHECKS  # noqa: E402
 from granflow.study.profiles import select  # noqa: E402
 
 Y_LABEL = r"$y$ / $d$"
@@ -41,6 +41,8 @@ LABELS = {
     "gamma_k": r"$\gamma^k$",
     "div_q": r"$\partial_y(q^k_y+q^c_y)$",
 }
+LABELS["Tc_asym"] = r"$T^c_{xy} - T^c_{yx}$"
+LABELS["mT_yy"] = r"$-T_{yy}$"
 for _part, _sym in (("Tc", "c"), ("Tcs", "c*"), ("Tk", "k"), ("T", ""), ("Tg", r"\gamma")):
     for _ij in ("xx", "xy", "yx", "yy"):
         LABELS[f"{_part}_{_ij}"] = rf"$T^{{{_sym}}}_{{{_ij}}}$" if _sym else rf"$T_{{{_ij}}}$"
@@ -144,13 +146,78 @@ def fig_energy_scale(profiles, scale, v_top, window=2.0, edge=1.0):
 
 
 def fig_stress(profiles, v_top, window=2.0):
-    """Fig. 4: (a) contact, (b) kinetic and (c) total stress components."""
+    """Fig. 4: (a) contact, (b) kinetic and (c) total stress T = T^c + T^k (the paper's
+    Fig. 4(c)), with T^gamma_xx as its own curve."""
     prof = select(profiles, V_top=v_top, window=window, method="artoni")
     fig, axes = plt.subplots(3, 1, figsize=(6, 10), sharex=True)
     _profiles_panel(axes[0], prof, ["Tc_xx", "Tc_xy", "Tc_yx", "Tc_yy"], U_STRESS, r"$T^c$")
     _profiles_panel(axes[1], prof, ["Tk_xx", "Tk_xy", "Tk_yy"], U_STRESS, r"$T^k$")
-    _profiles_panel(axes[2], prof, ["T_xx", "T_xy", "T_yy", "Tg_xx"], U_STRESS, r"$T$")
+    _profiles_panel(axes[2], prof, ["T_xx", "T_xy", "T_yx", "T_yy"], U_STRESS, r"$T^c + T^k$")
+    _band(axes[2], prof, "Tg_xx", ls="--", color="k")
+    axes[2].legend(fontsize="small")
     _title(fig, v_top, window)
+    return fig
+
+
+def _check_value(checks, name, v_top, **where):
+    """(value, se) of a seed-ensemble check row (NaN if absent)."""
+    c = checks[(checks["stat"] == "mean") & (checks["check"] == name) & (checks["V_top"] == v_top)]
+    for col, val in where.items():
+        c = c[np.isclose(c[col], val)] if col == "window" else c[c[col] == val]
+    if c.empty:
+        return np.nan, np.nan
+    return float(c["value"].iloc[0]), float(c["se"].iloc[0])
+
+
+def _wall_band(ax, value, se, label, colour):
+    if np.isfinite(value):
+        ax.axhline(value, color=colour, ls="--", lw=1, label=label)
+        if np.isfinite(se):
+            ax.axhspan(value - se, value + se, color=colour, alpha=0.15, lw=0)
+
+
+def fig_shear_balance(profiles, checks, v_top, window=2.0):
+    """Momentum balance: (a) T_yx and T_xy against the wall shear stress tau_w, (b) -T_yy
+    against the wall pressure P_w (wall forces: the whole production timeseries, seed mean),
+    (c) T^c_xy - T^c_yx, the torque density taken by the non-rotating wall disks."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni").copy()
+    prof["mT_yy"], prof["mT_yy_se"] = -prof["T_yy"], prof["T_yy_se"]
+    fig, axes = plt.subplots(3, 1, figsize=(6, 10), sharex=True)
+    _profiles_panel(axes[0], prof, ["T_yx", "T_xy"], U_STRESS, "shear stress")
+    _wall_band(axes[0], *_check_value(checks, "tau_wall", v_top), r"$\tau_w$ (wall)", "k")
+    axes[0].legend(fontsize="small")
+    _profiles_panel(axes[1], prof, ["mT_yy"], U_STRESS, "normal stress")
+    _wall_band(axes[1], *_check_value(checks, "P_wall", v_top), r"$P_w$ (wall)", "k")
+    axes[1].legend(fontsize="small")
+    _profiles_panel(axes[2], prof, ["Tc_asym"], U_STRESS, r"$T^c_{xy} - T^c_{yx}$")
+    _title(fig, v_top, window)
+    return fig
+
+
+def fig_tc_tcs(profiles, v_top, edge=1.0):
+    """The paper's assumption T^c ~ T^c* pointwise: (T^c_ij - T^c*_ij) / |T^c_ij| for every
+    window (seed means, bands +-1 standard error of the difference), at least ``edge`` from
+    the walls."""
+    comps = ("xx", "yx", "yy")
+    fig, axes = plt.subplots(len(comps), 1, figsize=(6, 9), sharex=True)
+    prof_all = profiles[(profiles["stat"] == "mean") & (profiles["V_top"] == v_top)
+                        & (profiles["method"] == "artoni")]  # fmt: skip
+    windows = sorted(prof_all["window"].unique())
+    colours = plt.cm.viridis(np.linspace(0, 0.85, len(windows)))
+    for ax, c in zip(axes, comps, strict=True):
+        for w, col in zip(windows, colours, strict=True):
+            p = prof_all[np.isclose(prof_all["window"], w)].sort_values("y")
+            p = p[(p["y"] >= edge) & (p["y"] <= p["y_top"] - edge)]
+            scale = np.abs(p[f"Tc_{c}"]).to_numpy()
+            d = p[f"dTcs_{c}"].to_numpy() / scale
+            se = p[f"dTcs_{c}_se"].to_numpy() / scale
+            ax.plot(p["y"], 100 * d, color=col, label=f"W = {w:g} d")
+            ax.fill_between(p["y"], 100 * (d - se), 100 * (d + se), color=col, alpha=0.25, lw=0)
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_ylabel(rf"$(T^c_{{{c}}} - T^{{c*}}_{{{c}}})/|T^c_{{{c}}}|$ / %")
+        ax.legend(fontsize="small")
+    axes[-1].set_xlabel(Y_LABEL)
+    fig.suptitle(rf"$T^c$ vs $T^{{c*}}$, $V_{{top}}$ = {v_top:g} $d\sqrt{{P_0/m}}$")
     return fig
 
 
@@ -197,10 +264,16 @@ def fig_layering(layering, v_top, zone=10.0):
     return fig
 
 
-def fig_checks(checks, tolerances=None):
-    """Summary: every check against W for each V_top (ensemble rows), tolerance band shaded."""
-    tolerances = TOLERANCES if tolerances is None else tolerances
-    names = list(tolerances) + ["I", "mu_eff", "nu"]
+STATUS_STYLE = {"pass": ("o", "full"), "fail": ("X", "full"), "unresolved": ("^", "none")}
+
+
+def fig_checks(checks, checks_spec=None):
+    """Summary: every check with a tolerance against W (per-run checks at W = 0), seed-ensemble
+    rows of the artoni method (babic for the babic identities), +-2 standard errors, the
+    tolerance band shaded; marker = status (filled circle pass, cross fail, open triangle
+    unresolved)."""
+    spec = CHECKS if checks_spec is None else checks_spec
+    names = list(spec)
     ncol = 4
     nrow = int(np.ceil(len(names) / ncol))
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.6 * nrow), squeeze=False)
@@ -208,23 +281,34 @@ def fig_checks(checks, tolerances=None):
     v_tops = sorted(ens["V_top"].unique())
     colours = plt.cm.plasma(np.linspace(0, 0.8, len(v_tops)))
     for ax, name in zip(axes.flat, names, strict=False):
+        rows = ens[ens["check"] == name]
+        if name.startswith("babic"):
+            rows = rows[rows["method"] == "babic"]
+        else:
+            rows = rows[rows["method"].isin(["artoni", "-"])]
         for v_top, col in zip(v_tops, colours, strict=True):
-            for method, marker in (("artoni", "o"), ("babic", "s")):
-                p = ens[(ens["V_top"] == v_top) & (ens["method"] == method)].sort_values("window")
-                label = rf"$V_{{top}}$={v_top:g}, {method}"
-                fill = col if method == "artoni" else "none"
-                ax.plot(p["window"], p[name], marker=marker, color=col, mfc=fill, label=label)
-        if name in tolerances:
-            target, tol = tolerances[name][:2]
-            ax.axhspan(target - tol, target + tol, color="g", alpha=0.12)
-        if name.startswith("mismatch"):
-            ax.set_yscale("log")
-        ax.set_title(name, fontsize="small")
+            p = rows[rows["V_top"] == v_top].assign(W=lambda d: d["window"].fillna(0.0))
+            p = p.sort_values("W")
+            x = p["W"].to_numpy() * (1 + 0.03 * (v_tops.index(v_top) - 1))
+            ax.errorbar(x, p["value"], yerr=2 * p["se"].fillna(0.0), color=col, lw=0.8,
+                        ls="none", capsize=2)  # fmt: skip
+            ax.plot([], [], color=col, label=rf"$V_{{top}}$={v_top:g}")
+            for state, (marker, fill) in STATUS_STYLE.items():
+                q = p["status"].to_numpy() == state
+                ax.plot(x[q], p["value"].to_numpy()[q], marker, color=col, fillstyle=fill,
+                        ls="none")  # fmt: skip
+        target, tol = spec[name].target, spec[name].tolerance
+        ax.axhspan(target - tol, target + tol, color="g", alpha=0.12)
+        ax.set_title(f"{name} ({spec[name].kind})", fontsize="small")
         ax.set_xlabel("W / d")
     for ax in axes.flat[len(names) :]:
         ax.axis("off")
+    handles = [plt.Line2D([], [], marker=m, fillstyle=f, color="k", ls="none", label=s)
+               for s, (m, f) in STATUS_STYLE.items()]  # fmt: skip
     axes.flat[0].legend(fontsize="x-small")
-    fig.suptitle("Checks (seed-ensemble means; green: tolerance of the quick case)")
+    axes.flat[1].legend(handles=handles, fontsize="x-small")
+    fig.suptitle("Checks (seed-ensemble means, +-2 standard errors from the seed scatter; "
+                 "green: tolerance)")  # fmt: skip
     fig.tight_layout()
     return fig
 

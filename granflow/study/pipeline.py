@@ -8,15 +8,18 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from granflow._io import write_parquet_atomic
-from granflow.schema import PARTICLES, RUN_JSON
+from granflow.cg.fields import region_series, snapshot_wall_power
+from granflow.cg.rundir import read_run
+from granflow.schema import KIND_TOP_WALL, PARTICLES, RUN_JSON, TIMESERIES
 from granflow.study import figures
-from granflow.study.dissipation import dissipation_checks
+from granflow.study.dissipation import dissipation_checks, region_masks, wall_summary
 from granflow.study.layering import layering_table
 from granflow.study.profiles import profile_table, top_wall_height
-from granflow.study.regions import Regions
+from granflow.study.regions import Regions, require_columns
 from granflow.study.scale_dependence import scale_dependence
 
 log = logging.getLogger("granflow.study")
@@ -53,9 +56,51 @@ def build_scale_dependence(profiles_path, out, analysis: dict) -> pd.DataFrame:
     return table
 
 
-def build_dissipation_checks(profiles_path, out, analysis: dict) -> pd.DataFrame:
-    table = dissipation_checks(pd.read_parquet(profiles_path), Regions.from_config(analysis))
+def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
+    """series/V{V}_seed{s}.parquet: per-snapshot region means of every field of one run, for
+    the windows, methods, kernel and grid spacing of its profile table, with the per-snapshot
+    top-wall force and contact power (:func:`granflow.cg.fields.snapshot_wall_power`)."""
+    prof = pd.read_parquet(profile_path)
+    require_columns(prof, ["y", "window", "method", "kernel", "V_top", "seed"], str(profile_path))
+    kernels = prof["kernel"].unique()
+    if len(kernels) != 1:
+        raise ValueError(f"{profile_path}: expected one kernel, found {list(kernels)}")
+    first = prof[(prof["window"] == prof["window"].iloc[0])
+                 & (prof["method"] == prof["method"].iloc[0])]  # fmt: skip
+    dy = float(np.median(np.diff(np.sort(first["y"].to_numpy()))))
+    run = read_run(run_dir)
+    y_top = float(run.y[run.kind == KIND_TOP_WALL].mean())
+    masks = region_masks(Regions.from_config(analysis), y_top)
+    windows, methods = sorted(prof["window"].unique()), list(prof["method"].unique())
+    series = region_series(run, masks, windows, methods, kernel=kernels[0], dy=dy)
+    series = series.merge(snapshot_wall_power(run).drop(columns="t"), on="snapshot")
+    p0 = float(prof["P0"].iloc[0]) if "P0" in prof.columns else 1.0
+    series = series.assign(V_top=float(prof["V_top"].iloc[0]), seed=int(prof["seed"].iloc[0]),
+                           y_top=y_top, L_x=run.L_x, P0=p0, dy=dy)  # fmt: skip
+    write_parquet_atomic(series, out)
+    log.info("%s: %d rows (y_top = %.3f d)", out, len(series), y_top)
+    return series
+
+
+def _wall(run_dir) -> tuple[tuple, dict]:
+    params = json.loads((Path(run_dir) / RUN_JSON).read_text())
+    par = params.get("parameters", {})
+    v_top = float(par.get("V_top", params.get("V_top")))
+    seed = int(params.get("seed", par.get("seed")))
+    ts = pd.read_parquet(Path(run_dir) / TIMESERIES)
+    return (v_top, seed), wall_summary(ts, float(params["L_x"]), v_top)
+
+
+def build_dissipation_checks(profiles_path, series_paths, run_dirs, out, analysis: dict):
+    """tables/dissipation_checks.parquet from the profile table, the runs' region series and
+    their production timeseries."""
+    series = pd.concat([pd.read_parquet(p) for p in series_paths], ignore_index=True)
+    walls = dict(_wall(r) for r in run_dirs)
+    table = dissipation_checks(series, pd.read_parquet(profiles_path), walls,
+                               Regions.from_config(analysis))  # fmt: skip
     write_parquet_atomic(table, out)
+    counts = table[table["status"].notna()].groupby(["stat", "status"]).size()
+    log.info("%s: %d rows; statuses %s", out, len(table), counts.to_dict())
     return table
 
 
@@ -86,6 +131,12 @@ def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> 
     elif name == "fig7_layering":
         lay = pd.read_parquet(inputs["layering"])
         fig = figures.fig_layering(lay, v_top, float(analysis["layering_zone"]))
+    elif name == "fig8_shear_balance":
+        prof, checks = pd.read_parquet(inputs["profiles"]), pd.read_parquet(inputs["checks"])
+        fig = figures.fig_shear_balance(prof, checks, v_top, window)
+    elif name == "fig9_tc_tcs":
+        prof = pd.read_parquet(inputs["profiles"])
+        fig = figures.fig_tc_tcs(prof, v_top, float(analysis["edge"]))
     elif name == "checks_summary":
         fig = figures.fig_checks(pd.read_parquet(inputs["checks"]))
     elif name in figures.PROFILE_FIGURES:

@@ -3,8 +3,12 @@
 A simple shear with a uniform bulk: ``vx = V_top y / y_top``, constant ``nu``, ``T_yy = -P0``,
 ``T_xy = mu P0``; Babic's ``eps`` and ``Tk_xx`` exceed the artoni ones by ``babic_excess W^2``
 (relative), the artoni ones do not depend on W; ``power_c = gamma_gamma (1 + c_mismatch)``,
-``power_k = gamma_k (1 + k_mismatch)``, ``balance_k = 0``, ``Dy = W / sqrt(12)``. Each field's
-``_se`` is ``se_rel`` times its magnitude.
+``power_k = gamma_k (1 + k_mismatch)``, ``balance_k = 0``, ``Dy = W / sqrt(12)``,
+``T^c* = 1.001 T^c``. Each field's ``_se`` is ``se_rel`` times its magnitude.
+
+:func:`synthetic_series` gives the per-snapshot region series of the same kind of flow (known
+region means plus AR(1) noise of known correlation) and :func:`synthetic_walls` the matching
+wall summary, for the checks table.
 """
 
 import numpy as np
@@ -53,6 +57,9 @@ def synthetic_profiles(
             for c in ("xx", "xy", "yx", "yy"):
                 f[f"Tcs_{c}"] = f[f"Tc_{c}"] * 1.001
             f["T_xx"], f["T_xy"], f["T_yy"] = f["Tc_xx"] + f["Tk_xx"], f["Tc_xy"], -np.ones(n)
+            f["T_yx"] = f["Tc_yx"].copy()
+            for c in ("xx", "xy", "yx", "yy"):
+                f[f"dTcs_{c}"] = f[f"Tc_{c}"] - f[f"Tcs_{c}"]
             f["gamma_gamma"] = np.full(n, mu * gd)
             f["power_c"] = f["gamma_gamma"] * (1 + c_mismatch)
             f["gamma_k"] = np.full(n, 0.1 * mu * gd)
@@ -79,3 +86,87 @@ def synthetic_layering(v_top=10.0, seed=1, y_top=40.0, dy=0.1, nu=0.8, amp=0.2, 
     for name in ("nu_line", "nu_slice", "nu_window"):
         df[f"{name}_se"] = se
     return df.assign(V_top=v_top, seed=seed, y_top=y_top)
+
+
+def _ar1(rng, n: int, phi: float) -> np.ndarray:
+    """Unit-variance AR(1) series of length n with lag-1 correlation phi."""
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0]
+    c = np.sqrt(1.0 - phi * phi)
+    for i in range(1, n):
+        x[i] = phi * x[i - 1] + c * e[i]
+    return x
+
+
+def synthetic_series(
+    v_top: float = 10.0,
+    seed: int = 1,
+    y_top: float = 40.0,
+    windows=(1.0, 2.0, 5.0),
+    methods=("babic", "artoni"),
+    n_snapshots: int = 256,
+    noise: float = 0.01,
+    phi: float = 0.0,
+    mu: float = 0.3,
+    pressure: float = 1.0,
+    k_mismatch: float = 0.02,
+    asym: float = 0.0,
+    budget: float = 0.0,
+    L_x: float = 60.0,
+    dy: float = 0.1,
+) -> pd.DataFrame:
+    """Region series of a uniform simple shear (the columns of :func:`granflow.study.pipeline.
+    build_series`): in every region ``T_yx = mu P``, ``T_yy = -P``, ``gamma_gamma = power_c =
+    mu P gdot``, ``gamma_k = 0.1 mu P gdot``, ``power_k = gamma_k (1 + k_mismatch)``; in the
+    near-wall zones ``T_xy = T_yx + asym`` (``Tc_asym = asym``), in the bulk ``T_xy = T_yx``;
+    Babic's ``gamma_k`` is the paper's plus ``gamma_gamma``. The grid integral of
+    ``gamma_k + gamma_gamma`` and the contact power are ``(1 + budget)`` times the wall power
+    ``mu P V_top`` (per length); the stress power integral equals it. Every column carries
+    ``1 + noise x_s`` with x an independent unit AR(1) series of lag-1 correlation ``phi``."""
+    rng = np.random.default_rng(seed)
+    gd = v_top / y_top
+    tau = mu * pressure
+    n_all = int(round(y_top / dy)) + 1
+    length = n_all * dy
+    frames = []
+    for w in windows:
+        for method in methods:
+            for region in ("bulk", "bottom", "top", "interior", "all"):
+                f = {name: 0.0 for name in FIELDS}
+                f.update(rho=0.8 * 4 / np.pi, nu=0.8, dvx_dy=gd, Dy=w / np.sqrt(12.0),
+                         T_yx=tau, Tc_yx=tau, T_yy=-pressure, Tc_yy=-pressure,
+                         gamma_gamma=tau * gd, power_c=tau * gd)  # fmt: skip
+                f["gamma_k"] = 0.1 * tau * gd
+                f["power_k"] = f["gamma_k"] * (1 + k_mismatch)
+                f["Tk_xy"] = f["power_k"] / gd
+                f["Tc_asym"] = asym if region in ("bottom", "top") else 0.0
+                f["T_xy"] = tau + f["Tc_asym"]
+                if region == "all":
+                    total = tau * v_top / length
+                    f["gamma_k"] = total * (1 + budget) - f["gamma_gamma"]
+                    f["power_c"] = total - f["power_k"]
+                if method == "babic":
+                    f["gamma_k"] = f["gamma_k"] + f["gamma_gamma"]
+                cols = {name: v * (1 + noise * _ar1(rng, n_snapshots, phi))
+                        for name, v in f.items()}  # fmt: skip
+                key = {"window": w, "kernel": "heaviside", "method": method, "region": region,
+                       "n_points": n_all, "snapshot": np.arange(n_snapshots),
+                       "t": 0.5 * np.arange(n_snapshots)}  # fmt: skip
+                frames.append(pd.DataFrame({**key, **cols}))
+    out = pd.concat(frames, ignore_index=True)
+    wall = -tau * L_x * (1 + noise * _ar1(rng, n_snapshots, phi))
+    power = tau * v_top * L_x * (1 + budget) * (1 + noise * _ar1(rng, n_snapshots, phi))
+    snap = pd.DataFrame({"snapshot": np.arange(n_snapshots), "F_top_x": wall,
+                         "contact_power": power})  # fmt: skip
+    out = out.merge(snap, on="snapshot")
+    return out.assign(V_top=v_top, seed=seed, y_top=y_top, L_x=L_x, P0=1.0, dy=dy)
+
+
+def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3) -> dict:
+    """The :func:`granflow.study.dissipation.wall_summary` of :func:`synthetic_series`."""
+    tau = mu * pressure
+    out = {"tau_wall": tau, "P_wall": pressure, "wall_power": tau * v_top, "ke_rate": 0.0}
+    out.update({f"{k}_se": se_rel * abs(v) for k, v in list(out.items())})
+    out["ke_rate_se"] = se_rel * out["wall_power"]
+    return out

@@ -21,6 +21,8 @@ FIGURES = [
     "fig5_fluxes",
     "fig6_powers",
     "fig7_layering",
+    "fig8_shear_balance",
+    "fig9_tc_tcs",
 ]
 
 

@@ -1,4 +1,5 @@
-# The paper's Figs. 1-7 for each V_top (one job per V_top) and a summary of the checks, as PNG
+# The paper's Figs. 1-7 for each V_top (one job per V_top), the momentum-balance and T^c vs T^c*
+# figures (8, 9) and a summary of the checks, as PNG
 # and PDF under results/figures/, registered for `snakemake --report report.html` with a caption
 # each (workflow/scripts/figure.py -> granflow.study.pipeline.build_figure).
 
@@ -10,6 +11,7 @@ rule figures:
         profiles=f"{R}/tables/profiles.parquet",
         scale=f"{R}/tables/scale_dependence.parquet",
         layering=f"{R}/tables/layering.parquet",
+        checks=f"{R}/tables/dissipation_checks.parquet",
     output:
         fig1_snapshot_png=report(
             f"{R}/figures/fig1_snapshot_V{{V}}.png",
@@ -108,6 +110,34 @@ rule figures:
             category="Figures",
             subcategory="V_top = {V}",
             labels={"figure": "7 layering", "format": "pdf"},
+        ),
+        fig8_shear_balance_png=report(
+            f"{R}/figures/fig8_shear_balance_V{{V}}.png",
+            caption="../report/fig8_shear_balance.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "8 momentum balance, wall forces", "format": "png"},
+        ),
+        fig8_shear_balance_pdf=report(
+            f"{R}/figures/fig8_shear_balance_V{{V}}.pdf",
+            caption="../report/fig8_shear_balance.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "8 momentum balance, wall forces", "format": "pdf"},
+        ),
+        fig9_tc_tcs_png=report(
+            f"{R}/figures/fig9_tc_tcs_V{{V}}.png",
+            caption="../report/fig9_tc_tcs.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "9 T^c vs T^c*", "format": "png"},
+        ),
+        fig9_tc_tcs_pdf=report(
+            f"{R}/figures/fig9_tc_tcs_V{{V}}.pdf",
+            caption="../report/fig9_tc_tcs.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "9 T^c vs T^c*", "format": "pdf"},
         ),
     params:
         names=FIGURES,

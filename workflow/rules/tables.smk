@@ -1,4 +1,5 @@
-# The study tables under results/tables/ (workflow/scripts/tables.py -> granflow.study.pipeline).
+# The study tables under results/tables/ and the per-run region series under results/series/
+# (workflow/scripts/tables.py -> granflow.study.pipeline).
 
 
 rule profiles_table:
@@ -38,11 +39,36 @@ rule scale_dependence:
         "../scripts/tables.py"
 
 
+rule region_series:
+    input:
+        unpack(run_inputs),
+        profile=f"{R}/profiles/V{{V}}_seed{{seed}}.parquet",
+    output:
+        f"{R}/series/V{{V}}_seed{{seed}}.parquet",
+    params:
+        run_dir=lambda wildcards, input: str(Path(input.run).parent),
+    log:
+        f"{R}/logs/series/V{{V}}_seed{{seed}}.log",
+    threads: res("average", "threads")
+    resources:
+        mem_mb=res("average", "mem_mb"),
+        runtime=res("average", "runtime"),
+    conda:
+        "../envs/granflow.yaml"
+    script:
+        "../scripts/tables.py"
+
+
 rule dissipation_checks:
     input:
         profiles=f"{R}/tables/profiles.parquet",
+        series=all_runs("{R}/series/V{V}_seed{seed}.parquet"),
+        timeseries=all_runs("{R}/runs/V{V}/seed{seed}/timeseries.parquet"),
+        run=all_runs("{R}/runs/V{V}/seed{seed}/run.json"),
     output:
         f"{R}/tables/dissipation_checks.parquet",
+    params:
+        run_dirs=lambda wildcards, input: [str(Path(p).parent) for p in input.run],
     log:
         f"{R}/logs/tables/dissipation_checks.log",
     threads: res("tables", "threads")

@@ -15,8 +15,15 @@ if sm.rule == "profiles_table":
     pipeline.build_profiles(sm.input.profiles, sm.params.run_dirs, out)
 elif sm.rule == "scale_dependence":
     pipeline.build_scale_dependence(sm.input.profiles, out, analysis)
+elif sm.rule == "region_series":
+    from granflow._numba import set_threads
+
+    set_threads(sm.threads)
+    pipeline.build_series(sm.params.run_dir, sm.input.profile, out, analysis)
 elif sm.rule == "dissipation_checks":
-    pipeline.build_dissipation_checks(sm.input.profiles, out, analysis)
+    pipeline.build_dissipation_checks(
+        sm.input.profiles, sm.input.series, sm.params.run_dirs, out, analysis
+    )
 elif sm.rule == "layering_table":
     pipeline.build_layering(sm.input.layering, sm.params.run_dirs, out, analysis)
 else:

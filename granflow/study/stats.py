@@ -1,0 +1,89 @@
+r"""Errors of the study's region-mean checks and the three-state rule that reads them.
+
+**Errors from independent quantities.** A check is a function :math:`g` of region means
+:math:`\bar A_j` (e.g. :math:`(\langle P^k\rangle - \langle\gamma^k\rangle)/\langle P^k\rangle`
+over the bulk). Its error is never built from the point errors of the profiles:
+
+* one run: the per-snapshot series of every region mean (:func:`granflow.cg.fields.region_series`)
+  is combined into the per-snapshot series of :math:`g`, linearised about the time means,
+  :math:`g_s = g(\bar A) + \sum_j \partial_j g\,(A_{j,s} - \bar A_j)` (exactly, by a complex
+  step, :func:`combine`), and :math:`g_s` is blocked over snapshots (Flyvbjerg-Petersen,
+  :func:`granflow.cg.blocking.block_se`): the snapshots of one run are correlated, blocks longer
+  than the correlation time are not;
+* a seed ensemble: the seeds are independent runs, so the error of the seed mean is the seed
+  scatter, :math:`s/\sqrt{n}` (:func:`granflow.study.dissipation.ensemble_checks`; with 3
+  seeds the estimate has 2 degrees of freedom, so it is itself uncertain by about 50 %). The
+  error propagated from the runs' blocking errors, :math:`\sqrt{\sum_i \sigma_i^2}/n`, is kept
+  beside it as a cross-check.
+
+**Three states** (:func:`status`), with :math:`k` = :data:`K_SIGMA` = 2 standard errors and
+:math:`\delta = |value - target|`:
+``pass`` when :math:`\delta + k\sigma \le` tolerance (inside the tolerance, and the error small
+enough to tell), ``fail`` when :math:`\delta - k\sigma >` tolerance (outside it by more than
+:math:`k\sigma`), ``unresolved`` otherwise, and whenever value or error is not finite.
+``unresolved`` is never counted as passing.
+
+**How much more data would resolve it** (:func:`resolve_factor`): the error that would decide
+is :math:`\sigma^* = |\text{tolerance} - \delta|/k`; seeds add independent data, so
+:math:`n^*/n = (\sigma/\sigma^*)^2`; production time :math:`T` helps as
+:math:`T^*/T = (\sigma/\sigma^*)^{1/\alpha}` with :math:`\sigma \propto T^{-\alpha}` measured on
+the run (:func:`series_error`: the blocking errors of the two halves of the series against the
+whole, :math:`\alpha = \log_2(\sigma_{1/2}/\sigma)`; :math:`\alpha = 1/2` once the blocks are
+longer than the correlation time).
+"""
+
+import numpy as np
+
+from granflow.cg.blocking import block_se
+
+#: standard errors a check must clear: pass if |value - target| + K sigma <= tolerance
+K_SIGMA = 2.0
+STATES = ("pass", "fail", "unresolved")
+_H = 1e-30  # complex-step size
+
+
+def status(value, se, target, tolerance, k: float = K_SIGMA) -> np.ndarray:
+    """``pass``, ``fail`` or ``unresolved`` for each element (see the module doc)."""
+    value, se = np.asarray(value, dtype=float), np.asarray(se, dtype=float)
+    dev = np.abs(value - np.asarray(target, dtype=float))
+    tol = np.asarray(tolerance, dtype=float)
+    ok = np.isfinite(value) & np.isfinite(se) & (se >= 0)
+    with np.errstate(invalid="ignore"):
+        out = np.where(ok & (dev + k * se <= tol), "pass", "unresolved")
+        out = np.where(ok & (dev - k * se > tol), "fail", out)
+    return out.astype(object)
+
+
+def resolve_factor(value, se, target, tolerance, k: float = K_SIGMA) -> np.ndarray:
+    """``(se / se_needed)^2``: how many times the independent data (seeds; production time
+    when alpha = 1/2) must grow for the check to leave ``unresolved``; 1 or less where it is
+    resolved, inf where the value sits on the tolerance."""
+    value, se = np.asarray(value, dtype=float), np.asarray(se, dtype=float)
+    dev = np.abs(value - np.asarray(target, dtype=float))
+    need = np.abs(np.asarray(tolerance, dtype=float) - dev) / k
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(need > 0, (se / need) ** 2, np.inf)
+
+
+def combine(fn, series: dict) -> tuple[float, np.ndarray]:
+    """Value ``fn(means)`` and its linearised per-snapshot series (time mean = the value).
+
+    ``series`` maps names to 1D arrays of equal length (one value per snapshot); ``fn`` takes a
+    dict of scalars (real or complex) and returns a scalar.
+    """
+    means = {k: float(np.mean(v)) for k, v in series.items()}
+    value = float(np.real(fn(means)))
+    pert = {k: means[k] + 1j * _H * (np.asarray(v, float) - means[k]) for k, v in series.items()}
+    return value, value + np.imag(fn(pert)) / _H
+
+
+def series_error(x) -> tuple[float, float]:
+    """Blocking error of the mean of ``x`` and the exponent ``alpha`` of se ~ T^-alpha
+    (from the two halves; NaN if the series is too short or has no scatter)."""
+    x = np.asarray(x, dtype=float)
+    se = float(block_se(x)[0]) if len(x) >= 2 else np.nan
+    half = len(x) // 2
+    if half < 16 or not np.isfinite(se) or se <= 0:
+        return se, np.nan
+    se_half = 0.5 * (float(block_se(x[:half])[0]) + float(block_se(x[half : 2 * half])[0]))
+    return se, float(np.log2(se_half / se)) if se_half > 0 else np.nan
