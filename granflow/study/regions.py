@@ -5,9 +5,11 @@ wall at ``y_top`` (the mean height of the top-wall disk centres over the run's s
 column ``y_top`` of the study tables).
 
 ``bulk``
-    farther than ``bulk_margin`` from both walls (paper: 15 d).
+    farther than ``bulk_margin`` from both walls (default 15 d: this project's choice, not the
+    paper's, which only says that the wall zones are about 10 d wide).
 ``bottom`` / ``top``
-    within ``wall_zone`` of that wall (paper: 10 d) and at least ``edge`` away from it.
+    within ``wall_zone`` of that wall (default 10 d, the paper's size of the wall zones) and at
+    least ``edge`` away from it.
 ``interior``
     at least ``edge`` away from both walls (``edge`` defaults to 1 d: the layer of the wall
     disks themselves, where the window is partly empty, is left out).

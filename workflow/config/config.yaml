@@ -22,7 +22,8 @@ average:
   extra_args: ""           # more `granflow average` options, e.g. "--dy 0.05"
 
 analysis:
-  bulk_margin: 15          # bulk: farther than this from both walls, d
+  bulk_margin: 15          # bulk: farther than this from both walls, d (this project's choice:
+                           # the paper only says that the wall zones are about 10 d wide)
   wall_zone: 10            # near-wall zones: within this of a wall, d
   edge: 1                  # the wall-disk layer left out of the interior, d
   reference: {method: artoni, window: 1}   # k - 1 is taken against this profile

@@ -37,7 +37,7 @@ average:
   extra_args: ""
 
 analysis:
-  bulk_margin: 5           # the cell is ~20 d high: the paper's 15 d would leave no bulk
+  bulk_margin: 5           # the cell is ~20 d high: the paper config's 15 d would leave no bulk
   wall_zone: 6
   edge: 1
   reference: {method: artoni, window: 1}
