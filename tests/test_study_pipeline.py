@@ -20,9 +20,10 @@ def _fake_run(path, y_top, n=50, L_x=20.0, seed=1, v_top=10.0):
     params = {"L_x": L_x, "seed": seed, "parameters": {"V_top": v_top}}
     (path / "run.json").write_text(json.dumps(params))
     tau = 0.3  # synthetic_walls: mu P
-    pd.DataFrame({"t": np.arange(64.0), "F_shear_top": -tau * L_x + 0.01 * rng.standard_normal(64),
-                  "P_w": 1.0 + 0.01 * rng.standard_normal(64)}).to_parquet(
-        path / "timeseries.parquet")  # fmt: skip
+    noise = 0.01 * rng.standard_normal((3, 64))
+    pd.DataFrame({"t": np.arange(64.0), "F_shear_top": -tau * L_x + noise[0],
+                  "P_w": 1.0 + noise[1], "ke_trans": 100.0 + noise[2],
+                  "ke_rot": 1.0}).to_parquet(path / "timeseries.parquet")  # fmt: skip
     rows = []
     for snap in range(2):
         kind = np.r_[np.zeros(n), np.ones(10), 2 * np.ones(10)].astype("int8")
