@@ -45,10 +45,11 @@ has no status):
     bulk stress must carry the wall's force (momentum balance).
 ``P_over_P0`` (physics)
     :math:`-\langle T_{yy}\rangle_{bulk}/P_0`: did the run's wall control deliver P0.
-``TcTcs_bulk``, ``TcTcs_bottom``, ``TcTcs_top`` (physics)
+``TcTcs_bulk``, ``TcTcs_bottom``, ``TcTcs_top``, ``TcTcs_wall`` (physics)
     the paper's assumption :math:`T^c \approx T^{c*}` (below Eq. (28)), pointwise:
     :math:`\sqrt{(\langle\sum_{ij}(T^c_{ij}-T^{c*}_{ij})^2\rangle_R - n^2)/\langle\sum_{ij}
-    (T^c_{ij})^2\rangle_R}` with the noise :math:`n^2 = \langle\sum_{ij}
+    (T^c_{ij})^2\rangle_R}` (``wall``: the first layers, edge/2 to 2 edge from either wall,
+    whatever W) with the noise :math:`n^2 = \langle\sum_{ij}
     \sigma^2(T^c_{ij}-T^{c*}_{ij})\rangle_R` subtracted; error :math:`n/\sqrt{\langle\sum
     (T^c_{ij})^2\rangle_R}` (the pointwise noise: conservative). Per component and region also
     as measures ``TcTcs_<ij>_<region>`` (rms of :math:`(T^c_{ij}-T^{c*}_{ij})/|T^c_{ij}|`).
@@ -142,6 +143,7 @@ CHECKS = {
     "TcTcs_bulk": Check("physics", 0.0, 0.05),
     "TcTcs_bottom": Check("physics", 0.0, 0.05),
     "TcTcs_top": Check("physics", 0.0, 0.05),
+    "TcTcs_wall": Check("physics", 0.0, 0.05),
     "energy_budget": Check("physics", 0.0, 0.05),
     "energy_budget_ts": Check("physics", 0.0, 0.05),
     "steady_ke": Check("physics", 0.0, 0.05),
@@ -354,8 +356,13 @@ def _pointwise_tc_tcs(prof: pd.DataFrame, regions: Regions, W: float) -> list[di
         for name in (f"dTcs_{c}", f"dTcs_{c}_se", f"Tc_{c}"):
             cols[name] = prof[name].to_numpy()
     rows = []
-    for region in ("bulk",) + ZONES:
-        m = regions.mask(region, y, y_top, 0.0 if region == "bulk" else W / 2)
+    dist = np.minimum(y, y_top - y)
+    wall = (dist >= 0.5 * regions.edge) & (dist <= 2.0 * regions.edge)
+    for region in ("bulk",) + ZONES + ("wall",):
+        if region == "wall":
+            m = wall
+        else:
+            m = regions.mask(region, y, y_top, 0.0 if region == "bulk" else W / 2)
         d = {c: cols[f"dTcs_{c}"][m] for c in TENSOR}
         e = {c: cols[f"dTcs_{c}_se"][m] for c in TENSOR}
         t = {c: cols[f"Tc_{c}"][m] for c in TENSOR}

@@ -136,7 +136,7 @@ def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> 
         fig = figures.fig_shear_balance(prof, checks, v_top, window)
     elif name == "fig9_tc_tcs":
         prof = pd.read_parquet(inputs["profiles"])
-        fig = figures.fig_tc_tcs(prof, v_top, float(analysis["edge"]))
+        fig = figures.fig_tc_tcs(prof, v_top, 0.5 * float(analysis["edge"]))
     elif name == "checks_summary":
         fig = figures.fig_checks(pd.read_parquet(inputs["checks"]))
     elif name in figures.PROFILE_FIGURES:
