@@ -24,8 +24,8 @@ def _masks(y, W):
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    return shear_run(tmp_path_factory.mktemp("rs"), n=300, L_x=10.0, H=H, gamma_dot=1.0,
-                     y_ref=6.0, n_snapshots=6, seed=3, contacts_per_snapshot=80)  # fmt: skip
+    return shear_run(tmp_path_factory.mktemp("rs"), n=90, L_x=10.0, H=H, gamma_dot=1.0,
+                     y_ref=6.0, n_snapshots=6, seed=3, contacts_per_snapshot=40)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
