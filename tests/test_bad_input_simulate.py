@@ -223,7 +223,10 @@ def test_clamped_thread_count_is_said_in_the_log_and_run_json(tmp_path, capsys):
 @pytest.mark.slow
 def test_sigint_ends_with_one_line_and_a_checkpoint_the_same_command_resumes(tmp_path):
     out = tmp_path / "run"
-    sets = [f"{k}={v}" for k, v in dict(TINY, t_production=3.0, checkpoint_interval_s=0.2).items()]
+    # Long enough (about 3 s here) that even a fast machine with a warm numba cache is still
+    # running when the first checkpoint (0.2 s of wall clock) is written.
+    long = dict(TINY, t_production=30.0, snapshot_interval=1.0)
+    sets = [f"{k}={v}" for k, v in dict(long, checkpoint_interval_s=0.2).items()]
     cmd = [sys.executable, "-m", "granflow.cli", "simulate", "--out", str(out), "--set", *sets]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     meta = out / S.CHECKPOINT_DIR / "meta.json"
@@ -244,7 +247,7 @@ def test_sigint_ends_with_one_line_and_a_checkpoint_the_same_command_resumes(tmp
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     ref = tmp_path / "ref"
-    S.run(dict(TINY, t_production=3.0), ref)
+    S.run(long, ref)
     for name in (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES):
         import pandas as pd
 
