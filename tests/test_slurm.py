@@ -63,7 +63,7 @@ SLURM_ARGS = [
 #: run.json keys and table columns that are wall-clock measurements of the simulation
 WALL_CLOCK = ("wall_seconds_last_session", "particle_steps_per_s", "threads_last_session")
 RUN_TIMEOUT_S = 900
-N_JOBS = 9  # simulate, average, layering, 4 tables, figures, checks_summary
+N_JOBS = 10  # simulate, average, layering, region_series, 4 tables, figures, checks_summary
 
 pytestmark = [pytest.mark.slow, pytest.mark.slurm]
 
@@ -237,6 +237,7 @@ def test_every_job_ran_on_the_cluster(study):
             "simulate",
             "average",
             "layering",
+            "region_series",
             "profiles_table",
             "layering_table",
             "scale_dependence",
@@ -303,7 +304,7 @@ def test_outputs_match_the_local_run(study):
     how = _compare(study["local"], study["slurm"])
     print(json.dumps(how, indent=1))
     figures = [f for f in how if f.startswith("figures/")]
-    assert len(figures) == 2 * 8  # Figs. 1-7 and the checks summary, PNG and PDF
+    assert len(figures) == 2 * 10  # Figs. 1-9 and the checks summary, PNG and PDF
     run = f"runs/V{V_TOP}/seed{SEED}"
     expected_bytes = figures + [
         f"{run}/{t}.parquet" for t in ("timeseries", "timeseries_preparation")
