@@ -127,7 +127,7 @@ def load_simulation(spec: dict):
     with np.load(spec["state"] + ".npz") as z:
         d = {k: z[k] for k in z.files}
     params = ("L_x", "k_n", "k_t", "e_n", "mu", "gamma_t", "P0", "g_p", "V_top", "dt", "skin")
-    sim.system = System(
+    sim.system = System.from_disks(
         **{name: d[name] for name in STATE_ARRAYS},
         n_flow=int(d["n_flow"]),
         n_bottom=int(d["n_bottom"]),

@@ -3,9 +3,8 @@
 The kernels split disks and list entries into ``threads`` ranges but do the same floating-point
 operations per element, and every disk's force is summed in the same fixed order, so the
 documented tolerance is zero: the arrays must be equal, not close. Both parallel drivers are
-checked: the one-region driver (``granflow.dem.parallel.region``) and its fallback to one thread
-when its threads cannot run at once, the list build by one thread inside the region, and block
-stealing.
+checked: the one-region driver (``granflow.dem.parallel.region``, the list built by thread 0
+inside the region) and its fallback to one thread when its threads cannot run at once.
 """
 
 import numba
@@ -16,13 +15,10 @@ from granflow._numba import set_threads
 from granflow.config import make_config
 from granflow.dem import state as S
 from granflow.dem import system as system_module
-from granflow.dem.contact import PAIR_BLOCK, _range_forces
 from granflow.dem.diagnostics import TS_COLUMNS
 from granflow.dem.integrate import PHASES
 from granflow.dem.parallel import ranges
 from granflow.dem.parallel.region import _advance_par
-from granflow.dem.parallel.steal import CLAIM_BITS, TAG_SHIFT, _owner_forces, _steal
-from granflow.dem.parallel.sync import R_CLAIM, RED_STRIDE
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 
@@ -47,7 +43,7 @@ def dense_state():
     sim.set_g_p(cfg["g_p"])
     sim.advance(4000)
     s = sim.system
-    sheared = System(
+    sheared = System.from_disks(
         x=s.x, y=s.y, vx=s.vx, vy=s.vy, omega=s.omega, radius=s.radius, mass=s.mass,
         n_flow=s.nf, n_bottom=s.nb, H=s.H, V_top=10.0, **{k: cfg[k] for k in MODEL},
     )  # fmt: skip
@@ -81,39 +77,6 @@ def test_two_threads_follow_the_one_thread_trajectory(dense_state, one_thread):
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
     assert len(ts1) == 2000 // 150
-    np.testing.assert_array_equal(ts2, ts1)
-
-
-def test_two_threads_without_block_stealing_give_the_same_trajectory(dense_state, one_thread):
-    one, ts1 = one_thread
-    set_threads(2)
-    try:
-        two = System.from_state_dict(dense_state)
-        two.steal = False
-        ts2 = two.advance(2000, ts_every=150)
-    finally:
-        set_threads(numba.config.NUMBA_NUM_THREADS)
-    for name in FIELDS:
-        np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
-    np.testing.assert_array_equal(ts2, ts1)
-
-
-def test_list_build_by_one_thread_in_the_region_gives_the_same_trajectory(
-    dense_state, one_thread, monkeypatch
-):
-    """More cells than the shared cell buffer holds: thread 0 builds the list alone."""
-    original = System._work
-
-    def small_cell_buffer(self, nth, prof=None):
-        w = original(self, nth, prof)
-        return w._replace(bs=w.bs._replace(cstart=np.empty(8, np.int64)))
-
-    monkeypatch.setattr(System, "_work", small_cell_buffer)
-    one, ts1 = one_thread
-    two, ts2 = run(dense_state, 2, 2000, ts_every=150)
-    assert two.checkin_failures == 0
-    for name in FIELDS:
-        np.testing.assert_array_equal(getattr(two, name), getattr(one, name), err_msg=name)
     np.testing.assert_array_equal(ts2, ts1)
 
 
@@ -167,34 +130,6 @@ def test_blow_up_with_two_threads_names_the_step(dense_state):
         steps[threads] = exc.value.step
         assert s.step < exc.value.step < s.step + 2000
     assert steps[1] == steps[2]
-
-
-def test_stolen_force_blocks_give_the_owner_the_same_sums(dense_state):
-    """Blocks taken by another thread (contact law only) and added by the owner afterwards
-    give bit for bit the forces, springs and sums of the owner doing every block itself."""
-    ref = System.from_state_dict(dense_state)
-    ref._set_force_ranges(1)
-    _range_forces(0, ref.n, ref.P, ref.F, ref.par, ref.state().nl)
-    s = System.from_state_dict(dense_state)
-    s._set_force_ranges(1)
-    nblk = -(-int(s.rstart[-1]) // PAIR_BLOCK)
-    assert nblk >= 4
-    step = 7
-    w = s._work(1)._replace(red=np.zeros(RED_STRIDE, np.int64),
-                            bdone=np.zeros(nblk + 2, np.int64))  # fmt: skip
-    st = s.state()
-    args = (1, step, st.d, st.par, st.nl, st.rg, w)
-    w.red[R_CLAIM] = (step << TAG_SHIFT) | (nblk << CLAIM_BITS)
-    assert _steal(0, 1, step + 1, *args[2:]) == (0, 0)  # a thief of another step takes nothing
-    # take all but the first two blocks, then let the owner do the rest and add them all
-    w.red[R_CLAIM] = (step << TAG_SHIFT) | (nblk << CLAIM_BITS) | 2
-    taken, nbad = _steal(0, *args)
-    assert (taken, nbad) == (nblk - 2, 0)
-    assert (w.bdone[:nblk] == [0, 0] + [step] * (nblk - 2)).all()
-    w.red[R_CLAIM] = (step << TAG_SHIFT) | (2 << CLAIM_BITS)
-    _owner_forces(0, *args, False)
-    for name in ("F", "EH", "PF"):
-        np.testing.assert_array_equal(getattr(s, name), getattr(ref, name), err_msg=name)
 
 
 def test_failed_check_ins_fall_back_and_give_up_after_three(dense_state, monkeypatch):

@@ -20,7 +20,7 @@ def make_system(x, y, vx, vy, omega, radius, mass=None, n_flow=None, n_bottom=0,
     )  # fmt: skip
     params.update(kw)
     n = len(radius)
-    return System(
+    return System.from_disks(
         x=x, y=y, vx=vx, vy=vy, omega=omega, radius=radius, mass=mass,
         n_flow=n if n_flow is None else n_flow, n_bottom=n_bottom, **params,
     )  # fmt: skip

@@ -49,7 +49,7 @@ def dense_cell(seed=4):
 
 def both(skin=0.02):
     cell = dense_cell()
-    return System(**cell, skin=skin), ReferenceDEM(**cell)
+    return System.from_disks(**cell, skin=skin), ReferenceDEM(**cell)
 
 
 def assert_forces_match(s, ref, rel=1e-12):

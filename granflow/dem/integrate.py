@@ -30,8 +30,7 @@ from granflow._numba import jit
 from granflow.dem.contact import _complete_forces, _range_forces
 from granflow.dem.diagnostics import _sample
 from granflow.dem.neighbours import _min_image, _rebuild
-from granflow.dem.parallel.build import _rebuild_shared
-from granflow.dem.parallel.steal import _help_later, _owner_forces, _wait_for_earlier
+from granflow.dem.parallel.schedule import _forces_of_range, _rebuild_by_thread0, _wait_for_earlier
 from granflow.dem.parallel.sync import _barrier, _cycles, _reduce
 from granflow.dem.state import (
     ERR_NAN,
@@ -52,15 +51,14 @@ from granflow.dem.wall import _place_top_wall, _top_forces, _wall_update
 
 #: the whole state of a run: disks, parameter / wall / counter records, list, force ranges
 State = namedtuple("State", "d par wall ctr nl rg")
-#: buffers of a call: list-build workspace, synchronisation (``sync``, reductions ``red``,
-#: stolen-block flags ``bdone``, ``out`` = (status, steps, rows) of a parallel call), the
-#: step profile ``prof`` (cycles per thread and phase; empty: no profile) and ``steal``
-#: (whether waiting threads take blocks of other ranges: granflow.dem.parallel.steal)
-Work = namedtuple("Work", "bs sync red bdone out prof steal")
+#: buffers of a call: list-build workspace, synchronisation (``sync``, reductions and
+#: force-done flags ``red``, ``out`` = (status, steps, rows) of a parallel call) and the step
+#: profile ``prof`` (cycles per thread and phase; empty: no profile)
+Work = namedtuple("Work", "bs sync red out prof")
 
 #: the phases of the step profile (rows of ``prof``)
 PHASES = ("kick+drift", "list build", "forces", "completion+kicks+drift", "waiting",
-          "helping+barrier", "timeseries row")  # fmt: skip
+          "barrier", "timeseries row")  # fmt: skip
 
 
 @jit
@@ -192,7 +190,7 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
             if nth == 1:
                 status = _rebuild(d, par, nl, rg, w.bs)
             else:
-                status, phase = _rebuild_shared(t, nth, phase, d, par, nl, rg, w.bs, w)
+                status = _rebuild_by_thread0(t, nth, d, par, nl, rg, w.bs, w.sync)
             c0 = _tick(prof, t, 1, c0)
             if status != OK:
                 break
@@ -200,7 +198,7 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
         if nth == 1:
             nbad = _range_forces(0, d.P.shape[0], d.P, d.F, par, nl)
         else:
-            nbad = _owner_forces(t, nth, step, d, par, nl, rg, w, True)
+            nbad = _forces_of_range(t, step, d, par, nl, rg, w.red)
         c0 = _tick(prof, t, 2, c0)
         # 4. completion, second half kick (and the next first half kick and drift): the flowing
         # disks past the range's last boundary disk first (their sums are complete), then,
@@ -218,7 +216,7 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
         a, b = _finish_range(kb, min(i1, nf), bf, bf, drift, d, par, wall, nl, rg)
         c0 = _tick(prof, t, 3, c0)
         if nth > 1:  # (calls that pass the structures cost their reference counting)
-            nbad += _wait_for_earlier(t, nth, step, d, par, nl, rg, w)
+            _wait_for_earlier(t, step, w.red)
             c0 = _tick(prof, t, 4, c0)
             a2, b2 = _finish_range(i0, kb, b0, bf, drift, d, par, wall, nl, rg)
             a += a2
@@ -232,7 +230,6 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
         c0 = _tick(prof, t, 3, c0)
         nmove, nnan = a, b
         if nth > 1:
-            nbad += _help_later(t, nth, step, d, par, nl, rg, w)
             nmove, nnan, nbad = _reduce(w, t, nth, phase, a, b, nbad)
             phase += 1
             c0 = _tick(prof, t, 5, c0)

@@ -3,11 +3,11 @@
 Contract: :func:`_rebuild` re-sorts the flowing disks by cell and rebuilds the half list of
 :mod:`granflow.dem.state` (every pair j > i closer than ``r_i + r_j + skin``, history carried
 over, its transpose, the force ranges, the reference positions of the skin test); it returns a
-status code. It runs as phases (:func:`_rebuild_begin`, :func:`_rows_range`,
-:func:`_rebuild_starts`, :func:`_fill_range`, :func:`_rebuild_end`) that the parallel list
-build (:mod:`granflow.dem.parallel.build`) schedules on several threads; the result does not
-depend on how the cells and rows are split. ``bs`` is the build workspace
-(:class:`BuildSpace`, allocated by :class:`granflow.dem.system.System`).
+status code. It runs as phases in order (:func:`_rebuild_begin`: cells, sort, copy of the old
+list; :func:`_rows_range`: row lengths; :func:`_rebuild_starts`; :func:`_fill_range`: the
+entries with their carried-over springs; :func:`_rebuild_end`: transpose, force ranges).
+``bs`` is the build workspace (:class:`BuildSpace`, allocated by
+:class:`granflow.dem.system.System`).
 
 The sort keeps the slots of neighbours close (cells in rows of constant y), whatever the mixing
 of the flow: locality for the pair loop and few boundary disks between force ranges.
@@ -33,11 +33,9 @@ from granflow.dem.state import (
     Y,
 )
 
-#: the list build's workspace: cell starts shared by the threads (``cstart``; more cells than
-#: it holds: one thread builds alone), cell items, the sort permutation (new slot -> old),
-#: row lengths and rows (``W`` per disk), the old list (row starts, partners, springs) and
-#: the cell grid (``info = (ncx, ncy, ncell, shared)``)
-BuildSpace = namedtuple("BuildSpace", "cstart citems perm tc tmp old_start old_nbr old_hist info")
+#: the list build's workspace: cell items, the sort permutation (new slot -> old), row lengths
+#: and rows (``W`` per disk), the old list (row starts, partners, springs)
+BuildSpace = namedtuple("BuildSpace", "citems perm tc tmp old_start old_nbr old_hist")
 
 
 @jit(inline="always")

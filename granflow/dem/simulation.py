@@ -82,7 +82,7 @@ class Simulation:
             return
         init = initial_state(cfg)
         self.kind = init["kind"]
-        self.system = System(
+        self.system = System.from_disks(
             x=init["x"], y=init["y"], vx=init["vx"], vy=init["vy"], omega=init["omega"],
             radius=init["radius"], mass=init["mass"], n_flow=init["n_flow"],
             n_bottom=init["n_bottom"], L_x=cfg["L_x"], k_n=cfg["k_n"], k_t=cfg["k_t"],

@@ -18,12 +18,13 @@ restoring it with :meth:`System.from_state_dict` continues bit-identically.
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numba
 import numpy as np
 
 from granflow.dem import state as S
-from granflow.dem.contact import PAIR_BLOCK, damping_coefficient_factor
+from granflow.dem.contact import damping_coefficient_factor
 from granflow.dem.diagnostics import TS_COLUMNS, _contacts
 from granflow.dem.integrate import PHASES, State, Work, _advance, _init_forces
 from granflow.dem.neighbours import BuildSpace
@@ -74,80 +75,101 @@ class System:
         Blow-up when an overlap exceeds this fraction of the smaller radius.
     """
 
-    def __init__(
-        self, *, x, y, vx, vy, omega, radius, mass, n_flow, n_bottom, L_x, k_n, k_t, e_n, mu,
+    def __init__(self, state: dict):
+        """A system from its arrays, as :meth:`state_dict` returns them (copied, not
+        recomputed; :meth:`from_disks` builds them from disks). Also reads the plain parameter,
+        wall and counter vectors of earlier granflow versions (the same fields in order)."""
+        missing = [name for name in (*_ARRAYS, "meta") if name not in state]
+        if missing:
+            raise ValueError(
+                f"state lacks {', '.join(missing)}: it was written by a granflow with another "
+                "DEM array layout; rerun from the configuration"
+            )
+        for name in _ARRAYS:
+            arr = np.ascontiguousarray(state[name]).copy()
+            if name in _RECORDS and arr.dtype.names is None:
+                arr = S.from_vector(_RECORDS[name], arr)
+            setattr(self, name, arr)
+        nf, nb, W = (int(v) for v in state["meta"])
+        self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.P.shape[0], W
+        self.L_x = self.param("L_x")
+        self.checkin_failures = 0
+        self._build_space = None
+
+    @classmethod
+    def from_disks(
+        cls, *, x, y, vx, vy, omega, radius, mass, n_flow, n_bottom, L_x, k_n, k_t, e_n, mu,
         gamma_t, P0, g_p, V_top, dt, skin, H=None, overlap_limit=0.1, width=ROW_WIDTH,
-    ):  # fmt: skip
+    ) -> System:  # fmt: skip
+        """A system of the given disks at rest in their springs: list built, forces F_0
+        (parameters in the class docstring)."""
+        a = SimpleNamespace()  # the arrays of state_dict(), built here
         cols = {}
-        for name, a in (("x", x), ("y", y), ("vx", vx), ("vy", vy), ("omega", omega),
+        for name, v in (("x", x), ("y", y), ("vx", vx), ("vy", vy), ("omega", omega),
                         ("radius", radius), ("mass", mass)):  # fmt: skip
-            cols[name] = np.array(a, np.float64, ndmin=1)
+            cols[name] = np.array(v, np.float64, ndmin=1)
         n = cols["x"].shape[0]
-        for name, a in cols.items():
-            if a.shape != (n,):
-                raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+        for name, v in cols.items():
+            if v.shape != (n,):
+                raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
         if np.any(cols["radius"] <= 0) or np.any(cols["mass"] <= 0):
             raise ValueError("radius and mass must be positive")
         nf, nb = int(n_flow), int(n_bottom)
         if not (0 <= nf <= n and 0 <= nb <= n - nf):
             raise ValueError(f"n_flow = {nf} and n_bottom = {nb} do not fit {n} disks")
-        self.nf, self.nb, self.it0, self.n = nf, nb, nf + nb, n
-        self.L_x = float(L_x)
-        self.P = np.zeros((n, 8))
-        self.F = np.zeros((n, 4))
-        self.smass = cols["mass"].copy()
-        self.ids = np.arange(n, dtype=np.int64)
-        xw = np.mod(cols["x"], self.L_x)
-        xw[xw >= self.L_x] = 0.0
-        P = self.P
+        it0 = nf + nb
+        a.L_x = float(L_x)
+        a.P = np.zeros((n, 8))
+        a.F = np.zeros((n, 4))
+        a.smass = cols["mass"].copy()
+        a.ids = np.arange(n, dtype=np.int64)
+        xw = np.mod(cols["x"], a.L_x)
+        xw[xw >= a.L_x] = 0.0
+        P = a.P
         P[:, S.X] = xw
         P[:, S.Y] = cols["y"]
         P[:nf, S.VX] = cols["vx"][:nf]
         P[:nf, S.VY] = cols["vy"][:nf]
         P[:nf, S.OM] = cols["omega"][:nf]
         P[:, S.R] = cols["radius"]
-        P[:nf, S.IM] = 1.0 / self.smass[:nf]
-        P[:nf, S.II] = 2.0 / (self.smass[:nf] * cols["radius"][:nf] ** 2)
-        P[self.it0 :, S.VX] = V_top
-        self.x0top = P[self.it0 :, S.X].copy()
+        P[:nf, S.IM] = 1.0 / a.smass[:nf]
+        P[:nf, S.II] = 2.0 / (a.smass[:nf] * cols["radius"][:nf] ** 2)
+        P[it0:, S.VX] = V_top
+        a.x0top = P[it0:, S.X].copy()
         if H is None:
-            H = float(P[self.it0, S.Y]) if n > self.it0 else 0.0
-        self.wall = S.record(S.WALL, {"H": H})
-        P[self.it0 :, S.Y] = H
+            H = float(P[it0, S.Y]) if n > it0 else 0.0
+        a.wall = S.record(S.WALL, {"H": H})
+        P[it0:, S.Y] = H
         cell = 2.0 * float(cols["radius"].max()) + skin
-        self.par = S.record(S.PARAMS, dict(
-            dt=dt, L_x=self.L_x, k_n=k_n, k_t=k_t, gamma_t=gamma_t, mu=mu, P0=P0, V_top=V_top,
+        a.par = S.record(S.PARAMS, dict(
+            dt=dt, L_x=a.L_x, k_n=k_n, k_t=k_t, gamma_t=gamma_t, mu=mu, P0=P0, V_top=V_top,
             skin=skin, damping=damping_coefficient_factor(e_n), overlap_limit=overlap_limit,
             cell=cell,
         ))  # fmt: skip
-        self.set_g_p(g_p)
-        self.set_prep_law(g_p, 1.0)
-        if self.L_x < 3 * cell:
-            raise ValueError(f"L_x = {self.L_x:g} must be >= 3 (2 r_max + skin) = {3 * cell:g}")
-        self.ctr = S.record(S.COUNTERS)
-        self.W = int(width)
+        if a.L_x < 3 * cell:
+            raise ValueError(f"L_x = {a.L_x:g} must be >= 3 (2 r_max + skin) = {3 * cell:g}")
+        a.ctr = S.record(S.COUNTERS)
+        a.W = int(width)
         cap = max(64, LIST_CAPACITY * n)
-        self.rstart = np.zeros(n + 1, np.int64)
-        self.nbr = np.zeros(cap, np.int32)
-        self.nbi = np.zeros(cap, np.int32)
-        self.EH = np.zeros((2, cap))
-        self.PF = np.zeros((3, cap))
-        self.tstart = np.zeros(n + 1, np.int64)
-        self.tidx = np.zeros(cap, np.int64)
+        a.rstart = np.zeros(n + 1, np.int64)
+        a.nbr = np.zeros(cap, np.int32)
+        a.nbi = np.zeros(cap, np.int32)
+        a.EH = np.zeros((2, cap))
+        a.PF = np.zeros((3, cap))
+        a.tstart = np.zeros(n + 1, np.int64)
+        a.tidx = np.zeros(cap, np.int64)
         # one force range per thread, resized by advance() to the thread count in use
-        self.frng = np.zeros(2, np.int64)
-        self.bnd = np.zeros(n, np.int64)
-        self.bstart = np.zeros(2, np.int64)
-        self.xref = np.zeros(n)
-        self.yref = np.zeros(n)
-        self._init_python_side()
-        self._check(_init_forces(self.state(), self._work(1)))
-
-    def _init_python_side(self):
-        self.checkin_failures = 0
-        #: waiting threads take blocks of other force ranges (benchmarks switch it off)
-        self.steal = True
-        self._build_space = None
+        a.frng = np.zeros(2, np.int64)
+        a.bnd = np.zeros(n, np.int64)
+        a.bstart = np.zeros(2, np.int64)
+        a.xref = np.zeros(n)
+        a.yref = np.zeros(n)
+        a.meta = np.array([nf, nb, a.W], np.int64)
+        system = cls(vars(a))
+        system.set_g_p(g_p)
+        system.set_prep_law(g_p, 1.0)
+        system._check(_init_forces(system.state(), system._work(1)))
+        return system
 
     # ------------------------------------------------------------------ kernel structures
     def state(self) -> State:
@@ -165,21 +187,17 @@ class System:
         if bs is None or bs.perm.shape[0] != n or bs.old_nbr.shape[0] != cap:
             i64 = np.int64
             bs = BuildSpace(
-                cstart=np.empty(max(1024, 4 * n), i64), citems=np.empty(n, i64),
-                perm=np.empty(n, i64), tc=np.empty(n, i64), tmp=np.empty(n * self.W, np.int32),
-                old_start=np.empty(n + 1, i64), old_nbr=np.empty(cap, np.int32),
-                old_hist=np.empty(cap), info=np.zeros(8, i64),
+                citems=np.empty(n, i64), perm=np.empty(n, i64), tc=np.empty(n, i64),
+                tmp=np.empty(n * self.W, np.int32), old_start=np.empty(n + 1, i64),
+                old_nbr=np.empty(cap, np.int32), old_hist=np.empty(cap),
             )  # fmt: skip
             self._build_space = bs
-        blocks = cap // PAIR_BLOCK + 2  # per force range
         return Work(
             bs,
             np.zeros(SYNC_SIZE if nth > 1 else 1, np.int64),
             np.zeros(nth * RED_STRIDE if nth > 1 else 1, np.int64),
-            np.zeros(nth * blocks if nth > 1 else 1, np.int64),
             np.array([S.NOT_RUN, 0, 0], np.int64),
             np.zeros((0, len(PHASES)), np.int64) if prof is None else prof,
-            bool(self.steal),
         )
 
     # ------------------------------------------------------------------ disk data by id
@@ -392,24 +410,5 @@ class System:
 
     @classmethod
     def from_state_dict(cls, d) -> System:
-        """Rebuild a :class:`System` from :meth:`state_dict` output (no recomputation).
-
-        Also reads the plain parameter, wall and counter vectors of earlier granflow versions
-        (the same fields in the same order)."""
-        missing = [name for name in (*_ARRAYS, "meta") if name not in d]
-        if missing:
-            raise ValueError(
-                f"state lacks {', '.join(missing)}: it was written by a granflow with another "
-                "DEM array layout; rerun from the configuration"
-            )
-        self = cls.__new__(cls)
-        for name in _ARRAYS:
-            a = np.ascontiguousarray(d[name]).copy()
-            if name in _RECORDS and a.dtype.names is None:
-                a = S.from_vector(_RECORDS[name], a)
-            setattr(self, name, a)
-        nf, nb, W = (int(v) for v in d["meta"])
-        self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.P.shape[0], W
-        self.L_x = self.param("L_x")
-        self._init_python_side()
-        return self
+        """The system of :meth:`state_dict` output (the same as ``System(d)``)."""
+        return cls(d)

@@ -4,8 +4,8 @@ Contract: :func:`_advance_par` runs :func:`granflow.dem.integrate._advance` for 
 ``t = 0 .. nth-1`` of one ``prange(nth)`` (one numba thread each, one force range each:
 ``rg.frng`` holds ``nth`` ranges), writing ``w.out = (status, steps done, rows)``. It
 computes nothing itself. Needs ``numba.get_num_threads() == nth``, ``w.sync`` zeros of
-:data:`granflow.dem.parallel.sync.SYNC_SIZE`, ``w.red`` of ``nth * RED_STRIDE``, ``w.bdone``
-a multiple of ``nth`` and ``w.out[0] = NOT_RUN``; ``w.out`` is left at ``NOT_RUN`` (and
+:data:`granflow.dem.parallel.sync.SYNC_SIZE`, ``w.red`` zeros of ``nth * RED_STRIDE`` and
+``w.out[0] = NOT_RUN``; ``w.out`` is left at ``NOT_RUN`` (and
 nothing changed) when the threads could not all run at once (a bounded check-in, for a
 threading layer that would run the iterations one after another). The result is
 bit-identical to ``_advance`` on one thread.
@@ -33,8 +33,8 @@ def _advance_par(nth, nsteps, law, ts_every, s, w, ts):
     W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref = s.nl
     frng, bnd, bstart = s.rg
     par, wall, ctr = s.par, s.wall, s.ctr
-    cstart, citems, perm, tc, tmp, old_start, old_nbr, old_hist, info = w.bs
-    sync, red, bdone, out, prof, steal = w.sync, w.red, w.bdone, w.out, w.prof, w.steal
+    citems, perm, tc, tmp, old_start, old_nbr, old_hist = w.bs
+    sync, red, out, prof = w.sync, w.red, w.out, w.prof
     for t in prange(nth):
         if _check_in(sync, nth, CHECKIN_SPINS):
             st = State(
@@ -42,8 +42,8 @@ def _advance_par(nth, nsteps, law, ts_every, s, w, ts):
                 NeighbourList(W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref),
                 Ranges(frng, bnd, bstart),
             )  # fmt: skip
-            bs = BuildSpace(cstart, citems, perm, tc, tmp, old_start, old_nbr, old_hist, info)
-            wk = Work(bs, sync, red, bdone, out, prof, steal)
+            bs = BuildSpace(citems, perm, tc, tmp, old_start, old_nbr, old_hist)
+            wk = Work(bs, sync, red, out, prof)
             status, done, rows = _advance(t, nth, nsteps, law, ts_every, st, wk, ts)
             if t == 0:
                 out[0] = status

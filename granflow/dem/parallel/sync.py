@@ -169,10 +169,9 @@ def _cycles(typingctx):
 
 
 #: int64 words per thread in the reduction buffer ``red`` (own cache lines: two sets of
-#: reduction slots, used alternately, the force-done flag and the claim word)
+#: reduction slots, used alternately, and the force-done flag)
 RED_STRIDE = 16
 R_FLAG = 8  # word of a thread's slots holding the last step whose forces it has finished
-R_CLAIM = 9  # the claim word of the thread's force range (granflow.dem.parallel.steal)
 
 
 @jit
