@@ -213,10 +213,10 @@ PARAMETERS: dict[str, tuple] = {
         "preparation needs |<P_w>/P0 - 1| <= this over the test blocks",
         _POS,
     ),
-    "prep_time": (40.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
+    "prep_time": (20.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
     "prep_max_time": (400.0, "sqrt(m/P0)", "maximum time of each preparation stage", _NONNEG),
     "steady_min_time": (
-        10.0,
+        16.0,
         "sqrt(m/P0)",
         "minimum time with the paper's g_p before production",
         _NONNEG,
@@ -229,18 +229,31 @@ PARAMETERS: dict[str, tuple] = {
     ),
     "steady_block": (2.0, "sqrt(m/P0)", "block length of the steady-state test", _POS),
     "steady_nblocks": (
-        4,
+        12,
         "-",
-        "number of consecutive blocks compared",
-        Range(2, 1000, integer=True),
+        "number of consecutive blocks of the drift tests (at least 3: a line through them)",
+        Range(3, 1000, integer=True),
     ),
     "steady_tol_ke": (
-        0.1,
+        0.02,
         "-",
-        "max relative spread (max-min)/mean of block-mean kinetic energy",
+        "a significant drift of the kinetic energy is accepted below this relative change "
+        "over the test window",
         _POS,
     ),
-    "steady_tol_H": (0.002, "-", "max relative spread (max-min)/mean of block-mean H", _POS),
+    "steady_tol_P": (
+        0.03,
+        "-",
+        "a significant drift of H is accepted while the pressure offset it implies under the "
+        "stage's wall law is below this (relative to P0)",
+        _POS,
+    ),
+    "steady_tol_H": (
+        0.002,
+        "-",
+        "compression ends when the block-mean H drops by less than this (relative)",
+        _POS,
+    ),
     "progress": (True, "-", "show a progress bar", Choice((True, False))),
 }
 

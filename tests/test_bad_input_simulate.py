@@ -25,7 +25,7 @@ from granflow.dem.cli import main  # noqa: E402
 TINY = dict(
     N=100, L_x=12.0, V_top=2.0, seed=3, t_production=0.3, snapshot_interval=0.05,
     timeseries_interval=0.01, prep_time=0.1, prep_max_time=0.2, steady_min_time=0.05,
-    steady_max_time=0.1, steady_block=0.05, steady_nblocks=2, progress=False,
+    steady_max_time=0.1, steady_block=0.05, steady_nblocks=3, progress=False,
 )  # fmt: skip
 SETS = [f"{k}={v}" for k, v in TINY.items()]
 

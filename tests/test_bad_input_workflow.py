@@ -55,13 +55,18 @@ CASES = [
                                                    "set by the workflow"]),
     (_set("average", "extra_args", "--dy 0.1 ; touch PWNED"), ["average.extra_args",
                                                                "unrecognized arguments"]),
+    (_set(None, "simulate_by_V_top", {3: {"t_production": 48}}), ["simulate_by_V_top", "3",
+                                                                  "not one of V_top"]),
+    (_set(None, "simulate_by_V_top", {10: {"t_production": -4}}), ["t_production",
+                                                                   "V10/seed1"]),
 ]  # fmt: skip
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("change,fragments", CASES, ids=[
     "misspelled-key", "N-abc", "V_top-1e5", "V_top-nan", "dt-too-large", "window-500",
-    "extra-bogus", "extra-dy", "extra-window", "extra-injection",
+    "extra-bogus", "extra-dy", "extra-window", "extra-injection", "by-V_top-unknown",
+    "by-V_top-bad-value",
 ])  # fmt: skip
 def test_bad_config_is_refused_by_a_dry_run(tmp_path, change, fragments):
     bad = quick_with(tmp_path, change)
@@ -112,3 +117,19 @@ def test_extra_args_reach_the_command_quoted(tmp_path):
     rc, out = dry_run(tmp_path, "--configfile", str(good), "-p")
     assert rc == 0, out[-3000:]
     assert "--threads 1 --dy 0.05 --out" in out
+
+
+@pytest.mark.slow
+def test_simulate_by_V_top_reaches_only_its_runs(tmp_path):
+    def change(cfg):
+        cfg["V_top"] = [1, 10]
+        cfg["seeds"] = [1]
+        cfg["simulate_by_V_top"] = {1: {"t_production": 48}}
+
+    good = quick_with(tmp_path, change)
+    rc, out = dry_run(tmp_path, "--configfile", str(good), "-p")
+    assert rc == 0, out[-3000:]
+    commands = [line for line in out.splitlines() if "granflow simulate" in line]
+    assert len(commands) == 2, commands
+    for line in commands:
+        assert ("t_production=48" in line) == ("V_top=1 " in line), line

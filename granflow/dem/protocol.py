@@ -72,6 +72,100 @@ def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
     }
 
 
+#: two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom (then 1.96)
+_T975 = (12.71, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
+
+
+def t_critical(dof: int) -> float:
+    """Two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom."""
+    return _T975[dof - 1] if 1 <= dof <= len(_T975) else 1.96
+
+
+def block_means(t: np.ndarray, y: np.ndarray, t_end: float, block: float, nblocks: int):
+    """Means of ``y`` over the ``nblocks`` blocks of length ``block`` ending at ``t_end``
+    (oldest first) and the blocks' centre times; None if a block has fewer than 2 samples."""
+    means, centres = [], []
+    for b in range(nblocks - 1, -1, -1):
+        hi = t_end - b * block
+        sel = (t > hi - block + 1e-12) & (t <= hi + 1e-12)
+        if sel.sum() < 2:
+            return None
+        means.append(float(y[sel].mean()))
+        centres.append(hi - 0.5 * block)
+    return np.array(means), np.array(centres)
+
+
+def drift_test(means: np.ndarray, centres: np.ndarray) -> dict:
+    """Least-squares line through block means: the slope, its standard error from the scatter
+    about the line (n - 2 degrees of freedom), ``z`` = slope / error and ``significant``
+    (|z| above Student's 95 % quantile). Block means closer together than the series' own
+    correlation time make the error too small, so the test errs towards "drift", never the
+    other way."""
+    n = len(means)
+    tc = centres - centres.mean()
+    sxx = float((tc * tc).sum())
+    slope = float((tc * (means - means.mean())).sum() / sxx)
+    resid = means - means.mean() - slope * tc
+    se = float(np.sqrt((resid * resid).sum() / max(n - 2, 1) / sxx))
+    z = slope / se if se > 0 else (0.0 if slope == 0 else float("inf"))
+    return {"slope": slope, "slope_se": se, "z": float(z),
+            "significant": bool(abs(z) > t_critical(n - 2))}  # fmt: skip
+
+
+def stationarity_test(ts: np.ndarray, t_end: float, block: float, nblocks: int, *,
+                      L_over_g: float, P0: float):  # fmt: skip
+    """Whether the last ``nblocks`` blocks of length ``block`` of a stage are stationary.
+
+    Parameters
+    ----------
+    ts : ndarray (rows, 8)
+        Timeseries rows of the stage (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
+    L_over_g : float
+        L_x / g of the stage's wall law (its slow part): a drift of H at rate s means a mean
+        wall pressure P0 + s / L_over_g, so the H drift is reported as that pressure.
+
+    Returns
+    -------
+    dict or None
+        ``P_w`` (mean over the blocks, relative to P0) with ``P_w_se`` (spread of the block
+        means / sqrt(nblocks)); ``ke_drift`` (relative change of the block-mean kinetic energy
+        over the window, from the fitted line) and ``ke``: :func:`drift_test`; ``H_slope``
+        (d per time unit), ``H_drift_P`` (the pressure offset it implies, relative to P0) and
+        ``H``: :func:`drift_test`. None if a block has fewer than 2 samples.
+    """
+    t = ts[:, 1]
+    ke = block_means(t, ts[:, 4] + ts[:, 5], t_end, block, nblocks)
+    H = block_means(t, ts[:, 2], t_end, block, nblocks)
+    P = block_means(t, ts[:, 3], t_end, block, nblocks)
+    if ke is None or H is None or P is None:
+        return None
+    dke = drift_test(*ke)
+    dH = drift_test(*H)
+    window = nblocks * block
+    ke_mean = max(abs(float(ke[0].mean())), 1e-300)
+    pm = P[0]
+    return {
+        "P_w": float(pm.mean() / P0),
+        "P_w_se": float(pm.std(ddof=1) / np.sqrt(nblocks) / P0),
+        "ke_drift": dke["slope"] * window / ke_mean,
+        "ke": dke,
+        "H_slope": dH["slope"],
+        "H_drift_P": dH["slope"] / L_over_g / P0 if L_over_g > 0 else 0.0,
+        "H": dH,
+    }
+
+
+def is_stationary(stat: dict, cfg: dict) -> bool:
+    """Neither the kinetic energy nor H drifts: each drift is either not significant
+    (:func:`drift_test`) or negligible (kinetic energy: below ``steady_tol_ke`` relative over
+    the window; H: a drift implying a pressure offset below ``steady_tol_P`` P0)."""
+    ke_drifts = stat["ke"]["significant"] and abs(stat["ke_drift"]) > cfg["steady_tol_ke"]
+    H_drifts = stat["H"]["significant"] and abs(stat["H_drift_P"]) > cfg["steady_tol_P"]
+    return not (ke_drifts or H_drifts)
+
+
 def _concat_parquet(items, dest) -> None:
     """Stream Parquet files / DataFrames into one Parquet file (atomic, one chunk in memory)."""
     import pyarrow as pa
@@ -109,3 +203,61 @@ def _git_commit() -> str | None:
 
 def _result_config(cfg: dict) -> dict:
     return {k: v for k, v in cfg.items() if k not in RESULT_INDEPENDENT}
+
+
+def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: float) -> dict:
+    """The content of a complete run's ``run.json`` (docs/dem.md lists every key): the
+    configuration, the system ``s`` (:class:`granflow.dem.system.System`) at the end, the
+    protocol's record ``info`` (stages, steady state, snapshot times, speed)."""
+    from granflow import __version__
+
+    return {
+        "complete": True,
+        "granflow_version": __version__,
+        "git_commit": _git_commit(),
+        "N": cfg["N"],
+        "L_x": cfg["L_x"],
+        "seed": cfg["seed"],
+        "n_particles": s.n,
+        "n_flow": s.nf,
+        "n_bottom_wall": s.nb,
+        "n_top_wall": s.n - s.it0,
+        "parameters": cfg,
+        "preparation": {
+            "protocol": "compress: g_p = P0 L_x / prep_compress_speed until H stops "
+            "decreasing; prep: softened prep_g_p for the running mean of P_w, paper's g_p "
+            "for its fluctuations, until no significant drift of kinetic energy and H and "
+            "<P_w> = P0; steady: paper's g_p until no significant drift (docs/dem.md)",
+            **info["phases"],
+        },
+        "H_initial": info["H_initial"],
+        "steady_state": info["steady_state"],
+        "steady_state_time": info["steady_state"].get("t"),
+        "steady_state_criterion": {
+            "block": cfg["steady_block"],
+            "nblocks": cfg["steady_nblocks"],
+            "test": "line through block means of kinetic energy and H; a drift fails "
+            "when significant (Student 95 %) and above tol_ke (relative change over the "
+            "window) or tol_P (pressure offset the H drift implies, relative to P0)",
+            "tol_ke": cfg["steady_tol_ke"],
+            "tol_P": cfg["steady_tol_P"],
+        },
+        "production": {
+            "t_start": info["phases"]["production"]["t_start"],
+            "t_end": s.t,
+            "n_snapshots": snap_done,
+        },
+        "snapshot_times": info["snapshot_times"],
+        "timeseries_interval": timeseries_interval,
+        "neighbour_list_builds": s.n_builds,
+        "steps": s.step,
+        "wall_seconds_last_session": info.get("wall_seconds_last_session"),
+        "particle_steps_per_s": info.get("particle_steps_per_s"),
+        "threads_last_session": info.get("threads_last_session"),
+        "files": {
+            "particles": schema.PARTICLES,
+            "contacts": schema.CONTACTS,
+            "timeseries": schema.TIMESERIES,
+            "timeseries_preparation": PREP_TIMESERIES,
+        },
+    }

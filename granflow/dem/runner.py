@@ -14,21 +14,26 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
    ``prep_filter_time`` moves the wall with the soft g_p, the fluctuations P_w - Pbar with the
    paper's g_p, so collisions meet the same stiff wall as in production (a wall that is soft
    for single collisions absorbs them and leaves a different, wrong H in collisional flows),
-   while the mean relaxes fast. It runs until the steady-state test below passes and
-   ``|<P_w>/P0 - 1| <= prep_tol_P`` over the same blocks (at least ``prep_time``, at most
-   ``prep_max_time``). With the paper's g_p alone an unloaded wall moves ~2e-3 d per time unit
-   and relaxes over ~1e3 time units near the steady state.
+   while the mean relaxes fast. It runs until the stationarity test below passes and
+   ``|<P_w>/P0 - 1|`` is at most ``prep_tol_P`` or twice the error of the window's mean (at
+   least ``prep_time``, at most ``prep_max_time``).
 2. ``steady``: the paper's ``g_p`` with the explicit law ``dH/dt = (P_w - P0) L_x / g_p``;
-   the steady-state test is applied at the end of every block (at least ``steady_min_time``,
-   at most ``steady_max_time``). The time it passes is the steady-state time; if it never
-   passes, production starts anyway with a warning and run.json says ``"reached": false``.
+   the stationarity test is applied at the end of every block (at least ``steady_min_time``
+   and one test window, at most ``steady_max_time``). The time it passes is the steady-state
+   time; if it never passes, production starts anyway with a warning and run.json says
+   ``"reached": false``.
 3. ``production``: ``t_production`` with the paper's law; snapshot ``k = 0, 1, ...`` at
    ``t_steady + (k+1) snapshot_interval``.
 
-Steady-state test: at the end of a block, take the last ``steady_nblocks`` blocks of length
-``steady_block`` of the timeseries (one row per ``timeseries_interval``); the block means of the
-total kinetic energy (translational + rotational, flowing disks) and of H must each have a relative
-spread ``(max - min) / mean`` at most ``steady_tol_ke`` and ``steady_tol_H``.
+Stationarity test (:func:`granflow.dem.protocol.stationarity_test`): at the end of a block,
+the last ``steady_nblocks`` blocks of length ``steady_block`` of the stage's timeseries (one
+row per ``timeseries_interval``); a least-squares line through the block means of the total
+kinetic energy (translational + rotational, flowing disks) and one through those of H. Each
+drift fails the test when it is significant (slope beyond Student's 95 % quantile of its
+error from the scatter about the line) and not negligible: a kinetic-energy change over the
+window above ``steady_tol_ke`` (relative), an H drift whose pressure offset under the
+stage's wall law (dH/dt = (P_w - P0) L_x / g) is above ``steady_tol_P`` P0. With the paper's g_p
+a pressure off P0 by 0.2 P0 moves H by only 4e-4 d per time unit, but that drift is resolved.
 
 Checkpoints: every ``checkpoint_interval_s`` wall seconds (at a chunk boundary) the complete
 state goes to ``OUT/checkpoint/`` (state + timeseries in ``state.npz``, snapshots since the last
@@ -61,8 +66,10 @@ from granflow.dem.parallel.governor import ThreadGovernor
 from granflow.dem.protocol import (
     PREP_TIMESERIES,
     _concat_parquet,
-    _git_commit,
     _steps,
+    is_stationary,
+    run_metadata,
+    stationarity_test,
     steady_state_test,
     timeseries_frame,
 )
@@ -211,15 +218,19 @@ class _Runner(Checkpointing):
                 self._enter("prep")
         elif self.phase in ("prep", "steady"):
             min_t = cfg["prep_time"] if self.phase == "prep" else cfg["steady_min_time"]
-            stat = steady_state_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"])
+            window = cfg["steady_block"] * cfg["steady_nblocks"]
+            stat = None
             ok = False
-            if stat is not None and rel * self.dt >= min_t - 1e-9:
-                ok = (
-                    stat["spread_ke"] <= cfg["steady_tol_ke"]
-                    and stat["spread_H"] <= cfg["steady_tol_H"]
-                )
+            L_over_g = cfg["L_x"] / self.info["phases"][self.phase]["g_p"]
+            if rel * self.dt >= max(min_t, window) - 1e-9:  # the window inside the stage
+                stat = stationarity_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"],
+                                         L_over_g=L_over_g, P0=cfg["P0"])  # fmt: skip
+            if stat is not None:
+                ok = is_stationary(stat, cfg)
+                stat["stationary"] = ok
                 if self.phase == "prep":
-                    ok = ok and abs(stat["P_w"] / cfg["P0"] - 1.0) <= cfg["prep_tol_P"]
+                    off = abs(stat["P_w"] - 1.0)
+                    ok = ok and off <= max(cfg["prep_tol_P"], 2.0 * stat["P_w_se"])
             if ok or rel >= self._max_steps():
                 self._leave(self.phase, criterion_met=bool(ok), test=stat)
                 if self.phase == "steady":
@@ -354,57 +365,8 @@ class _Runner(Checkpointing):
         _concat_parquet(conts, out / schema.CONTACTS)
         write_parquet_atomic(timeseries_frame(self._stack(self.ts_prod)), out / schema.TIMESERIES)
         write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)), out / PREP_TIMESERIES)
-        from granflow import __version__
-
-        s = self.sim.system
-        meta = {
-            "complete": True,
-            "granflow_version": __version__,
-            "git_commit": _git_commit(),
-            "N": self.cfg["N"],
-            "L_x": self.cfg["L_x"],
-            "seed": self.cfg["seed"],
-            "n_particles": s.n,
-            "n_flow": s.nf,
-            "n_bottom_wall": s.nb,
-            "n_top_wall": s.n - s.it0,
-            "parameters": self.cfg,
-            "preparation": {
-                "protocol": "compress: g_p = P0 L_x / prep_compress_speed until <P_w> >= P0; "
-                "prep: softened prep_g_p for the running mean of P_w, paper's g_p for its "
-                "fluctuations, until steady and "
-                "<P_w> = P0; steady: paper's g_p until the steady-state test passes "
-                "(docs/dem.md)",
-                **self.info["phases"],
-            },
-            "H_initial": self.info["H_initial"],
-            "steady_state": self.info["steady_state"],
-            "steady_state_time": self.info["steady_state"].get("t"),
-            "steady_state_criterion": {
-                "block": self.cfg["steady_block"],
-                "nblocks": self.cfg["steady_nblocks"],
-                "tol_ke": self.cfg["steady_tol_ke"],
-                "tol_H": self.cfg["steady_tol_H"],
-            },
-            "production": {
-                "t_start": self.info["phases"]["production"]["t_start"],
-                "t_end": s.t,
-                "n_snapshots": self.snap_done,
-            },
-            "snapshot_times": self.info["snapshot_times"],
-            "timeseries_interval": self.ts_every * self.dt,
-            "neighbour_list_builds": s.n_builds,
-            "steps": s.step,
-            "wall_seconds_last_session": self.info.get("wall_seconds_last_session"),
-            "particle_steps_per_s": self.info.get("particle_steps_per_s"),
-            "threads_last_session": self.info.get("threads_last_session"),
-            "files": {
-                "particles": schema.PARTICLES,
-                "contacts": schema.CONTACTS,
-                "timeseries": schema.TIMESERIES,
-                "timeseries_preparation": PREP_TIMESERIES,
-            },
-        }
+        meta = run_metadata(self.cfg, self.sim.system, self.info, self.snap_done,
+                            self.ts_every * self.dt)  # fmt: skip
         write_json_atomic(out / schema.RUN_JSON, meta)
         shutil.rmtree(self.ckdir, ignore_errors=True)
         return out

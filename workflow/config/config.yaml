@@ -11,9 +11,6 @@ seeds: [1, 2, 3]
 # are set by the workflow); empty: the simulator's (paper) defaults
 simulate:
   progress: false          # no progress bar in the log files
-  prep_time: 150           # at V_top = 100 the softened wall relaxes over ~100 time units and
-                           # the steady-state test's 8-time-unit blocks are too noisy to see it
-                           # (docs/dem.md): at least 150 time units of preparation for every run
 
 average:
   windows: [1, 2, 5]       # full window widths W, d

@@ -38,6 +38,17 @@ def _check_config():
         problems.append(f"analysis.figure_window = {ANALYSIS['figure_window']} is not in average.windows")
     if "artoni" not in AVG["methods"]:
         problems.append("average.methods must include artoni (the figures and checks use it)")
+    sweep = [float(v) for v in config["V_top"]]
+    for key in config.get("simulate_by_V_top") or {}:
+        try:
+            known = float(key) in sweep
+        except ValueError:
+            known = False
+        if not known:
+            problems.append(
+                f"simulate_by_V_top: {key!r} is not one of V_top = {config['V_top']}; expected "
+                "a V_top of the sweep"
+            )
     return problems
 
 
@@ -123,9 +134,19 @@ def run_inputs(wildcards):
     return {f.split(".")[0]: f"{base}/{f}" for f in RUN_FILES}
 
 
+def simulate_by_V_top(v):
+    """The `simulate_by_V_top` entry of V_top = v (keys compared as numbers), or {}."""
+    for key, sets in (config.get("simulate_by_V_top") or {}).items():
+        if float(key) == float(v):
+            return sets
+    return {}
+
+
 def simulate_sets(wildcards, threads):
-    """`--set key=value ...` of one run: the config's simulate section, V_top, seed, threads."""
-    items = dict(config["simulate"], V_top=wildcards.V, seed=wildcards.seed, threads=threads)
+    """`--set key=value ...` of one run: the config's simulate section, its simulate_by_V_top
+    entry for this V_top, V_top, seed, threads."""
+    items = dict(config["simulate"], **simulate_by_V_top(wildcards.V), V_top=wildcards.V,
+                 seed=wildcards.seed, threads=threads)  # fmt: skip
     return "--set " + " ".join(
         shlex.quote(f"{k}={'null' if v is None else v}") for k, v in items.items()
     )

@@ -49,6 +49,20 @@ properties:
         - required: [seed]
         - required: [threads]
     additionalProperties: {type: [number, string, boolean, "null"]}
+  simulate_by_V_top:
+    type: object
+    description: >
+      more `granflow simulate --set` parameters for the runs of one V_top (key: the V_top
+      value), over those of `simulate`; e.g. a longer production where the pressure
+      fluctuates slowly. V_top, seed and threads are set by the workflow.
+    additionalProperties:
+      type: object
+      not:
+        anyOf:
+          - required: [V_top]
+          - required: [seed]
+          - required: [threads]
+      additionalProperties: {type: [number, string, boolean, "null"]}
   average:
     type: object
     additionalProperties: false

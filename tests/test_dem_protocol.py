@@ -1,0 +1,87 @@
+"""The protocol's statistics against series with known answers: the drift test, the
+stationarity test of a stage (it can fail: a wall that drifts at the rate the paper's law
+gives for P_w off P0 is not steady)."""
+
+import numpy as np
+import pytest
+
+from granflow.dem.protocol import (
+    block_means,
+    drift_test,
+    is_stationary,
+    stationarity_test,
+    t_critical,
+)
+
+
+def test_t_critical_matches_known_quantiles():
+    assert t_critical(1) == pytest.approx(12.71, abs=0.01)
+    assert t_critical(6) == pytest.approx(2.447, abs=0.001)
+    assert t_critical(1000) == 1.96
+
+
+def test_block_means_of_a_ramp_are_its_values_at_the_block_centres():
+    t = np.arange(1, 1001) * 0.01  # (0, 10]
+    means, centres = block_means(t, 3.0 * t, 10.0, 2.0, 4)
+    np.testing.assert_allclose(centres, [3.0, 5.0, 7.0, 9.0])
+    np.testing.assert_allclose(means, 3.0 * centres, atol=0.016)  # half a sample step
+    assert block_means(t, t, 10.0, 2.0, 6) is None  # the window reaches before the data
+
+
+def test_drift_test_finds_a_line_and_its_slope():
+    c = np.arange(8.0)
+    rng = np.random.default_rng(1)
+    m = 2.0 + 0.5 * c + 0.01 * rng.standard_normal(8)
+    d = drift_test(m, c)
+    assert d["slope"] == pytest.approx(0.5, abs=0.01)
+    assert d["significant"] and d["z"] > 50
+
+
+def test_drift_test_false_alarm_rate_on_white_noise_is_five_percent():
+    """Independent block means without drift: |z| above the t quantile in 5 % of the cases."""
+    rng = np.random.default_rng(7)
+    c = np.arange(8.0)
+    hits = sum(drift_test(rng.standard_normal(8), c)["significant"] for _ in range(4000))
+    assert 0.04 < hits / 4000 < 0.06
+
+
+def _stage(P_mean, L_over_g, seconds=16.0, dt=0.01, seed=0, P_noise=0.3, ke_trend=0.0):
+    """Timeseries rows of a stage whose wall follows dH/dt = (P_w - P0) L/g, P0 = 1."""
+    rng = np.random.default_rng(seed)
+    n = int(round(seconds / dt))
+    t = np.arange(1, n + 1) * dt
+    P = P_mean + P_noise * rng.standard_normal(n)
+    H = 50.0 + np.cumsum((P - 1.0) * L_over_g * dt)
+    ke = 100.0 * (1.0 + ke_trend * t / seconds) + rng.standard_normal(n)
+    ts = np.zeros((n, 8))
+    ts[:, 1], ts[:, 2], ts[:, 3], ts[:, 4] = t, H, P, ke
+    return ts, t[-1]
+
+
+CFG = {"steady_tol_ke": 0.05, "steady_tol_P": 0.03}
+
+
+def test_a_paper_wall_at_the_wrong_pressure_is_not_steady():
+    """The paper's g_p (L/g = 60/31623) barely moves H, but the drift is resolved and means
+    a wall pressure 0.22 P0 low: the test fails (the spread of H it replaces passed)."""
+    L_over_g = 60.0 / 31622.8
+    ts, t_end = _stage(0.78, L_over_g, P_noise=0.05)
+    stat = stationarity_test(ts, t_end, 2.0, 8, L_over_g=L_over_g, P0=1.0)
+    assert stat["H"]["significant"]
+    assert stat["H_drift_P"] == pytest.approx(-0.22, abs=0.02)
+    assert stat["P_w"] == pytest.approx(0.78, abs=0.01)
+    assert not is_stationary(stat, CFG)
+    spread_H = np.ptp(block_means(ts[:, 1], ts[:, 2], t_end, 2.0, 8)[0]) / 50.0
+    assert spread_H < 0.002  # the old criterion's threshold: it could not see this
+
+
+def test_a_wall_at_P0_with_flat_kinetic_energy_is_steady_and_a_decaying_one_is_not():
+    L_over_g = 60.0 / 31622.8
+    ts, t_end = _stage(1.0, L_over_g, seed=3)
+    stat = stationarity_test(ts, t_end, 2.0, 8, L_over_g=L_over_g, P0=1.0)
+    assert abs(stat["H_drift_P"]) < 0.03 and is_stationary(stat, CFG)
+    ts, t_end = _stage(1.0, L_over_g, seed=3, ke_trend=-0.2)  # loses 20 % over the window
+    stat = stationarity_test(ts, t_end, 2.0, 8, L_over_g=L_over_g, P0=1.0)
+    # the fitted line's change over the 16-unit window, relative to the window's mean (0.9)
+    assert stat["ke_drift"] == pytest.approx(-0.2 / 0.9, abs=0.01)
+    assert not is_stationary(stat, CFG)
