@@ -37,12 +37,42 @@ def test_drift_test_finds_a_line_and_its_slope():
     assert d["significant"] and d["z"] > 50
 
 
-def test_drift_test_false_alarm_rate_on_white_noise_is_five_percent():
-    """Independent block means without drift: |z| above the t quantile in 5 % of the cases."""
+def test_drift_test_false_alarm_rate_on_white_noise_is_at_most_five_percent():
+    """Independent block means without drift: |z| above the t quantile in 5 % of the cases
+    without the correlation correction; the correction (which a positive sample lag-1
+    correlation of white noise triggers too) only lowers that."""
     rng = np.random.default_rng(7)
-    c = np.arange(8.0)
-    hits = sum(drift_test(rng.standard_normal(8), c)["significant"] for _ in range(4000))
-    assert 0.04 < hits / 4000 < 0.06
+    c = np.arange(12.0)
+    hits = sum(drift_test(rng.standard_normal(12), c)["significant"] for _ in range(4000))
+    assert 0.02 < hits / 4000 < 0.06
+
+
+def _ar1(rng, n, phi):
+    x = np.empty(n)
+    x[0] = rng.standard_normal()
+    for i in range(1, n):
+        x[i] = phi * x[i - 1] + np.sqrt(1 - phi * phi) * rng.standard_normal()
+    return x
+
+
+def test_the_correlation_correction_lowers_false_drifts_of_correlated_block_means():
+    """Block means with lag-1 correlation 0.6 (blocks shorter than the correlation time) and
+    no drift: the plain line test cries drift in ~27 % of the windows, the corrected one in
+    ~19 % (the lag-1 correlation of 12 residuals is underestimated, so the correction is
+    partial: the preparation then runs longer, never shorter); a real drift of 3 standard
+    deviations over the window is still found in most cases."""
+    rng = np.random.default_rng(11)
+    c = np.arange(12.0)
+    plain = corrected = 0
+    for _ in range(3000):
+        d = drift_test(_ar1(rng, 12, 0.6), c)
+        corrected += d["significant"]
+        se_plain = d["slope_se"] / np.sqrt((1 + d["lag1"]) / (1 - d["lag1"]))
+        plain += abs(d["slope"] / se_plain) > t_critical(10)
+    assert plain / 3000 > 0.24
+    assert corrected / 3000 < 0.22
+    found = sum(drift_test(_ar1(rng, 12, 0.6) + 0.5 * c, c)["significant"] for _ in range(1000))
+    assert found / 1000 > 0.7
 
 
 def _stage(P_mean, L_over_g, seconds=16.0, dt=0.01, seed=0, P_noise=0.3, ke_trend=0.0):

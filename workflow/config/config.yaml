@@ -12,6 +12,14 @@ seeds: [1, 2, 3]
 simulate:
   progress: false          # no progress bar in the log files
 
+# more `--set` parameters for the runs of one V_top (keys: V_top values of the sweep)
+simulate_by_V_top:
+  100:
+    prep_time: 150         # at V_top = 100 the softened wall relaxes over ~110 time units and the
+                           # pressure lags the wall by tens: with the minimum prep_time = 20 the
+                           # drift tests pass before H has arrived (measured: production H 83.2-83.3,
+                           # <P_w> 1.04-1.09 P0 against 83.6-84.1 and 1.02-1.04 with 150; docs/dem.md)
+
 average:
   windows: [1, 2, 5]       # full window widths W, d
   methods: [babic, artoni]
