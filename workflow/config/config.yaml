@@ -11,14 +11,15 @@ seeds: [1, 2, 3]
 # are set by the workflow); empty: the simulator's (paper) defaults
 simulate:
   progress: false          # no progress bar in the log files
+  prep_time: 150           # the packing keeps compacting under the preparation wall for ~100 time
+                           # units at V_top = 1 and 10, and at V_top = 100 the wall relaxes over
+                           # ~110: with the minimum prep_time = 20 the drift tests pass first and
+                           # production <P_w> lands low (seed means 0.79 +- 0.04 and 0.94 +- 0.01
+                           # P0 at V_top = 1 and 10, measured 2026-12-18; docs/dem.md)
 
-# more `--set` parameters for the runs of one V_top (keys: V_top values of the sweep)
-simulate_by_V_top:
-  100:
-    prep_time: 150         # at V_top = 100 the softened wall relaxes over ~110 time units and the
-                           # pressure lags the wall by tens: with the minimum prep_time = 20 the
-                           # drift tests pass before H has arrived (measured: production H 83.2-83.3,
-                           # <P_w> 1.04-1.09 P0 against 83.6-84.1 and 1.02-1.04 with 150; docs/dem.md)
+# more `--set` parameters for the runs of one V_top (keys: V_top values of the sweep), e.g.
+# {1: {t_production: 512}}; none in the paper study
+simulate_by_V_top: {}
 
 average:
   windows: [1, 2, 5]       # full window widths W, d
