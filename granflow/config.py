@@ -213,7 +213,13 @@ PARAMETERS: dict[str, tuple] = {
         "preparation needs |<P_w>/P0 - 1| <= this over the test blocks",
         _POS,
     ),
-    "prep_time": (20.0, "sqrt(m/P0)", "minimum relaxation time (softened g_p)", _NONNEG),
+    "prep_time": (
+        150.0,
+        "sqrt(m/P0)",
+        "minimum relaxation time (softened g_p): the packing compacts for ~100 time units "
+        "at small V_top, the wall relaxes over ~110 at V_top = 100 (docs/dem.md)",
+        _NONNEG,
+    ),
     "prep_max_time": (400.0, "sqrt(m/P0)", "maximum time of each preparation stage", _NONNEG),
     "steady_min_time": (
         16.0,

@@ -11,11 +11,6 @@ seeds: [1, 2, 3]
 # are set by the workflow); empty: the simulator's (paper) defaults
 simulate:
   progress: false          # no progress bar in the log files
-  prep_time: 150           # the packing keeps compacting under the preparation wall for ~100 time
-                           # units at V_top = 1 and 10, and at V_top = 100 the wall relaxes over
-                           # ~110: with the minimum prep_time = 20 the drift tests pass first and
-                           # production <P_w> lands low (seed means 0.79 +- 0.04 and 0.94 +- 0.01
-                           # P0 at V_top = 1 and 10, measured 2026-12-18; docs/dem.md)
 
 # more `--set` parameters for the runs of one V_top (keys: V_top values of the sweep), e.g.
 # {1: {t_production: 512}}; none in the paper study
