@@ -7,6 +7,7 @@ import pytest
 
 from granflow.dem.protocol import (
     block_means,
+    compression_test,
     drift_test,
     is_stationary,
     stationarity_test,
@@ -115,3 +116,17 @@ def test_a_wall_at_P0_with_flat_kinetic_energy_is_steady_and_a_decaying_one_is_n
     # the fitted line's change over the 16-unit window, relative to the window's mean (0.9)
     assert stat["ke_drift"] == pytest.approx(-0.2 / 0.9, abs=0.01)
     assert not is_stationary(stat, CFG)
+
+
+def test_compression_ends_when_H_stops_coming_down():
+    """H falling at 0.5 d per time unit from 60: the last 2-unit block (mean 55.5) sits 1 d
+    below the one before (56.5), H_drop = 1 / 56; a flat H gives 0."""
+    t = np.arange(1, 1001) * 0.01
+    ts = np.zeros((len(t), 8))
+    ts[:, 1], ts[:, 2], ts[:, 3] = t, 60.0 - 0.5 * t, 1.0
+    stat = compression_test(ts, 10.0, 2.0)
+    assert stat["H_drop"] == pytest.approx(1.0 / 56.0, rel=1e-3)
+    assert stat["P_w"] == pytest.approx(1.0)
+    ts[:, 2] = 55.0
+    assert compression_test(ts, 10.0, 2.0)["H_drop"] == 0.0
+    assert compression_test(ts, 10.0, 11.0) is None  # the earlier block lies before the data

@@ -1,5 +1,6 @@
-"""Pieces of the simulation protocol without state: step counts, the steady-state test, the
-timeseries table, the Parquet concatenation, the identity of the code and of the result.
+"""Pieces of the simulation protocol without state: step counts, the compression and
+stationarity tests, the timeseries table, the Parquet concatenation, the identity of the code
+and of the result.
 
 Contract: pure functions of their arguments (no DEM state), used by
 :mod:`granflow.dem.runner`, :mod:`granflow.dem.checkpoint` and :mod:`granflow.dem.simulation`.
@@ -35,43 +36,6 @@ def timeseries_frame(rows) -> pd.DataFrame:
     )
 
 
-def steady_state_test(ts: np.ndarray, t_end: float, block: float, nblocks: int):
-    """Block statistics of the last ``nblocks`` blocks of length ``block`` ending at ``t_end``.
-
-    Parameters
-    ----------
-    ts : ndarray (rows, 8)
-        Timeseries rows (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
-
-    Returns
-    -------
-    dict or None
-        ``spread_ke``, ``spread_H`` (relative spreads (max-min)/mean of block means),
-        ``H_drop`` (first minus last block mean of H, relative) and ``P_w`` (mean over the
-        blocks); None if the blocks are not all covered by samples.
-    """
-    t = ts[:, 1]
-    ke = ts[:, 4] + ts[:, 5]
-    means_ke, means_H = [], []
-    sel_all = np.zeros(t.shape, bool)
-    for b in range(nblocks):
-        hi = t_end - b * block
-        lo = hi - block
-        sel = (t > lo + 1e-12) & (t <= hi + 1e-12)
-        if sel.sum() < 2:
-            return None
-        sel_all |= sel
-        means_ke.append(ke[sel].mean())
-        means_H.append(ts[sel, 2].mean())
-    means_ke, means_H = np.array(means_ke), np.array(means_H)
-    return {
-        "H_drop": float((means_H[-1] - means_H[0]) / max(abs(means_H.mean()), 1e-300)),
-        "spread_ke": float((means_ke.max() - means_ke.min()) / max(abs(means_ke.mean()), 1e-300)),
-        "spread_H": float((means_H.max() - means_H.min()) / max(abs(means_H.mean()), 1e-300)),
-        "P_w": float(ts[sel_all, 3].mean()),
-    }
-
-
 #: two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom (then 1.96)
 _T975 = (12.71, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
          2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
@@ -95,6 +59,21 @@ def block_means(t: np.ndarray, y: np.ndarray, t_end: float, block: float, nblock
         means.append(float(y[sel].mean()))
         centres.append(hi - 0.5 * block)
     return np.array(means), np.array(centres)
+
+
+def compression_test(ts: np.ndarray, t_end: float, block: float):
+    """Whether H has stopped decreasing: ``H_drop``, the mean H of the block of length
+    ``block`` before ``t_end``'s block minus that of the last block, relative to their mean
+    (positive while the wall still comes down), and ``P_w``, the mean of the two block means;
+    None if a block has fewer than 2 samples."""
+    t = ts[:, 1]
+    H = block_means(t, ts[:, 2], t_end, block, 2)
+    P = block_means(t, ts[:, 3], t_end, block, 2)
+    if H is None or P is None:
+        return None
+    m = H[0]
+    return {"H_drop": float((m[0] - m[1]) / max(abs(m.mean()), 1e-300)),
+            "P_w": float(P[0].mean())}  # fmt: skip
 
 
 def drift_test(means: np.ndarray, centres: np.ndarray) -> dict:

@@ -67,10 +67,10 @@ from granflow.dem.protocol import (
     PREP_TIMESERIES,
     _concat_parquet,
     _steps,
+    compression_test,
     is_stationary,
     run_metadata,
     stationarity_test,
-    steady_state_test,
     timeseries_frame,
 )
 from granflow.dem.simulation import Simulation
@@ -211,7 +211,7 @@ class _Runner(Checkpointing):
         ts = self._stack(self.ts_prep)
         self.ts_prep = [ts] if len(ts) else []
         if self.phase == "compress":
-            stat = steady_state_test(ts, sys_.t, cfg["steady_block"], 2)
+            stat = compression_test(ts, sys_.t, cfg["steady_block"])
             ok = stat is not None and stat["H_drop"] <= cfg["steady_tol_H"]
             if ok or rel >= self._max_steps():
                 self._leave("compress", criterion_met=bool(ok), test=stat)

@@ -37,7 +37,6 @@ from granflow.dem.protocol import (
     PREP_TIMESERIES,
     RESULT_INDEPENDENT,
     _result_config,
-    steady_state_test,
     timeseries_frame,
 )
 from granflow.dem.setup import initial_state
@@ -45,7 +44,7 @@ from granflow.dem.system import BlowUpError, System
 from granflow.dem.wall import WallLaw
 
 __all__ = [
-    "Simulation", "run", "BlowUpError", "steady_state_test", "timeseries_frame",
+    "Simulation", "run", "BlowUpError", "timeseries_frame",
     "RESULT_INDEPENDENT", "PREP_TIMESERIES", "ConfigError",
 ]  # fmt: skip
 
