@@ -115,6 +115,23 @@ class Choice:
         return value
 
 
+@dataclass(frozen=True)
+class StateFile:
+    """Null, or the path of an existing file (read when the run starts)."""
+
+    def describe(self) -> str:
+        return "null or the path of a Parquet file of particle states"
+
+    def check(self, name, value):
+        if value is None:
+            return None
+        if not isinstance(value, str) or not value.strip():
+            raise ConfigError(f"parameter {name!r} must be {self.describe()}, got {value!r}")
+        if not Path(value).is_file():
+            raise ConfigError(f"parameter {name!r}: no file {value!r}; expected {self.describe()}")
+        return value
+
+
 _POS = Range(0.0, None, lo_open=True)
 _NONNEG = Range(0.0, None)
 
@@ -182,6 +199,15 @@ PARAMETERS: dict[str, tuple] = {
         "-",
         "position disorder, as a fraction of the free gap between lattice disks",
         Range(0.0, 1.0),
+    ),
+    "init_state": (
+        None,
+        "-",
+        "start from a saved state instead of the lattice: a Parquet file with the columns of "
+        "particles.parquet (e.g. workflow/states/V100.parquet); the seed picks its snapshot "
+        "(seed - 1) mod (number of snapshots) and adds Gaussian noise of std init_velocity "
+        "to the flowing disks' velocities; the compression stage is skipped (docs/dem.md)",
+        StateFile(),
     ),
     "H_init": (
         None,
@@ -255,11 +281,18 @@ PARAMETERS: dict[str, tuple] = {
         "number of consecutive blocks of the drift tests (at least 3: a line through them)",
         Range(3, 1000, integer=True),
     ),
+    "steady_tol_power": (
+        0.01,
+        "-",
+        "the kinetic-energy drift dE/dt must be at most this fraction of the wall power "
+        "(-<F_shear_top> V_top), its 95 % interval inside twice that",
+        _POS,
+    ),
     "steady_tol_ke": (
         0.02,
         "-",
-        "a significant drift of the kinetic energy is accepted below this relative change "
-        "over the test window",
+        "without shear (V_top = 0): a significant drift of the kinetic energy is accepted "
+        "below this relative change over the test window",
         _POS,
     ),
     "steady_tol_P": (

@@ -61,6 +61,7 @@ TIMESERIES_COLUMNS = {
     "ke_rot": "float64",
     "n_contacts": "int64",
     "F_shear_top": "float64",
+    "F_shear_bottom": "float64",
 }
 
 RUN_JSON = "run.json"

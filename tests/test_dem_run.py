@@ -169,6 +169,7 @@ def test_small_sheared_system_wall_settles_to_P0(tmp_path):
         N=150, L_x=12.0, V_top=3.0, seed=2, prep_g_p=20.0, prep_time=5.0, prep_max_time=80.0,
         steady_block=1.0, steady_min_time=0.5, steady_max_time=1.0, t_production=1.0,
         snapshot_interval=0.5, steady_tol_H=0.005, progress=False,
+        steady_tol_power=0.5,  # 150 disks cannot resolve a drift at 1 % of the wall power
     )  # fmt: skip
     out = S.run(cfg, tmp_path / "p0")
     meta = json.loads((out / schema.RUN_JSON).read_text())
@@ -217,6 +218,7 @@ def test_filtered_production_wall_holds_P0_over_the_production(tmp_path):
         steady_block=1.0, steady_min_time=0.5, steady_max_time=1.0, t_production=40.0,
         snapshot_interval=0.5, steady_tol_H=0.005, progress=False,
         production_wall="filtered", production_g_p=20.0,
+        steady_tol_power=0.5,  # 150 disks cannot resolve a drift at 1 % of the wall power
     )  # fmt: skip
     out = S.run(cfg, tmp_path / "filtered")
     meta = json.loads((out / schema.RUN_JSON).read_text())

@@ -142,6 +142,7 @@ def test_the_shear_check_uses_T_yx():
         a = _get(c, f"Tasym_{zone}")
         np.testing.assert_allclose(a["value"], 0.05 / 0.3, rtol=0.02)
     assert (_get(c, "Tyx_wall")["status"] == "pass").all()
+    assert (_get(c, "Tyx_wall_bottom")["status"] == "pass").all()
     np.testing.assert_allclose(_get(c, "mu_eff")["value"], 0.3, rtol=0.01)
     np.testing.assert_allclose(_get(c, "Txy_over_Tyx")["value"], 1.0, rtol=0.01)  # bulk
 
@@ -165,21 +166,25 @@ def test_run_errors_see_the_correlation_of_snapshots():
     assert corr / indep == pytest.approx(np.sqrt(19.0), rel=0.35)
 
 
-def test_ensemble_error_is_the_seed_scatter():
-    runs = [synthetic_profiles(10.0, s, windows=(2.0,)) for s in (1, 2, 3)]
-    ks = (0.0, 0.05, 0.10)
+def _seed_checks(ks, seeds=(1, 2, 3)):
+    """Checks of seeds whose kinetic mismatch parameters are ``ks`` (little noise)."""
+    runs = [synthetic_profiles(10.0, s, windows=(2.0,)) for s in seeds]
     series = pd.concat([synthetic_series(10.0, s, windows=(2.0,), k_mismatch=k, noise=1e-4)
-                        for s, k in zip((1, 2, 3), ks, strict=True)])  # fmt: skip
-    walls = {(10.0, s): synthetic_walls(10.0) for s in (1, 2, 3)}
-    c = dissipation_checks(series, profile_table(runs), walls)
+                        for s, k in zip(seeds, ks, strict=True)])  # fmt: skip
+    walls = {(10.0, s): synthetic_walls(10.0) for s in seeds}
+    return dissipation_checks(series, profile_table(runs), walls)
+
+
+def test_ensemble_error_is_the_seed_scatter():
+    ks = (0.0, 0.05, 0.10)
+    c = _seed_checks(ks)
     per_seed = np.array([k / (1 + k) for k in ks])
     m = _get(c, "mismatch_k")
     np.testing.assert_allclose(m["value"], per_seed.mean(), rtol=1e-3)
     np.testing.assert_allclose(m["se"], per_seed.std(ddof=1) / np.sqrt(3), rtol=1e-2)
     r = _get(c, "mismatch_k", stat="run")
     np.testing.assert_allclose(m["se_blocking"], np.sqrt((r["se"] ** 2).sum()) / 3, rtol=1e-9)
-    one = dissipation_checks(series[series.seed == 1], profile_table(runs[:1]),
-                             {(10.0, 1): walls[(10.0, 1)]})  # fmt: skip
+    one = _seed_checks(ks[:1], seeds=(1,))
     assert (_get(one, "mismatch_k")["status"] == "unresolved").all()  # no seed scatter
 
 
@@ -226,3 +231,35 @@ def test_wall_summary_normal_power_of_a_moving_wall():
     assert out["normal_power"] == pytest.approx(-0.012)
     assert out["wall_power"] == pytest.approx(0.3)
     assert wall_summary(ts.assign(H=40.0), 30.0, 1.0)["normal_power"] == 0.0
+
+
+def test_a_bottom_wall_that_carries_less_shear_fails_its_own_check():
+    """The grains' x momentum still changing: the bottom wall takes 10 % less shear force
+    than the top one; the bulk T_yx matches the top wall and misses the bottom one by
+    1/0.9 - 1 = 11 %."""
+    c = _checks(walls_kw={"bottom": 0.9})
+    assert (_get(c, "Tyx_wall")["status"] == "pass").all()
+    b = _get(c, "Tyx_wall_bottom")
+    np.testing.assert_allclose(b["value"], 1 / 0.9 - 1, rtol=0.02)
+    assert (b["status"] == "fail").all()
+
+
+def test_a_seed_mean_is_decided_with_the_student_quantile_of_its_seeds():
+    """Three seeds 0.02, 0.03, 0.04 of a check with tolerance 0.05: the scatter gives
+    se = 0.0058; with k = 2 the mean 0.03 + 0.012 would pass, with Student's 4.30 for 2
+    degrees of freedom 0.03 + 0.025 does not: unresolved. Each run (blocking error 1e-4,
+    k = 2) passes."""
+    c = _seed_checks((0.02, 0.03, 0.04))
+    # mismatch_k = k / (1 + k) in the synthetic series
+    m = _get(c, "mismatch_k")
+    assert m["k_sigma"].iloc[0] == pytest.approx(4.303)
+    assert m["value"].iloc[0] + 2 * m["se"].iloc[0] < 0.10  # k = 2 would pass at tol 0.10 too
+    one = _get(c, "mismatch_k", stat="run")
+    assert (one["k_sigma"] == 2.0).all()
+    # on the 5 % tolerance of energy-like checks: the same numbers through status()
+    from granflow.study import stats
+
+    st = stats.status(0.03, 0.0058, 0.0, 0.05, stats.k_sigma(3, True))
+    assert st[0] == "unresolved"
+    assert stats.status(0.03, 0.0058, 0.0, 0.05, 2.0)[()] == "pass"
+    assert np.isnan(stats.k_sigma(1, True)[0])  # one seed: no scatter, no decision

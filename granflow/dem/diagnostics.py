@@ -10,10 +10,20 @@ import math
 
 from granflow._numba import jit
 from granflow.dem.neighbours import _min_image
-from granflow.dem.state import FX, FY, OM, VX, VY, R, X, Y
+from granflow.dem.state import OM, VX, VY, R, X, Y
 
 #: timeseries columns written by _sample
-TS_COLUMNS = ("step", "t", "H", "P_w", "ke_trans", "ke_rot", "n_contacts", "F_shear_top")
+TS_COLUMNS = (
+    "step",
+    "t",
+    "H",
+    "P_w",
+    "ke_trans",
+    "ke_rot",
+    "n_contacts",
+    "F_shear_top",
+    "F_shear_bottom",
+)
 
 
 @jit(inline="always")
@@ -44,30 +54,44 @@ def _count_contacts(P, par, nl):
 def _sample(row, d, par, wall, nl, ctr):
     """One timeseries row: step, t, H, P_w (the y force of the grains on the top-wall disks per
     length), kinetic energies of the flowing disks (translation, rotation with I = m r^2 / 2),
-    contacts, the x force on the top wall."""
+    contacts, the x force of the grains on the top-wall disks and on the bottom-wall disks
+    (in a steady state their sum vanishes on average: the grains' x momentum is constant).
+
+    P_w and the two x forces are means over the steps since the last row (the wall record's
+    sums, :func:`granflow.dem.wall._wall_update`, then reset): at V_top = 100 the wall force
+    is non-zero in a sixth of the steps, so a sample at the row would see it poorly; the
+    others are the state at the row. Before any step has been summed (the first row of a
+    fresh system) the instantaneous values of the record stand in."""
     P = d.P
-    F = d.F
     mass = d.mass
-    n = P.shape[0]
     ket = 0.0
     ker = 0.0
     for i in range(d.nf):
         ket += 0.5 * mass[i] * (P[i, VX] * P[i, VX] + P[i, VY] * P[i, VY])
         ker += 0.25 * mass[i] * P[i, R] * P[i, R] * P[i, OM] * P[i, OM]
-    sx = 0.0
-    sy = 0.0
-    for i in range(d.it0, n):
-        sx += F[i, FX]
-        sy += F[i, FY]
+    w = wall[0]
+    if w.n_sum > 0:
+        pw = w.P_w_sum / w.n_sum
+        ftop = w.F_top_sum / w.n_sum
+        fbot = w.F_bottom_sum / w.n_sum
+    else:
+        pw = w.P_w
+        ftop = w.F_shear
+        fbot = 0.0
+    w.P_w_sum = 0.0
+    w.F_top_sum = 0.0
+    w.F_bottom_sum = 0.0
+    w.n_sum = 0.0
     step = ctr[0].step
     row[0] = step
     row[1] = step * par[0].dt
-    row[2] = wall[0].H
-    row[3] = sy / par[0].L_x
+    row[2] = w.H
+    row[3] = pw
     row[4] = ket
     row[5] = ker
     row[6] = _count_contacts(P, par, nl)
-    row[7] = sx
+    row[7] = ftop
+    row[8] = fbot
 
 
 @jit

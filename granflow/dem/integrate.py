@@ -47,7 +47,7 @@ from granflow.dem.state import (
     X,
     Y,
 )
-from granflow.dem.wall import _place_top_wall, _top_forces, _wall_update
+from granflow.dem.wall import _place_top_wall, _wall_forces, _wall_update
 
 #: the whole state of a run: disks, parameter / wall / counter records, list, force ranges
 State = namedtuple("State", "d par wall ctr nl rg")
@@ -125,9 +125,11 @@ def _finish_range(i0, i1, b0, b1, drift, d, par, wall, nl, rg):
 
 @jit
 def _move_wall(d, par, wall, nl, law):
-    """Move the top wall over one step by ``law`` from the grains' force on it."""
-    sx, sy = _top_forces(d.it0, d.P.shape[0], nl)
-    _wall_update(sx, sy, wall, par, law)
+    """Move the top wall over one step by ``law`` from the grains' force on it (and add both
+    walls' forces to the timeseries sums)."""
+    sx, sy = _wall_forces(d.it0, d.P.shape[0], nl)
+    bx, _by = _wall_forces(d.nf, d.it0, nl)
+    _wall_update(sx, sy, bx, wall, par, law)
 
 
 @jit(inline="always")

@@ -16,6 +16,7 @@ import pandas as pd
 
 from granflow import schema
 from granflow._io import atomic_path
+from granflow._stats import t_critical
 from granflow.dem.diagnostics import TS_COLUMNS
 
 #: parameters that do not change the trajectory (may differ when resuming)
@@ -34,17 +35,6 @@ def timeseries_frame(rows) -> pd.DataFrame:
     return pd.DataFrame(
         {c: a[:, i].astype(schema.TIMESERIES_COLUMNS[c]) for i, c in enumerate(TS_COLUMNS)}
     )
-
-
-#: two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom (then 1.96)
-_T975 = (12.71, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
-
-
-def t_critical(dof: int) -> float:
-    """Two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom."""
-    return _T975[dof - 1] if 1 <= dof <= len(_T975) else 1.96
 
 
 def block_means(t: np.ndarray, y: np.ndarray, t_end: float, block: float, nblocks: int):
@@ -98,60 +88,109 @@ def drift_test(means: np.ndarray, centres: np.ndarray) -> dict:
     se *= np.sqrt((1.0 + r1) / (1.0 - r1))
     dof = max(1, int(round((n - 2) * (1.0 - r1) / (1.0 + r1))))
     z = slope / se if se > 0 else (0.0 if slope == 0 else float("inf"))
-    return {"slope": slope, "slope_se": float(se), "z": float(z), "lag1": r1,
+    return {"slope": slope, "slope_se": float(se), "z": float(z), "lag1": r1, "dof": dof,
             "significant": bool(abs(z) > t_critical(dof))}  # fmt: skip
 
 
 def stationarity_test(ts: np.ndarray, t_end: float, block: float, nblocks: int, *,
-                      L_over_g: float, P0: float):  # fmt: skip
+                      L_over_g: float, P0: float, V_top: float, L_x: float):  # fmt: skip
     """Whether the last ``nblocks`` blocks of length ``block`` of a stage are stationary.
 
     Parameters
     ----------
-    ts : ndarray (rows, 8)
+    ts : ndarray (rows, len(TS_COLUMNS))
         Timeseries rows of the stage (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
     L_over_g : float
         L_x / g of the stage's wall law (its slow part): a drift of H at rate s means a mean
         wall pressure P0 + s / L_over_g, so the H drift is reported as that pressure.
+    V_top, L_x : float
+        Top-wall velocity and cell length: the power the wall puts into the cell is
+        ``power = -<F_shear_top> V_top`` (the scale a kinetic-energy drift is judged on).
 
     Returns
     -------
     dict or None
         ``P_w`` (mean over the blocks, relative to P0) with ``P_w_se`` (spread of the block
-        means / sqrt(nblocks)); ``ke_drift`` (relative change of the block-mean kinetic energy
-        over the window, from the fitted line) and ``ke``: :func:`drift_test`; ``H_slope``
-        (d per time unit), ``H_drift_P`` (the pressure offset it implies, relative to P0) and
-        ``H``: :func:`drift_test`. None if a block has fewer than 2 samples.
+        means / sqrt(nblocks)); ``ke``: :func:`drift_test` of the block-mean kinetic energy
+        (translational + rotational), ``ke_rate`` (dE/dt, its slope) and ``ke_rate_se``;
+        ``power`` and ``ke_power_ratio`` = dE/dt / power with ``ke_power_ratio_se`` (NaN
+        when no power flows in) and ``ke_power_dof`` (the drift test's degrees of freedom);
+        ``ke_drift`` (relative change of E over the window, from the fitted line);
+        ``H_slope`` (d per time unit), ``H_drift_P`` (the pressure offset it implies,
+        relative to P0), ``H_power_ratio`` (the normal work rate P0 L_x dH/dt it means,
+        relative to ``power``) and ``H``: :func:`drift_test`. None if a block has fewer than
+        2 samples.
     """
     t = ts[:, 1]
     ke = block_means(t, ts[:, 4] + ts[:, 5], t_end, block, nblocks)
     H = block_means(t, ts[:, 2], t_end, block, nblocks)
     P = block_means(t, ts[:, 3], t_end, block, nblocks)
-    if ke is None or H is None or P is None:
+    F = block_means(t, ts[:, 7], t_end, block, nblocks)
+    if ke is None or H is None or P is None or F is None:
         return None
     dke = drift_test(*ke)
     dH = drift_test(*H)
     window = nblocks * block
     ke_mean = max(abs(float(ke[0].mean())), 1e-300)
     pm = P[0]
+    power = -float(F[0].mean()) * V_top
+    flows = power > 0.0
     return {
         "P_w": float(pm.mean() / P0),
         "P_w_se": float(pm.std(ddof=1) / np.sqrt(nblocks) / P0),
+        "ke_rate": dke["slope"],
+        "ke_rate_se": dke["slope_se"],
+        "power": power,
+        "ke_power_ratio": dke["slope"] / power if flows else float("nan"),
+        "ke_power_ratio_se": dke["slope_se"] / power if flows else float("nan"),
+        "ke_power_dof": dke["dof"],
         "ke_drift": dke["slope"] * window / ke_mean,
         "ke": dke,
         "H_slope": dH["slope"],
         "H_drift_P": dH["slope"] / L_over_g / P0 if L_over_g > 0 else 0.0,
+        "H_power_ratio": P0 * L_x * dH["slope"] / power if flows else float("nan"),
         "H": dH,
     }
 
 
 def is_stationary(stat: dict, cfg: dict) -> bool:
-    """Neither the kinetic energy nor H drifts: each drift is either not significant
-    (:func:`drift_test`) or negligible (kinetic energy: below ``steady_tol_ke`` relative over
-    the window; H: a drift implying a pressure offset below ``steady_tol_P`` P0)."""
-    ke_drifts = stat["ke"]["significant"] and abs(stat["ke_drift"]) > cfg["steady_tol_ke"]
+    """Neither the kinetic energy nor H drifts.
+
+    Kinetic energy, judged on the scale of the energy that flows through the cell (the wall
+    power W): dE/dt / W at most ``steady_tol_power`` and its 95 % interval (Student's t for
+    the drift test's degrees of freedom) inside twice that, so the drift is shown to be small,
+    not merely unresolved. Where no power flows in (V_top = 0), the old rule: a drift not
+    significant or below ``steady_tol_ke`` relative over the window. H: a drift either not
+    significant or implying a pressure offset below ``steady_tol_P`` P0."""
+    r, se = stat["ke_power_ratio"], stat["ke_power_ratio_se"]
+    if np.isfinite(r):
+        tol = cfg["steady_tol_power"]
+        bound = abs(r) + t_critical(stat["ke_power_dof"]) * se
+        ke_drifts = not (abs(r) <= tol and bound <= 2.0 * tol)
+    else:
+        ke_drifts = stat["ke"]["significant"] and abs(stat["ke_drift"]) > cfg["steady_tol_ke"]
     H_drifts = stat["H"]["significant"] and abs(stat["H_drift_P"]) > cfg["steady_tol_P"]
     return not (ke_drifts or H_drifts)
+
+
+#: blocks of a production's own drift test (run.json ``production.drift``)
+PRODUCTION_DRIFT_BLOCKS = 16
+
+
+def production_drift(ts: np.ndarray, cfg: dict):
+    """The stationarity test over a whole production (:data:`PRODUCTION_DRIFT_BLOCKS` blocks
+    spanning it), with its verdict under :func:`is_stationary` (judged with the paper's g_p
+    for H, as the steady stage is); None for a production too short for two rows a block."""
+    if len(ts) < 2 * PRODUCTION_DRIFT_BLOCKS:
+        return None
+    t_end = float(ts[-1, 1])
+    span = t_end - float(ts[0, 1]) + (float(ts[1, 1]) - float(ts[0, 1]))
+    stat = stationarity_test(ts, t_end, span / PRODUCTION_DRIFT_BLOCKS, PRODUCTION_DRIFT_BLOCKS,
+                             L_over_g=cfg["L_x"] / cfg["g_p"], P0=cfg["P0"],
+                             V_top=cfg["V_top"], L_x=cfg["L_x"])  # fmt: skip
+    if stat is not None:
+        stat["stationary"] = is_stationary(stat, cfg)
+    return stat
 
 
 def _concat_parquet(items, dest) -> None:
@@ -221,14 +260,18 @@ def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: 
             **info["phases"],
         },
         "H_initial": info["H_initial"],
+        "init_state": info.get("init_state"),
         "steady_state": info["steady_state"],
         "steady_state_time": info["steady_state"].get("t"),
         "steady_state_criterion": {
             "block": cfg["steady_block"],
             "nblocks": cfg["steady_nblocks"],
-            "test": "line through block means of kinetic energy and H; a drift fails "
-            "when significant (Student 95 %) and above tol_ke (relative change over the "
-            "window) or tol_P (pressure offset the H drift implies, relative to P0)",
+            "test": "line through block means of kinetic energy and H; the kinetic-energy "
+            "drift passes when dE/dt is at most tol_power of the wall power -<F_shear_top> "
+            "V_top and its 95 % interval (Student) inside twice that (without shear: when not "
+            "significant or below tol_ke relative over the window); the H drift fails when "
+            "significant and above tol_P (pressure offset it implies, relative to P0)",
+            "tol_power": cfg["steady_tol_power"],
             "tol_ke": cfg["steady_tol_ke"],
             "tol_P": cfg["steady_tol_P"],
         },
@@ -236,6 +279,7 @@ def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: 
             "t_start": info["phases"]["production"]["t_start"],
             "t_end": s.t,
             "n_snapshots": snap_done,
+            "drift": info.get("production_drift"),
         },
         "snapshot_times": info["snapshot_times"],
         "timeseries_interval": timeseries_interval,

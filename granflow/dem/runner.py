@@ -78,6 +78,7 @@ from granflow.dem.protocol import (
     _steps,
     compression_test,
     is_stationary,
+    production_drift,
     run_metadata,
     stationarity_test,
     timeseries_frame,
@@ -158,8 +159,10 @@ class _Runner(Checkpointing):
             "phases": {},
             "steady_state": {"reached": False},
             "snapshot_times": [],
+            "init_state": self.sim.init_source,
         }
-        self._enter("compress")
+        # a saved state is already compressed: straight to the preparation's relaxation
+        self._enter("prep" if self.cfg["init_state"] else "compress")
 
     def _enter(self, phase):
         cfg = self.cfg
@@ -244,7 +247,8 @@ class _Runner(Checkpointing):
             L_over_g = cfg["L_x"] / g
             if rel * self.dt >= max(min_t, window) - 1e-9:  # the window inside the stage
                 stat = stationarity_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"],
-                                         L_over_g=L_over_g, P0=cfg["P0"])  # fmt: skip
+                                         L_over_g=L_over_g, P0=cfg["P0"], V_top=cfg["V_top"],
+                                         L_x=cfg["L_x"])  # fmt: skip
             if stat is not None:
                 ok = is_stationary(stat, cfg)
                 stat["stationary"] = ok
@@ -383,7 +387,17 @@ class _Runner(Checkpointing):
         conts = [self.ckdir / c for _, c in self.chunks] + [c for _, c in self.pending]
         _concat_parquet(parts, out / schema.PARTICLES)
         _concat_parquet(conts, out / schema.CONTACTS)
-        write_parquet_atomic(timeseries_frame(self._stack(self.ts_prod)), out / schema.TIMESERIES)
+        ts_prod = self._stack(self.ts_prod)
+        drift = production_drift(ts_prod, self.cfg)
+        self.info["production_drift"] = drift
+        if drift is not None and not drift["stationary"]:
+            print(
+                "granflow simulate: warning: the production is not steady: dE/dt = "
+                f"{100 * drift['ke_power_ratio']:+.1f} +- {100 * drift['ke_power_ratio_se']:.1f} "
+                "% of the wall power (run.json production.drift)",
+                file=sys.stderr,
+            )
+        write_parquet_atomic(timeseries_frame(ts_prod), out / schema.TIMESERIES)
         write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)), out / PREP_TIMESERIES)
         meta = run_metadata(self.cfg, self.sim.system, self.info, self.snap_done,
                             self.ts_every * self.dt)  # fmt: skip

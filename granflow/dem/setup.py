@@ -11,16 +11,30 @@
   the flowing disks' size distribution; the bottom row at ``y = 0`` is fixed, the top row at
   ``y = H`` (one lattice spacing above the top row, or ``H_init``) moves at ``V_top``.
 * Diameters uniform in ``[1 - p, 1 + p]``, masses ``d^2`` (m = 1 for d = 1), all from ``seed``.
+
+Or, with ``init_state`` (:func:`state_from_file`), a saved state: one snapshot of a Parquet
+file with the columns of ``particles.parquet`` (a run's own particles table serves, or the
+relaxed states the workflow ships, :func:`write_states`), snapshot ``(seed - 1) mod n`` of its
+``n``; the flowing disks keep their positions, spins and velocities plus Gaussian noise of
+std ``init_velocity`` per component (so that seeds sharing a snapshot part ways: the flow is
+chaotic), the walls their disks; H is the top-wall disks' height.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 
 import numpy as np
 
-from granflow.config import lattice_rows
+from granflow.config import ConfigError, lattice_rows
 from granflow.schema import KIND_BOTTOM_WALL, KIND_FLOWING, KIND_TOP_WALL
+
+#: columns a state file must hold (those of particles.parquet the state is made of)
+STATE_COLUMNS = ("snapshot", "t", "kind", "x", "y", "vx", "vy", "omega", "radius")
+#: Parquet key-value metadata of a state file written by :func:`write_states`
+STATE_META_KEY = b"granflow.state"
 
 WALL_SPACING = 1.2
 
@@ -74,3 +88,107 @@ def initial_state(cfg: dict) -> dict:
         "n_top": nw,
         "H": float(H),
     }
+
+
+def _state_error(path, what) -> ConfigError:
+    return ConfigError(f"parameter 'init_state': {path!r} {what}")
+
+
+def state_from_file(cfg: dict) -> dict:
+    """The arrays of :func:`initial_state` from snapshot ``(seed - 1) mod n`` of the state
+    file ``cfg["init_state"]`` (module docstring); ``source`` says which (path, sha256,
+    snapshot, its time). ConfigError if the file is not a state of this cell (columns, L_x,
+    the number of flowing disks N, both walls present)."""
+    import pyarrow.parquet as pq
+
+    path = cfg["init_state"]
+    try:
+        table = pq.read_table(path)
+    except (OSError, ValueError) as exc:
+        raise _state_error(path, f"is not a readable Parquet file ({exc})") from None
+    missing = [c for c in STATE_COLUMNS if c not in table.column_names]
+    if missing:
+        raise _state_error(path, f"has no column {missing[0]!r}; expected {list(STATE_COLUMNS)}")
+    meta = json.loads((table.schema.metadata or {}).get(STATE_META_KEY, b"{}"))
+    if "L_x" in meta and abs(float(meta["L_x"]) - cfg["L_x"]) > 1e-9 * cfg["L_x"]:
+        raise _state_error(path, f"is a state of a cell with L_x = {meta['L_x']:g}, "
+                                 f"expected parameter 'L_x' = {cfg['L_x']:g}")  # fmt: skip
+    df = table.select(list(STATE_COLUMNS)).to_pandas()
+    snaps = np.unique(df["snapshot"].to_numpy())
+    if len(snaps) == 0:
+        raise _state_error(path, "has no rows; expected at least one snapshot")
+    snap = int(snaps[(cfg["seed"] - 1) % len(snaps)])
+    sub = df[df["snapshot"] == snap]
+    kind = sub["kind"].to_numpy()
+    parts = [sub[kind == k] for k in (KIND_FLOWING, KIND_BOTTOM_WALL, KIND_TOP_WALL)]
+    flow, bottom, top = parts
+    if len(flow) != cfg["N"]:
+        raise _state_error(path, f"snapshot {snap} holds {len(flow)} flowing disks, "
+                                 f"expected parameter 'N' = {cfg['N']}")  # fmt: skip
+    if len(bottom) == 0 or len(top) == 0:
+        raise _state_error(path, f"snapshot {snap} has no bottom or no top wall disks; "
+                                 "expected both walls (kinds 1 and 2)")  # fmt: skip
+    x = sub["x"].to_numpy()
+    if np.any(x < 0) or np.any(x >= cfg["L_x"]) or not np.all(np.isfinite(sub[
+            ["x", "y", "vx", "vy", "omega", "radius"]].to_numpy())):  # fmt: skip
+        raise _state_error(path, f"snapshot {snap} holds x outside [0, L_x = {cfg['L_x']:g}) "
+                                 "or non-finite values; expected a state of this cell")  # fmt: skip
+    rng = np.random.default_rng(cfg["seed"])
+    noise = cfg["init_velocity"]
+    n_f = len(flow)
+    vx = flow["vx"].to_numpy() + rng.normal(0.0, noise, n_f)
+    vy = flow["vy"].to_numpy() + rng.normal(0.0, noise, n_f)
+    cat = lambda col: np.concatenate([p[col].to_numpy(np.float64) for p in parts])  # noqa: E731
+    radius = cat("radius")
+    H = float(top["y"].mean())
+    digest = hashlib.sha256(open(path, "rb").read()).hexdigest()
+    return {
+        "x": cat("x"),
+        "y": cat("y"),
+        "vx": np.concatenate([vx, np.zeros(len(bottom)), np.full(len(top), cfg["V_top"])]),
+        "vy": np.concatenate([vy, np.zeros(len(bottom) + len(top))]),
+        "omega": np.concatenate(
+            [flow["omega"].to_numpy(np.float64), np.zeros(len(bottom) + len(top))]
+        ),  # fmt: skip
+        "radius": radius,
+        "mass": (2.0 * radius) ** 2,
+        "kind": np.concatenate(
+            [
+                np.full(len(p), k, np.int8)
+                for p, k in zip(parts, (KIND_FLOWING, KIND_BOTTOM_WALL, KIND_TOP_WALL), strict=True)
+            ]
+        ),
+        "n_flow": n_f,
+        "n_bottom": len(bottom),
+        "n_top": len(top),
+        "H": H,
+        "source": {
+            "path": str(path),
+            "sha256": digest,
+            "snapshot": snap,
+            "t": float(sub["t"].iloc[0]),
+            "provenance": meta.get("provenance"),
+        },
+    }
+
+
+def write_states(particles, snapshots, out, *, L_x: float, provenance: dict) -> None:
+    """Write the given snapshots of a particles table (a DataFrame with :data:`STATE_COLUMNS`)
+    as a state file for ``init_state``, renumbered 0, 1, ..., with ``L_x`` and ``provenance``
+    (where the states come from: run, commit, times, test results) in its metadata."""
+    import pyarrow as pa
+
+    from granflow._io import atomic_path
+
+    sub = particles[particles["snapshot"].isin(list(snapshots))]
+    sub = sub[list(STATE_COLUMNS) + (["id"] if "id" in sub else [])].copy()
+    order = {s: i for i, s in enumerate(sorted(snapshots))}
+    sub["snapshot"] = sub["snapshot"].map(order).astype("int32")
+    table = pa.Table.from_pandas(sub, preserve_index=False)
+    meta = json.dumps({"L_x": float(L_x), "provenance": provenance}, default=str).encode()
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           STATE_META_KEY: meta})  # fmt: skip
+    import pyarrow.parquet as pq
+
+    with atomic_path(out) as tmp:
+        pq.write_table(table, tmp, compression="zstd")

@@ -39,7 +39,7 @@ from granflow.dem.protocol import (
     _result_config,
     timeseries_frame,
 )
-from granflow.dem.setup import initial_state
+from granflow.dem.setup import initial_state, state_from_file
 from granflow.dem.system import BlowUpError, System
 from granflow.dem.wall import WallLaw
 
@@ -76,10 +76,12 @@ class Simulation:
         cfg = self.config
         set_threads(cfg["threads"])
         self.law = WallLaw(int(law))
+        self.init_source = None
         if system is not None:  # a saved state (from_checkpoint)
             self.system, self.kind = system, np.asarray(kind)
             return
-        init = initial_state(cfg)
+        init = state_from_file(cfg) if cfg["init_state"] else initial_state(cfg)
+        self.init_source = init.get("source")  # where it came from (None: the lattice)
         self.kind = init["kind"]
         self.system = System.from_disks(
             x=init["x"], y=init["y"], vx=init["vx"], vy=init["vy"], omega=init["omega"],

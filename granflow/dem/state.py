@@ -61,6 +61,8 @@ WALL = np.dtype([
     ("vH", f8),  # dH/dt of the last step
     ("P_w", f8), ("F_shear", f8),  # force per length on the top wall (y), its x force
     ("P_bar", f8),  # WallLaw.PREPARATION: running mean of P_w
+    # sums over the steps since the last timeseries row (the row holds their means):
+    ("P_w_sum", f8), ("F_top_sum", f8), ("F_bottom_sum", f8), ("n_sum", f8),
 ])  # fmt: skip
 COUNTERS = np.dtype([("step", np.int64), ("builds", np.int64), ("error_step", np.int64)])
 

@@ -306,7 +306,7 @@ class System:
 
         Returns
         -------
-        ts : ndarray, shape (rows, 8)
+        ts : ndarray, shape (rows, len(TS_COLUMNS))
             Timeseries rows (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
 
         Raises

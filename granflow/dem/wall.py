@@ -1,8 +1,12 @@
 """The top wall: the force of the grains on it, its laws of motion, the placing of its disks.
 
-Contract: :func:`_top_forces` sums the list forces on the top-wall disks; :func:`_wall_update`
-records P_w and the shear force in the :data:`granflow.dem.state.WALL` record and moves the
-wall over one step by one of the :class:`WallLaw` laws (passed to kernels as ``int(law)``);
+Contract: :func:`_wall_forces` sums the list forces on a range of wall disks;
+:func:`_wall_update` records P_w and the shear force in the :data:`granflow.dem.state.WALL`
+record, adds them and the bottom wall's shear force to the record's sums (every step: the
+timeseries rows hold their means over the steps since the last row, so a wall force that is
+non-zero only during collisions is averaged over every step, not sampled at the rows), and
+moves the wall over one step by one of the :class:`WallLaw` laws (passed to kernels as
+``int(law)``);
 :func:`_place_top_wall` puts the top-wall disks of a range where the wall is. The bottom wall
 never moves.
 
@@ -43,9 +47,10 @@ _PAPER = int(WallLaw.PAPER)
 
 
 @jit
-def _top_forces(it0, n, nl):
-    """Force by the grains ON the top wall: the sum over its disks of their list forces (the
-    entries where the disk is second, then its own row: the order of
+def _wall_forces(i0, i1, nl):
+    """Force by the grains ON the wall disks ``i0 <= i < i1`` (the top wall: ``it0, n``; the
+    bottom wall: ``nf, it0``): the sum over the disks of their list forces (the entries where
+    the disk is second, then its own row: the order of
     :func:`granflow.dem.contact._complete_forces`), summed in disk order."""
     rstart = nl.rstart
     tstart = nl.tstart
@@ -53,7 +58,7 @@ def _top_forces(it0, n, nl):
     PF = nl.PF
     sx = 0.0
     sy = 0.0
-    for i in range(it0, n):
+    for i in range(i0, i1):
         fx = 0.0
         fy = 0.0
         for a in range(tstart[i], tstart[i + 1]):
@@ -69,9 +74,10 @@ def _top_forces(it0, n, nl):
 
 
 @jit
-def _wall_update(fxw, fyw, wall, par, law):
-    """Record P_w = fyw / L_x and the shear force fxw, then move the top wall over one step
-    by the law ``law`` (:class:`WallLaw`)."""
+def _wall_update(fxw, fyw, fxb, wall, par, law):
+    """Record P_w = fyw / L_x and the shear force fxw (top wall), add them and the bottom
+    wall's shear force fxb to the sums of the timeseries row, then move the top wall over one
+    step by the law ``law`` (:class:`WallLaw`)."""
     p = par[0]
     w = wall[0]
     L = p.L_x
@@ -79,6 +85,10 @@ def _wall_update(fxw, fyw, wall, par, law):
     pw = fyw / L
     w.P_w = pw
     w.F_shear = fxw
+    w.P_w_sum = w.P_w_sum + pw
+    w.F_top_sum = w.F_top_sum + fxw
+    w.F_bottom_sum = w.F_bottom_sum + fxb
+    w.n_sum = w.n_sum + 1.0
     if law == _PAPER:
         vh = (pw - p.P0) * p.L_over_g_p
     elif law == _PRESCRIBED:

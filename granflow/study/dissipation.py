@@ -39,10 +39,12 @@ has no status):
     :math:`T_{yx}` (:math:`\partial_i T_{ij}` with :math:`\partial_x = 0` leaves
     :math:`\partial_y T_{yx}`); :math:`T^c_{xy} - T^c_{yx} = \sum w^F |l| f_t` (``Tc_asym``)
     is the torque density, non-zero where the non-rotating wall disks take torque.
-``Tyx_wall``, ``Tyy_wall`` (physics)
-    :math:`\langle T_{yx}\rangle_{bulk}/\tau_w - 1` and :math:`-\langle T_{yy}\rangle_{bulk}
-    /\langle P_w\rangle - 1`, wall forces from the run's whole production timeseries; the
-    bulk stress must carry the wall's force (momentum balance).
+``Tyx_wall``, ``Tyx_wall_bottom``, ``Tyy_wall`` (physics, tolerance 2 %)
+    :math:`\langle T_{yx}\rangle_{bulk}/\tau_w - 1`, the same against the bottom wall's
+    :math:`\tau_b = \langle F_{shear,bottom}\rangle/L_x` and :math:`-\langle T_{yy}
+    \rangle_{bulk}/\langle P_w\rangle - 1`, wall forces from the run's whole production
+    timeseries; the bulk stress must carry both walls' forces (momentum balance: in a steady
+    state the grains' x momentum is constant, so the two walls' forces cancel).
 ``P_over_P0`` (physics)
     :math:`-\langle T_{yy}\rangle_{bulk}/P_0`: did the run's wall control deliver P0.
 ``TcTcs_bulk``, ``TcTcs_bottom``, ``TcTcs_top``, ``TcTcs_wall`` (physics)
@@ -141,8 +143,9 @@ CHECKS = {
     "Tyx_uniform_top": Check("physics", 0.0, 0.05),
     "Tyy_uniform_bottom": Check("physics", 0.0, 0.05),
     "Tyy_uniform_top": Check("physics", 0.0, 0.05),
-    "Tyx_wall": Check("physics", 0.0, 0.05),
-    "Tyy_wall": Check("physics", 0.0, 0.05),
+    "Tyx_wall": Check("physics", 0.0, 0.02),
+    "Tyx_wall_bottom": Check("physics", 0.0, 0.02),
+    "Tyy_wall": Check("physics", 0.0, 0.02),
     "P_over_P0": Check("physics", 1.0, 0.05),
     "TcTcs_bulk": Check("physics", 0.0, 0.05),
     "TcTcs_bottom": Check("physics", 0.0, 0.05),
@@ -170,6 +173,7 @@ COLUMNS = GROUP + [
     "z",
     "target",
     "tolerance",
+    "k_sigma",
     "status",
     "resolve_factor",
     "alpha",
@@ -197,18 +201,22 @@ def region_masks(regions: Regions, y_top: float):
 
 def wall_summary(ts: pd.DataFrame, L_x: float, v_top: float) -> dict:
     """Means and blocking errors of a production timeseries: ``tau_wall`` (-F_shear_top/L_x),
-    ``P_wall`` (P_w), ``wall_power`` (-F_shear_top V_top / L_x), ``normal_power``
-    (-P_w dH/dt, the work of the wall's vertical motion on the grains per time and length,
-    trapezoidal between the rows), and ``ke_rate``, the rate of
-    change of the kinetic energy (translational + rotational) per length, from the means of
-    the two halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; each with ``<name>_se``."""
+    ``tau_wall_bottom`` (F_shear_bottom/L_x, the grains' drag on the fixed bottom wall, when
+    the timeseries has the column), ``P_wall`` (P_w), ``wall_power`` (-F_shear_top V_top /
+    L_x), ``normal_power`` (-P_w dH/dt, the work of the wall's vertical motion on the grains
+    per time and length, trapezoidal between the rows), and ``ke_rate``, the rate of change of
+    the kinetic energy (translational + rotational) per length, from the means of the two
+    halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; each with ``<name>_se``."""
     require_columns(ts, ["t", "F_shear_top", "P_w", "H", "ke_trans", "ke_rot"], "timeseries")
     out = {}
-    for name, x in (
+    series = [
         ("tau_wall", -ts["F_shear_top"].to_numpy() / L_x),
         ("P_wall", ts["P_w"].to_numpy()),
         ("wall_power", -ts["F_shear_top"].to_numpy() * v_top / L_x),
-    ):
+    ]
+    if "F_shear_bottom" in ts:  # timeseries written before the column existed lack it
+        series.append(("tau_wall_bottom", ts["F_shear_bottom"].to_numpy() / L_x))
+    for name, x in series:
         out[name] = float(np.mean(x))
         out[f"{name}_se"] = stats.series_error(x)[0]
     t = ts["t"].to_numpy()
@@ -297,7 +305,10 @@ def _profile_checks(R: dict, W: float, method: str, kernel: str, p0: float, y_to
 
     # bulk stresses against the wall forces of the whole production timeseries
     for name, field, sign, w in (("Tyx_wall", "T_yx", 1.0, "tau_wall"),
+                                 ("Tyx_wall_bottom", "T_yx", 1.0, "tau_wall_bottom"),
                                  ("Tyy_wall", "T_yy", -1.0, "P_wall")):  # fmt: skip
+        if w not in wall:
+            continue
         x = sign * bulk[field]
         x_se, alpha = stats.series_error(x)
         mean, ref, ref_se = float(x.mean()), wall[w], wall[f"{w}_se"]
@@ -345,7 +356,7 @@ def _run_checks(R: dict, v_top: float, wall: dict) -> list[dict]:
     rows.append(_row("dissipation", d, a["contact_power"] / L_x))
     rows.append(_row("wall_power_snap", -a["F_top_x"].mean() * v_top / L_x,
                      -a["F_top_x"] * v_top / L_x))  # fmt: skip
-    for name in ("wall_power", "normal_power", "tau_wall", "P_wall"):
+    for name in ("wall_power", "normal_power", "tau_wall", "tau_wall_bottom", "P_wall"):
         if name in wall:
             rows.append(_row(name, wall[name], se=wall[f"{name}_se"]))
     return rows
@@ -410,9 +421,11 @@ def _finish(df: pd.DataFrame) -> pd.DataFrame:
     df["tolerance"] = [c.tolerance if isinstance(c, Check) else np.nan for c in spec]
     with np.errstate(divide="ignore", invalid="ignore"):
         df["z"] = (df["value"] - df["target"]) / df["se"]
-    st = stats.status(df["value"], df["se"], df["target"], df["tolerance"])
+    df["k_sigma"] = stats.k_sigma(df["n_seeds"], df["stat"] == "mean")
+    st = stats.status(df["value"], df["se"], df["target"], df["tolerance"], df["k_sigma"])
     df["status"] = np.where(has, st, None)
-    rf = stats.resolve_factor(df["value"], df["se"], df["target"], df["tolerance"])
+    rf = stats.resolve_factor(df["value"], df["se"], df["target"], df["tolerance"],
+                              df["k_sigma"])  # fmt: skip
     df["resolve_factor"] = np.where(has, rf, np.nan)
     return df
 

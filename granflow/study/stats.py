@@ -16,8 +16,11 @@ over the bulk). Its error is never built from the point errors of the profiles:
   error propagated from the runs' blocking errors, :math:`\sqrt{\sum_i \sigma_i^2}/n`, is kept
   beside it as a cross-check.
 
-**Three states** (:func:`status`), with :math:`k` = :data:`K_SIGMA` = 2 standard errors and
-:math:`\delta = |value - target|`:
+**Three states** (:func:`status`), with :math:`k` standard errors (:func:`k_sigma`:
+:data:`K_SIGMA` = 2 for a run, whose blocking error has many degrees of freedom; Student's
+95 % quantile for n - 1 degrees of freedom for a mean over n seeds, 4.30 for 3 seeds, since
+the scatter of 3 values is itself uncertain by about 50 %) and :math:`\delta = |value -
+target|`:
 ``pass`` when :math:`\delta + k\sigma \le` tolerance (inside the tolerance, and the error small
 enough to tell), ``fail`` when :math:`\delta - k\sigma >` tolerance (outside it by more than
 :math:`k\sigma`), ``unresolved`` otherwise, and whenever value or error is not finite.
@@ -34,6 +37,7 @@ longer than the correlation time).
 
 import numpy as np
 
+from granflow._stats import t_critical
 from granflow.cg.blocking import block_se
 
 #: standard errors a check must clear: pass if |value - target| + K sigma <= tolerance
@@ -42,25 +46,38 @@ STATES = ("pass", "fail", "unresolved")
 _H = 1e-30  # complex-step size
 
 
-def status(value, se, target, tolerance, k: float = K_SIGMA) -> np.ndarray:
+def k_sigma(n_seeds, seed_scatter) -> np.ndarray:
+    """Standard errors a check must clear, per row: Student's 95 % quantile for
+    ``n_seeds - 1`` degrees of freedom where the error is a scatter over ``n_seeds`` seeds
+    (``seed_scatter`` true), :data:`K_SIGMA` elsewhere; NaN for a scatter of one seed."""
+    n = np.atleast_1d(np.asarray(n_seeds))
+    scatter = np.broadcast_to(np.asarray(seed_scatter, dtype=bool), n.shape)
+    t = np.array(
+        [t_critical(int(m) - 1) if s else K_SIGMA for m, s in zip(n, scatter, strict=True)]
+    )
+    return t
+
+
+def status(value, se, target, tolerance, k=K_SIGMA) -> np.ndarray:
     """``pass``, ``fail`` or ``unresolved`` for each element (see the module doc)."""
     value, se = np.asarray(value, dtype=float), np.asarray(se, dtype=float)
     dev = np.abs(value - np.asarray(target, dtype=float))
     tol = np.asarray(tolerance, dtype=float)
-    ok = np.isfinite(value) & np.isfinite(se) & (se >= 0)
+    k = np.asarray(k, dtype=float)
+    ok = np.isfinite(value) & np.isfinite(se) & (se >= 0) & np.isfinite(k)
     with np.errstate(invalid="ignore"):
         out = np.where(ok & (dev + k * se <= tol), "pass", "unresolved")
         out = np.where(ok & (dev - k * se > tol), "fail", out)
     return out.astype(object)
 
 
-def resolve_factor(value, se, target, tolerance, k: float = K_SIGMA) -> np.ndarray:
+def resolve_factor(value, se, target, tolerance, k=K_SIGMA) -> np.ndarray:
     """``(se / se_needed)^2``: how many times the independent data (seeds; production time
     when alpha = 1/2) must grow for the check to leave ``unresolved``; 1 or less where it is
     resolved, inf where the value sits on the tolerance."""
     value, se = np.asarray(value, dtype=float), np.asarray(se, dtype=float)
     dev = np.abs(value - np.asarray(target, dtype=float))
-    need = np.abs(np.asarray(tolerance, dtype=float) - dev) / k
+    need = np.abs(np.asarray(tolerance, dtype=float) - dev) / np.asarray(k, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(need > 0, (se / need) ** 2, np.inf)
 

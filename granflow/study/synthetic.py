@@ -163,10 +163,12 @@ def synthetic_series(
     return out.assign(V_top=v_top, seed=seed, y_top=y_top, L_x=L_x, P0=1.0, dy=dy)
 
 
-def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3) -> dict:
-    """The :func:`granflow.study.dissipation.wall_summary` of :func:`synthetic_series`."""
+def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3, bottom=1.0) -> dict:
+    """The :func:`granflow.study.dissipation.wall_summary` of :func:`synthetic_series`; the
+    bottom wall's shear stress is ``bottom`` times the top wall's (1: a steady state)."""
     tau = mu * pressure
-    out = {"tau_wall": tau, "P_wall": pressure, "wall_power": tau * v_top, "ke_rate": 0.0}
+    out = {"tau_wall": tau, "tau_wall_bottom": bottom * tau, "P_wall": pressure,
+           "wall_power": tau * v_top, "ke_rate": 0.0}  # fmt: skip
     out.update({f"{k}_se": se_rel * abs(v) for k, v in list(out.items())})
     out["ke_rate_se"] = se_rel * out["wall_power"]
     return out

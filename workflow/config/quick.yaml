@@ -27,6 +27,8 @@ simulate:
   steady_max_time: 10
   steady_block: 2             # steady-state test on 4 blocks of 2 time units
   steady_nblocks: 4
+  steady_tol_power: 0.25        # 300 disks over 8 time units cannot resolve a kinetic-energy
+                              # drift of 1 % of the wall power (the paper config's rule)
   t_production: 24
   snapshot_interval: 0.09375  # 256 snapshots
 

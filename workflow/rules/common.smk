@@ -148,6 +148,27 @@ def simulate_by_V_top(v):
     return {}
 
 
+def init_state_of(v):
+    """The `init_state` file of the runs of V_top = v ([] if they start from the lattice)."""
+    path = dict(config["simulate"], **simulate_by_V_top(v)).get("init_state")
+    return [path] if path else []
+
+
+#: the relaxation runs of the `relaxed_states` target (schema: `relax`)
+RELAX = config.get("relax") or {"V_top": [], "seed": 1, "simulate": {}, "state_times": []}
+
+
+def relax_sets(wildcards, threads):
+    """`--set ...` of the relaxation run of one V_top: the study's simulate settings for that
+    V_top without its init_state, then the config's `relax.simulate`."""
+    items = dict(config["simulate"], **simulate_by_V_top(wildcards.V))
+    items.pop("init_state", None)
+    items.update(RELAX["simulate"], V_top=wildcards.V, seed=RELAX["seed"], threads=threads)
+    return "--set " + " ".join(
+        shlex.quote(f"{k}={'null' if v is None else v}") for k, v in items.items()
+    )
+
+
 def simulate_sets(wildcards, threads):
     """`--set key=value ...` of one run: the config's simulate section, its simulate_by_V_top
     entry for this V_top, V_top, seed, threads."""

@@ -49,6 +49,33 @@ properties:
         - required: [seed]
         - required: [threads]
     additionalProperties: {type: [number, string, boolean, "null"]}
+  relax:
+    type: object
+    additionalProperties: false
+    description: >
+      the relaxation runs of the `relaxed_states` target (docs/workflow.md#relaxed-starting-states):
+      for each V_top one long run with the study's simulate settings of that V_top (without its
+      init_state) and `simulate`, whose snapshots nearest `state_times` become the state file
+      results/states/V{V}.parquet
+    properties:
+      V_top:
+        type: array
+        items: {$ref: "#/definitions/number_or_numeric_string"}
+      seed: {type: integer, minimum: 0}
+      simulate:
+        type: object
+        not:
+          anyOf:
+            - required: [V_top]
+            - required: [seed]
+            - required: [threads]
+            - required: [init_state]
+        additionalProperties: {type: [number, string, boolean, "null"]}
+      state_times:
+        type: array
+        minItems: 1
+        items: {$ref: "#/definitions/positive_number"}
+    required: [V_top, seed, simulate, state_times]
   simulate_by_V_top:
     type: object
     description: >
