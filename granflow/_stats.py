@@ -1,7 +1,10 @@
 """Quantiles shared by the simulator's tests of a stage and the study's checks (no scipy).
 
-One definition: :func:`t_critical`, the two-sided 95 % quantile of Student's t.
+One definition each: :func:`t_critical`, the two-sided 95 % quantile of Student's t;
+:func:`chi2_upper`, the upper 95 % quantile of chi-square.
 """
+
+import math
 
 #: two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom (then 1.96)
 _T975 = (12.71, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
@@ -16,3 +19,15 @@ def t_critical(dof: int) -> float:
     if dof < 1:
         return float("nan")
     return _T975[dof - 1] if dof <= len(_T975) else 1.96
+
+
+def chi2_upper(dof: int) -> float:
+    """Upper 95 % quantile of chi-square with ``dof`` degrees of freedom (Wilson-Hilferty:
+    within 1 % of the exact 5.991 at 2 degrees of freedom, better above; NaN below 1)."""
+    k = int(dof)
+    if k < 1:
+        return float("nan")
+    if k == 1:
+        return 3.841  # exact; Wilson-Hilferty is 3 % off here
+    c = 2.0 / (9.0 * k)
+    return k * (1.0 - c + 1.6449 * math.sqrt(c)) ** 3

@@ -263,3 +263,28 @@ def test_a_seed_mean_is_decided_with_the_student_quantile_of_its_seeds():
     assert st[0] == "unresolved"
     assert stats.status(0.03, 0.0058, 0.0, 0.05, 2.0)[()] == "pass"
     assert np.isnan(stats.k_sigma(1, True)[0])  # one seed: no scatter, no decision
+
+
+def test_a_seed_mean_pools_the_blocking_errors_where_the_seeds_agree_with_them():
+    """Three seeds of the same flow (the same mismatch, independent noise): their scatter is
+    what the runs' blocking errors predict, so the pooled blocking error (many blocks, k = 2)
+    is the seed mean's error; seeds 10 times further apart than their errors use the
+    scatter with Student's quantile."""
+    from granflow.study import stats
+
+    same = _get(_seed_checks((0.03, 0.03, 0.03), seeds=(4, 5, 6)), "mismatch_k")
+    assert (same["se_source"] == "blocking").all() and (same["k_sigma"] == 2.0).all()
+    np.testing.assert_allclose(same["se"], same["se_blocking"])
+    apart = _get(_seed_checks((0.0, 0.05, 0.10)), "mismatch_k")
+    assert (apart["se_source"] == "scatter").all()
+    # the rule itself: (sd^2 / 3) <= chi2_0.95(2)/2 = 2.97 times the pooled variance
+    se, src = stats.seed_mean_error([0.029, 0.031], [0.01, 0.01], [3, 3])
+    np.testing.assert_allclose(se, [0.01, 0.031 / np.sqrt(3)])
+    assert list(src) == ["blocking", "scatter"]
+    assert list(stats.seed_mean_error([np.nan], [0.01], [1])[1]) == ["none"]
+    # homogeneous seeds: the scatter of 3 normal values is within the bound 95 % of the time
+    rng = np.random.default_rng(0)
+    vals = rng.standard_normal((4000, 3)) * 0.01
+    pooled = np.full(4000, 0.01 / np.sqrt(3))
+    src = stats.seed_mean_error(vals.std(axis=1, ddof=1), pooled, np.full(4000, 3))[1]
+    assert np.mean(src == "blocking") == pytest.approx(0.95, abs=0.015)

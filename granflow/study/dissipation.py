@@ -170,6 +170,7 @@ COLUMNS = GROUP + [
     "value",
     "se",
     "se_blocking",
+    "se_source",
     "z",
     "target",
     "tolerance",
@@ -421,7 +422,7 @@ def _finish(df: pd.DataFrame) -> pd.DataFrame:
     df["tolerance"] = [c.tolerance if isinstance(c, Check) else np.nan for c in spec]
     with np.errstate(divide="ignore", invalid="ignore"):
         df["z"] = (df["value"] - df["target"]) / df["se"]
-    df["k_sigma"] = stats.k_sigma(df["n_seeds"], df["stat"] == "mean")
+    df["k_sigma"] = stats.k_sigma(df["n_seeds"], df["se_source"] == "scatter")
     st = stats.status(df["value"], df["se"], df["target"], df["tolerance"], df["k_sigma"])
     df["status"] = np.where(has, st, None)
     rf = stats.resolve_factor(df["value"], df["se"], df["target"], df["tolerance"],
@@ -466,21 +467,24 @@ def run_checks(series: pd.DataFrame, profiles: pd.DataFrame, walls: dict,
             rows += [{**base, **r} for r in out]
     df = pd.DataFrame(rows)
     df["stat"], df["n_seeds"], df["se_blocking"] = "run", 1, df["se"]
+    df["se_source"] = "blocking"
     return df
 
 
 def ensemble_checks(runs: pd.DataFrame) -> pd.DataFrame:
     """The ``stat = mean`` rows: per V_top, window, method, kernel and check, the mean over
-    seeds, its error from the seed scatter ``std / sqrt(n_seeds)`` (NaN with one seed) and the
-    error propagated from the runs' blocking errors, ``sqrt(sum se^2) / n_seeds``."""
+    seeds and its error (:func:`granflow.study.stats.seed_mean_error`: the runs' pooled
+    blocking errors ``sqrt(sum se^2) / n_seeds`` where the seed scatter agrees with them,
+    else the scatter ``std / sqrt(n_seeds)``; NaN with one seed), ``se_source`` naming which,
+    and ``se_blocking`` (the pooled one) beside it."""
     keys = ["V_top", "window", "method", "kernel", "check", "kind"]
     g = runs.assign(se2=runs["se"] ** 2).groupby(keys, sort=True, dropna=False)
     out = g.agg(value=("value", "mean"), sd=("value", "std"), n_seeds=("seed", "nunique"),
                 se2=("se2", "sum"), n_snapshots=("n_snapshots", "min"),
                 alpha=("alpha", "mean")).reset_index()  # fmt: skip
-    n = out["n_seeds"].astype(float)
-    out["se"] = (out["sd"] / np.sqrt(n)).where(n >= 2)
+    n = out["n_seeds"].to_numpy(float)
     out["se_blocking"] = np.sqrt(out["se2"]) / n
+    out["se"], out["se_source"] = stats.seed_mean_error(out["sd"], out["se_blocking"], n)
     return out.drop(columns=["sd", "se2"]).assign(seed=-1, stat="mean")
 
 

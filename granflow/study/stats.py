@@ -10,11 +10,15 @@ over the bulk). Its error is never built from the point errors of the profiles:
   step, :func:`combine`), and :math:`g_s` is blocked over snapshots (Flyvbjerg-Petersen,
   :func:`granflow.cg.blocking.block_se`): the snapshots of one run are correlated, blocks longer
   than the correlation time are not;
-* a seed ensemble: the seeds are independent runs, so the error of the seed mean is the seed
-  scatter, :math:`s/\sqrt{n}` (:func:`granflow.study.dissipation.ensemble_checks`; with 3
-  seeds the estimate has 2 degrees of freedom, so it is itself uncertain by about 50 %). The
-  error propagated from the runs' blocking errors, :math:`\sqrt{\sum_i \sigma_i^2}/n`, is kept
-  beside it as a cross-check.
+* a seed ensemble (:func:`seed_mean_error`): the seeds are independent runs, so two
+  estimates of the seed mean's error exist: the seed scatter :math:`s/\sqrt{n}` (n - 1
+  degrees of freedom: with 3 seeds it is itself uncertain by about 50 %, so it is read with
+  Student's quantile, 4.30) and the runs' pooled blocking errors :math:`\sigma_b =
+  \sqrt{\sum_i \sigma_i^2}/n` (many blocks each: read with k = 2). The pooled one is the
+  better estimate when the seeds scatter as the blocking errors say they should: the scatter
+  is not significantly larger, :math:`s^2/(n\sigma_b^2) \le \chi^2_{0.95}(n-1)/(n-1)` (a
+  scatter larger than that means the blocking errors miss a slow fluctuation, e.g. what each
+  preparation left, and the scatter is used). ``se_source`` says which.
 
 **Three states** (:func:`status`), with :math:`k` standard errors (:func:`k_sigma`:
 :data:`K_SIGMA` = 2 for a run, whose blocking error has many degrees of freedom; Student's
@@ -37,13 +41,29 @@ longer than the correlation time).
 
 import numpy as np
 
-from granflow._stats import t_critical
+from granflow._stats import chi2_upper, t_critical
 from granflow.cg.blocking import block_se
 
 #: standard errors a check must clear: pass if |value - target| + K sigma <= tolerance
 K_SIGMA = 2.0
 STATES = ("pass", "fail", "unresolved")
 _H = 1e-30  # complex-step size
+
+
+def seed_mean_error(sd, se_pooled, n_seeds):
+    """Error of a mean over ``n_seeds`` seeds from their standard deviation ``sd`` and the
+    pooled blocking error ``se_pooled`` (module doc): ``(se, source)`` arrays, source
+    ``"blocking"`` or ``"scatter"``; NaN and ``"none"`` below 2 seeds."""
+    sd = np.asarray(sd, dtype=float)
+    pooled = np.asarray(se_pooled, dtype=float)
+    n = np.asarray(n_seeds, dtype=float)
+    scatter = sd / np.sqrt(n)
+    limit = np.array([chi2_upper(int(m) - 1) / (int(m) - 1) if m >= 2 else np.nan for m in n])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        agrees = np.isfinite(pooled) & (pooled > 0) & (scatter**2 <= limit * pooled**2)
+    se = np.where(n >= 2, np.where(agrees, pooled, scatter), np.nan)
+    source = np.where(n >= 2, np.where(agrees, "blocking", "scatter"), "none").astype(object)
+    return se, source
 
 
 def k_sigma(n_seeds, seed_scatter) -> np.ndarray:
