@@ -206,7 +206,8 @@ PARAMETERS: dict[str, tuple] = {
         "start from a saved state instead of the lattice: a Parquet file with the columns of "
         "particles.parquet (e.g. workflow/states/V100.parquet); the seed picks its snapshot "
         "(seed - 1) mod (number of snapshots) and adds Gaussian noise of std init_velocity "
-        "to the flowing disks' velocities; the compression stage is skipped (docs/dem.md)",
+        "to the flowing disks' velocities; compression and preparation are skipped, the run "
+        "starts with the steady-state test (docs/dem.md)",
         StateFile(),
     ),
     "H_init": (

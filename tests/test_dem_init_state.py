@@ -49,12 +49,12 @@ def test_the_seed_picks_a_snapshot_and_the_flowing_disks_keep_their_state(states
     assert 0.3 < dv.std() < 0.7  # the seed's noise, std init_velocity
 
 
-def test_a_run_from_a_state_skips_the_compression_and_records_its_source(states, tmp_path):
+def test_a_run_from_a_state_skips_the_preparation_and_records_its_source(states, tmp_path):
     _run, _parts, path = states
     out = S.run({**TINY, "init_state": str(path)}, tmp_path / "branch")
     meta = json.loads((out / schema.RUN_JSON).read_text())
-    assert "compress" not in meta["preparation"]
-    assert meta["preparation"]["prep"]["t_start"] == 0.0
+    assert "compress" not in meta["preparation"] and "prep" not in meta["preparation"]
+    assert meta["preparation"]["steady"]["t_start"] == 0.0
     # the file renumbers the run's snapshots [0, 2] as 0, 1: seed 3 picks (3 - 1) mod 2 = 0
     assert meta["init_state"]["snapshot"] == 0
     assert meta["init_state"]["t"] == _parts[_parts.snapshot == 0].t.iloc[0]

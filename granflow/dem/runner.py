@@ -161,8 +161,9 @@ class _Runner(Checkpointing):
             "snapshot_times": [],
             "init_state": self.sim.init_source,
         }
-        # a saved state is already compressed: straight to the preparation's relaxation
-        self._enter("prep" if self.cfg["init_state"] else "compress")
+        # a saved state is a prepared one: straight to the steady-state test, whose window
+        # also lets seeds branched from one state part ways
+        self._enter("steady" if self.cfg["init_state"] else "compress")
 
     def _enter(self, phase):
         cfg = self.cfg
