@@ -2,8 +2,8 @@
 
 Used by the coarse-graining tests and by ``benchmarks/cg_cost.py``. Nothing here is physical
 beyond what the tests need: disk centres are uniform random (disks may overlap), velocities an
-affine shear plus Gaussian noise of known variances, contacts random close pairs with random
-forces.
+affine shear plus Gaussian noise of known variances, contacts random touching pairs with random
+repulsive forces.
 """
 
 import json
@@ -73,7 +73,8 @@ def shear_run(
     ``v_x = gamma_dot (y - y_ref) + N(0, sigma[0]^2)``, ``v_y = N(0, sigma[1]^2)``; radii uniform
     in [0.4, 0.6], masses ``(2 r)^2`` (d = m = 1). Walls: rows of disks (spacing 1.2, r = 0.5) at
     ``y = 0`` (kind 1, at rest) and ``y = H`` (kind 2, ``vx = V_top``, default ``gamma_dot (H -
-    y_ref)``). Contacts: random close pairs (walls included) with random forces.
+    y_ref)``). Contacts: random touching pairs (closer than ``cutoff`` and than r_p + r_q, walls
+    included) with random repulsive forces.
     """
     rng = np.random.default_rng(seed)
     V_top = gamma_dot * (H - y_ref) if V_top is None else V_top
@@ -103,12 +104,16 @@ def shear_run(
                  "vx": vx, "vy": vy, "omega": rng.normal(0, 1, len(x)), "radius": r, "mass": m}
             )
         )  # fmt: skip
-        i, j = close_pairs(x, y, L_x, cutoff, rng, contacts_per_snapshot)
-        both_wall = (kind[i] != 0) & (kind[j] != 0)
-        i, j = i[~both_wall], j[~both_wall]
+        i, j = close_pairs(x, y, L_x, cutoff, rng)
         lx = x[j] - x[i]
         lx -= L_x * np.round(lx / L_x)
         ly = y[j] - y[i]
+        # contacts are touching pairs (read_run refuses |l| > r_p + r_q), not both wall disks
+        keep = (np.hypot(lx, ly) < r[i] + r[j]) & ((kind[i] == 0) | (kind[j] == 0))
+        sel = np.flatnonzero(keep)
+        if len(sel) > contacts_per_snapshot:
+            sel = np.sort(rng.choice(sel, contacts_per_snapshot, replace=False))
+        i, j, lx, ly = i[sel], j[sel], lx[sel], ly[sel]
         fn = rng.exponential(1.0, len(i))
         ft = rng.uniform(-0.5, 0.5, len(i)) * fn
         dist = np.hypot(lx, ly)

@@ -86,6 +86,102 @@ def _duplicate_swapped(P, C, params):
     return P, pd.concat([C, row], ignore_index=True), params
 
 
+# physically impossible content: exit 0 today would average nonsense
+def _move_flowing(snapshot, y, which=0):
+    """Flowing disk ``which`` of ``snapshot`` moved to height ``y`` (walls at 0 and 8, largest
+    radius 0.6), its contacts dropped."""
+
+    def make(P, C, params):
+        P = P.copy()
+        rows = P.index[(P.snapshot == snapshot) & (P.kind == 0)]
+        P.loc[rows[which], "y"] = y
+        ids = P.loc[rows[which], "id"]
+        C = C[~(((C.p == ids) | (C.q == ids)) & (C.snapshot == snapshot))]
+        return P, C, params
+
+    return make
+
+
+def _all_flowing_shifted(dy):
+    def make(P, C, params):
+        flowing_ids = set(P.id[P.kind == 0])
+        C = C[~(C.p.isin(flowing_ids) | C.q.isin(flowing_ids))]
+        return P.assign(y=np.where(P.kind == 0, P.y + dy, P.y)), C, params
+
+    return make
+
+
+def _far_contact(factor):
+    """Contact 0 between the same p and a disk about ``factor`` (r_p + r_q) away, with its
+    branch consistent with the positions (so that only the distance is wrong)."""
+
+    def make(P, C, params):
+        P = P.copy()
+        c = C.iloc[0]
+        s0 = P[P.snapshot == c.snapshot]
+        ip, iq = s0.index[s0.id == c.p][0], s0.index[s0.id == c.q][0]
+        rsum = P.at[ip, "radius"] + P.at[iq, "radius"]
+        lx, ly = C.at[C.index[0], "lx"], C.at[C.index[0], "ly"]
+        k = factor * rsum / np.hypot(lx, ly)
+        P.at[iq, "x"] = np.mod(P.at[ip, "x"] + k * lx, L_X)
+        P.at[iq, "y"] = P.at[ip, "y"] + k * ly
+        C = C[~(((C.p == c.q) | (C.q == c.q)) & (C.snapshot == c.snapshot))].copy()
+        row = c.to_frame().T.astype(C.dtypes.to_dict())
+        row["lx"], row["ly"] = k * lx, k * ly
+        return P, pd.concat([row, C], ignore_index=True), params
+
+    return make
+
+
+def _repeat_snapshot(t_new=None, change=None):
+    def make(P, C, params):
+        P2 = P[P.snapshot == 1].assign(snapshot=3)
+        if t_new is not None:
+            P2 = P2.assign(t=t_new)
+        if change:
+            P2 = P2.assign(**{change: P2[change] + 1e-3})  # the branches stay
+        C2 = C[C.snapshot == 1].assign(snapshot=3)
+        return pd.concat([P, P2], ignore_index=True), pd.concat([C, C2], ignore_index=True), params
+
+    return make
+
+
+def _t_varies(P, C, params):
+    P = P.copy()
+    P.loc[P.index[P.snapshot == 2][4], "t"] += 0.01
+    return P, C, params
+
+
+def _attractive_fn(P, C, params):
+    """Forces of the opposite convention with fn computed from them (all fn < 0)."""
+    return P, C.assign(fx=-C.fx, fy=-C.fy, fn=-C.fn, ft=-C.ft), params
+
+
+#: physically impossible content (the cases of _check_walls, _check_snapshots, ...)
+IMPOSSIBLE = [
+        (_move_flowing(1, -9.0), ["particles.parquet", "flowing disk", "snapshot 1",
+                                  "below the lowest bottom-wall", "between the walls"]),
+        (_move_flowing(0, 17.0, which=3), ["particles.parquet", "snapshot 0",
+                                           "above the highest top-wall"]),
+        (_move_flowing(2, -0.65), ["below the lowest bottom-wall", "the largest radius"]),
+        (_all_flowing_shifted(-20.0), ["below the lowest bottom-wall", "column 'kind'"]),
+        (_all_flowing_shifted(+20.0), ["above the highest top-wall"]),
+        (_far_contact(1.05), ["contacts.parquet", "apart", "more than r_p + r_q",
+                              "expected touching disks"]),
+        (_far_contact(3.0), ["contacts.parquet", "expected touching disks"]),
+        (_repeat_snapshot(), ["particles.parquet", "snapshots 1 and 3 have the same time",
+                              "column 't'"]),
+        (_repeat_snapshot(t_new=99.0), ["particles.parquet", "snapshot 3 (t = 99)",
+                                        "repeats snapshot 1", "velocities"]),
+        (_t_varies, ["particles.parquet", "column 't' varies within snapshot 2"]),
+        (_attractive_fn, ["contacts.parquet", "'fx', 'fy'", "of", "contacts have f . l < 0",
+                          "opposite convention"]),
+]  # fmt: skip
+IMPOSSIBLE_IDS = ["flowing-below-bottom", "flowing-above-top", "flowing-just-below", "all-below",
+         "all-above", "contact-5%-apart", "contact-far", "same-time", "same-state",
+         "t-varies", "fn-from-flipped-forces"]  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "make,fragments",
     [
@@ -99,9 +195,11 @@ def _duplicate_swapped(P, C, params):
         (_reversed_forces_without_fn, ["contacts.parquet", "'fx', 'fy'", "opposite convention"]),
         (_duplicate_row, ["contacts.parquet", "appears 2 times", "expected each contact once"]),
         (_duplicate_swapped, ["contacts.parquet", "appears 2 times", "q, p"]),
+        *IMPOSSIBLE,
     ],
     ids=["L_x-half", "L_x-1", "L_x-half-wrapped", "L_x-4x", "force-on-q-by-p",
-         "force-on-q-by-p-no-fn", "duplicate-contact", "duplicate-contact-swapped"],
+         "force-on-q-by-p-no-fn", "duplicate-contact", "duplicate-contact-swapped",
+         *IMPOSSIBLE_IDS],
 )  # fmt: skip
 @pytest.mark.parametrize("command", ["average", "layering"])
 def test_inconsistent_run_directory_is_refused(good, tmp_path, capsys, make, fragments, command):
@@ -109,6 +207,17 @@ def test_inconsistent_run_directory_is_refused(good, tmp_path, capsys, make, fra
     rc, err = run_cli(capsys, tmp_path, run, command=command)
     assert rc == 2
     assert_one_line_error(err, *fragments)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [_move_flowing(1, -0.55), _move_flowing(1, 8.55), _far_contact(1.005),
+     _repeat_snapshot(t_new=99.0, change="vx"), _repeat_snapshot(t_new=99.0, change="y")],
+    ids=["flowing-within-a-radius", "flowing-within-a-radius-top", "contact-within-1%",
+         "new-velocities", "new-positions"],
+)  # fmt: skip
+def test_possible_content_near_the_bounds_is_accepted(good, tmp_path, make):
+    read_run(_variant(tmp_path, good, *make(*good)))
 
 
 def test_the_unmodified_run_reads_and_simulator_conventions_pass(good, tmp_path):
@@ -133,9 +242,8 @@ def test_a_few_attractive_contacts_are_accepted(good, tmp_path):
     [
         (["--window", "2", "2"], ["window 2.0 given twice", "expected each window once"]),
         (["--method", "babic", "babic"], ["method 'babic' given twice"]),
-        (["--dy", "1e-9"], ["needs about", "GiB", "dy = 1e-09", "snapshots", "available"]),
     ],
-    ids=["duplicate-window", "duplicate-method", "grid-too-fine"],
+    ids=["duplicate-window", "duplicate-method"],
 )
 def test_bad_averaging_option_is_refused(good, tmp_path, capsys, args, fragments):
     rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), *args)
@@ -143,11 +251,66 @@ def test_bad_averaging_option_is_refused(good, tmp_path, capsys, args, fragments
     assert_one_line_error(err, *fragments)
 
 
-def test_too_fine_layering_grid_is_refused(good, tmp_path, capsys):
-    rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), "--dy", "1e-10",
-                      command="layering")  # fmt: skip
+@pytest.mark.parametrize(
+    "command,what", [("average", "the averaging"), ("layering", "the layering")]
+)
+def test_grid_above_the_memory_is_refused(good, tmp_path, capsys, monkeypatch, command, what):
+    monkeypatch.setenv("GRANFLOW_MAX_MEMORY_MB", "1")
+    rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), "--dy", "0.002",
+                      "--window", "1", command=command)  # fmt: skip
     assert rc == 2
-    assert_one_line_error(err, "the layering", "needs about", "dy = 1e-10")
+    assert_one_line_error(err, what, "needs about", "GiB", "dy = 0.002", "snapshots")
+
+
+# -------------------------------------------------------------------- sizes for the cell
+# the cell of `good`: disk centres span 8 d (walls at y = 0 and 8), mean diameter ~1 d; the
+# same rules for average and layering: 1e-3 d <= dy <= every window / slice width <= the cell
+SIZES = [
+    (["--dy", "9"], ["--dy", "dy = 9", "larger than the cell", "expected dy <= 8"]),
+    (["--dy", "50", "--window", "100"], ["--dy", "larger than the cell"]),
+    (["--dy", "1e-4"], ["--dy", "finer than 0.001", "diameter", "expected dy >= 0.00100"]),
+    (["--dy", "1e-9"], ["--dy", "finer than 0.001", "diameter"]),
+    (["--dy", "1e-300"], ["--dy", "finer than 0.001"]),
+    (["--window", "9"], ["--window", "window W = 9.0", "wider than the cell", "W <= 8"]),
+    (["--window", "1e300"], ["--window", "wider than the cell"]),
+    (["--window", "0.05"], ["--window", "narrower than the grid spacing dy = 0.1", "W >= dy"]),
+    (["--window", "1e-6", "--dy", "2e-3"], ["--window", "narrower than the grid spacing"]),
+    (["--window", "2", "--dy", "3"], ["--window", "W = 2", "narrower than", "dy = 3"]),
+]
+LAYERING_ONLY = [
+    (["--slice-width", "9"], ["--slice-width", "slice width b = 9.0", "wider than the cell"]),
+    (["--slice-width", "1e300"], ["--slice-width", "wider than the cell"]),
+    (["--slice-width", "0.01"], ["--slice-width", "narrower than the grid spacing", "b >= dy"]),
+    (["--slice-width", "0.5", "--dy", "0.7"], ["--slice-width", "narrower than", "dy = 0.7"]),
+]
+
+
+@pytest.mark.parametrize("args,fragments", SIZES + LAYERING_ONLY,
+                         ids=[" ".join(a) for a, _ in SIZES + LAYERING_ONLY])  # fmt: skip
+@pytest.mark.parametrize("command", ["average", "layering"])
+def test_size_that_makes_no_sense_for_the_cell(good, tmp_path, capsys, args, fragments, command):
+    if command == "average" and "--slice-width" in args:
+        pytest.skip("layering option")
+    if command == "average" and "--window" not in args:
+        args = [*args, "--window", "1"]
+    rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), *args, command=command)
+    assert rc == 2
+    assert_one_line_error(err, *fragments)
+
+
+@pytest.mark.parametrize(
+    "command,args",
+    [
+        ("average", ["--window", "8", "--dy", "8"]),  # at the bounds: accepted
+        ("average", ["--window", "0.01", "--dy", "0.01"]),
+        ("layering", ["--window", "8", "--slice-width", "8", "--dy", "0.5"]),
+        ("layering", ["--window", "0.002", "--slice-width", "0.002", "--dy", "0.002"]),
+    ],
+)
+def test_sizes_at_the_bounds_are_accepted(good, tmp_path, capsys, command, args):
+    out = tmp_path / "o.parquet"
+    assert main([command, str(_variant(tmp_path, good)), *args, "--out", str(out)]) == 0
+    assert len(pd.read_parquet(out)) > 0
 
 
 @pytest.mark.parametrize(

@@ -103,10 +103,12 @@ def test_branch_weight_is_the_length_fraction_inside():
 
 
 def test_branch_crossing_window_edge_through_the_kernels(tmp_path):
-    """One contact from y = 3.2 to 4.2; the window W = 2 at y = 3 holds 0.8 of it."""
+    """One contact from y = 3.2 to 4.2 (|l| = 1.118 < r_p + r_q = 1.2); the window W = 2 at
+    y = 3 holds 0.8 of it."""
     P = pd.DataFrame({"snapshot": 0, "t": 0.0, "id": [0, 1, 2, 3], "kind": [1, 0, 0, 2],
                       "x": [0.0, 1.0, 1.5, 0.0], "y": [0.0, 3.2, 4.2, 8.0], "vx": 0.0,
-                      "vy": 0.0, "omega": 0.0, "radius": 0.5, "mass": 1.0})  # fmt: skip
+                      "vy": 0.0, "omega": 0.0, "radius": [0.5, 0.6, 0.6, 0.5],
+                      "mass": 1.0})  # fmt: skip
     C = pd.DataFrame({"snapshot": [0], "p": [1], "q": [2], "fx": [0.3], "fy": [-2.0],
                       "lx": [0.5], "ly": [1.0], "fn": [2.0], "ft": [0.0],
                       "overlap": [0.0]})  # fmt: skip

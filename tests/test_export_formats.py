@@ -41,6 +41,7 @@ def run_dir(tmp_path):
             lx -= LX * round(lx / LX)
             ly = pos[q][1] - pos[p][1]
             f = rng.normal(size=2)
+            f = -f if f[0] * lx + f[1] * ly > 0 else f  # repulsive: the import checks it
             rows.append({"snapshot": np.int32(s), "p": np.int32(p), "q": np.int32(q),
                          "fx": f[0], "fy": f[1], "lx": lx, "ly": ly, "fn": 0.0, "ft": 0.0,
                          "overlap": 0.0})  # fmt: skip

@@ -318,7 +318,7 @@ def test_streams_snapshot_by_snapshot(tmp_path, monkeypatch):
     (tmp_path / "warm").mkdir()
     run_import(*make(tmp_path / "warm", nsnap=1), tmp_path / "warm" / "run")  # one-time costs
     tracemalloc.start()
-    run_import(fa, fp, tmp_path / "run", kinds={})
+    run_import(fa, fp, tmp_path / "run", kinds={}, no_walls=True)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     per_snapshot = text_size / 150

@@ -22,7 +22,7 @@ import pandas as pd
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
 from granflow.cg.fields import grid, with_run_parameters
-from granflow.cg.rundir import Run, RunDirError, check_grid_memory, check_window, read_run
+from granflow.cg.rundir import Run, check_grid_memory, check_slice_width, check_window, read_run
 
 LAYERING_FIELDS = ("nu_line", "nu_slice", "nu_window")
 
@@ -32,8 +32,7 @@ def layering(run_dir, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
     run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
     dy, slice_width, window = float(dy), float(slice_width), float(window)
     check_window(run, window, dy)
-    if not (np.isfinite(slice_width) and slice_width > 0):
-        raise RunDirError(f"slice_width = {slice_width!r}: expected a positive number")
+    check_slice_width(run, slice_width, dy)
     # two kernel outputs (2 + 6 + 8 columns) and the series (3), float64
     check_grid_memory(run, dy, 8 * 19, "the layering")
     y0, ny = grid(run, dy)

@@ -29,10 +29,22 @@ and what was expected:
   that fails for most repulsive contacts (those with ``fn > 0`` if ``fn`` is given, where it
   must hold for :data:`SIGN_MIN_FN` of them, otherwise for more than :data:`SIGN_MIN_ANY` of all
   contacts, since a few contacts of a damped collision are attractive), as a file holding the
-  force on ``q`` by ``p`` would flip the sign of every contact stress.
+  force on ``q`` by ``p`` would flip the sign of every contact stress; and, with or without
+  ``fn``, when fewer than :data:`SIGN_MIN_ANY` of all contacts are repulsive (a column ``fn``
+  computed from the same wrong forces cannot vouch for them);
+* physically impossible content (:func:`_check_walls`, :func:`_check_snapshots`,
+  :func:`_check_far_contacts`): a flowing disk below the lowest bottom-wall disk or above the
+  highest top-wall disk of its snapshot by more than :data:`WALL_TOL` of the snapshot's largest
+  radius; a snapshot whose time ``t`` is not one value, or repeats another snapshot's time, or
+  whose ids, positions and (not all zero) velocities repeat another snapshot's exactly (moving
+  disks that have not moved); a contact between disks
+  farther apart than (1 + :data:`CONTACT_TOL`) (r_p + r_q) (a contact is a touching pair).
 
-:func:`check_window` refuses a window wider than the cell (the extent in y of the disk centres,
-walls included, in the snapshot where it is smallest) or a non-positive window or grid spacing;
+:func:`check_window` and :func:`check_slice_width` hold the size rules shared by ``average``
+and ``layering`` (each message names the option and the bound): the grid spacing ``dy`` must be
+positive, at most the cell height (the extent in y of the disk centres, walls included, in the
+snapshot where it is smallest) and at least :data:`DY_MIN_FRACTION` of the mean flowing-disk
+diameter; a window or slice width must be positive, at most the cell height and at least ``dy``;
 :func:`check_grid_memory` refuses a grid whose arrays (estimated from the number of snapshots
 and grid points) exceed the available memory (:mod:`granflow._memory`).
 """
@@ -230,22 +242,134 @@ SIGN_MIN_ANY = 0.5
 def _check_force_sign(C, fc) -> None:
     """Repulsive contacts must have f . l < 0 (f on p by q, l = x_q - x_p); see module doc."""
     fl = C["fx"].to_numpy() * C["lx"].to_numpy() + C["fy"].to_numpy() * C["ly"].to_numpy()
+    tests = [(fl != 0, SIGN_MIN_ANY, "contacts")]
     if "fn" in C.columns:
-        sel, least, which = C["fn"].to_numpy() > 0, SIGN_MIN_FN, "repulsive contacts (fn > 0)"
-    else:
-        sel, least, which = fl != 0, SIGN_MIN_ANY, "contacts"
-    n = int(sel.sum())
-    if n == 0:
-        return
-    good = int((fl[sel] < 0).sum())
-    if good < least * n:
+        tests.insert(0, (C["fn"].to_numpy() > 0, SIGN_MIN_FN, "repulsive contacts (fn > 0)"))
+    for sel, least, which in tests:
+        n = int(sel.sum())
+        good = int((fl[sel] < 0).sum())
+        if n and good < least * n:
+            raise RunDirError(
+                f"{fc}: columns 'fx', 'fy': only {good} of {n} {which} have f . l < 0 (l = "
+                f"(lx, ly) = x_q - x_p); expected that for at least {least:.0%} of them, as fx, "
+                "fy must be the force ON p BY q (repulsive: pointing from q to p). "
+                + ("The file holds the opposite convention (the force on q by p): negate fx, fy."
+                   if good < (1 - least) * n else "")
+            )  # fmt: skip
+
+
+#: a contact whose disks are farther apart than (1 + CONTACT_TOL) (r_p + r_q) is refused
+CONTACT_TOL = 0.01
+
+
+def _check_far_contacts(C, P, rows, fp, fc) -> None:
+    """A contact is a touching pair: |l| <= (1 + CONTACT_TOL) (r_p + r_q)."""
+    r = P["radius"].to_numpy()
+    rsum = r[rows["p"]] + r[rows["q"]]
+    dist = np.hypot(C["lx"].to_numpy(), C["ly"].to_numpy())
+    i = _first(dist > (1.0 + CONTACT_TOL) * rsum)
+    if i is not None:
         raise RunDirError(
-            f"{fc}: columns 'fx', 'fy': only {good} of {n} {which} have f . l < 0 (l = (lx, ly) "
-            f"= x_q - x_p); expected that for at least {least:.0%} of them, as fx, fy must be "
-            "the force ON p BY q (repulsive: pointing from q to p). "
-            + ("The file holds the opposite convention (the force on q by p): negate fx, fy."
-               if good < (1 - least) * n else "")
-        )  # fmt: skip
+            f"{fc}: contact {C['p'].iat[i]}-{C['q'].iat[i]} in snapshot {C['snapshot'].iat[i]}: "
+            f"its disks are {dist[i]:.6g} apart (|(lx, ly)|), more than r_p + r_q = "
+            f"{rsum[i]:.6g} (column 'radius' of {fp.name}); "
+            f"expected touching disks, |l| <= (1 + {CONTACT_TOL:g}) (r_p + r_q)"
+        )
+
+
+#: tolerance of the walls check, in units of the largest radius of the snapshot
+WALL_TOL = 1.0
+
+
+def outside_walls(y, r, kind, poff):
+    """First flowing row outside the walls of its snapshot, as ``(row, side, wall_y, tol)``
+    (``side`` "below the lowest bottom-wall" or "above the highest top-wall"), or None.
+
+    Per snapshot (rows ``poff[s]:poff[s+1]``): a flowing disk below the lowest bottom-wall
+    centre, or above the highest top-wall centre, by more than :data:`WALL_TOL` of the largest
+    radius; a snapshot without a wall of that side is not checked on that side."""
+    start = poff[:-1]
+    counts = np.diff(poff)
+    bottom = np.repeat(np.minimum.reduceat(np.where(kind == schema.KIND_BOTTOM_WALL, y, np.inf),
+                                           start), counts)  # fmt: skip
+    top = np.repeat(np.maximum.reduceat(np.where(kind == schema.KIND_TOP_WALL, y, -np.inf),
+                                        start), counts)  # fmt: skip
+    tol = WALL_TOL * np.repeat(np.maximum.reduceat(r, start), counts)
+    flowing = kind == schema.KIND_FLOWING
+    sides = (  # bottom = inf, top = -inf where a snapshot has no such wall
+        (flowing & np.isfinite(bottom) & (y < bottom - tol), "below the lowest bottom-wall",
+         bottom),
+        (flowing & np.isfinite(top) & (y > top + tol), "above the highest top-wall", top),
+    )  # fmt: skip
+    for bad, side, wall in sides:
+        i = _first(bad)
+        if i is not None:
+            return i, side, float(wall[i]), float(tol[i])
+    return None
+
+
+def _check_walls(P, poff, fp) -> None:
+    """No flowing disk outside the walls of its snapshot (:func:`outside_walls`)."""
+    y, r, kind = P["y"].to_numpy(), P["radius"].to_numpy(), P["kind"].to_numpy()
+    bad = outside_walls(y, r, kind, poff)
+    if bad is not None:
+        i, side, wall, tol = bad
+        raise RunDirError(
+            f"{fp}: flowing disk {P['id'].iat[i]} of snapshot {P['snapshot'].iat[i]} is at y = "
+            f"{y[i]:.6g}, {side} disk (y = {wall:.6g}) by more than {tol:.3g} (the largest "
+            "radius); expected every flowing disk (column 'kind' 0) between the walls: is "
+            "column 'kind' right?"
+        )
+
+
+def _check_snapshots(P, poff, fp) -> np.ndarray:
+    """One time per snapshot, no two snapshots at one time, no snapshot repeating another
+    (identical ids, positions and velocities, some velocity not zero: a state at rest may
+    repeat, a moving one cannot); returns the time of each snapshot."""
+    start = poff[:-1]
+    t = P["t"].to_numpy()
+    snap = P["snapshot"].to_numpy()[start]
+    ts = t[start]
+    vary = np.minimum.reduceat(t, start) != np.maximum.reduceat(t, start)
+    if vary.any():
+        s = int(np.flatnonzero(vary)[0])
+        raise RunDirError(
+            f"{fp}: column 't' varies within snapshot {snap[s]} (from "
+            f"{t[poff[s] : poff[s + 1]].min():.9g} to {t[poff[s] : poff[s + 1]].max():.9g}); "
+            "expected one time per snapshot"
+        )
+    order = np.argsort(ts, kind="stable")
+    same = np.flatnonzero(ts[order][1:] == ts[order][:-1])
+    if len(same):
+        a, b = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+        raise RunDirError(
+            f"{fp}: snapshots {snap[a]} and {snap[b]} have the same time t = {ts[a]:.9g} "
+            "(column 't'); expected each snapshot at its own time (a snapshot written twice?)"
+        )
+    # a fingerprint per snapshot (rows sorted by id), then an exact comparison of candidates
+    cols = [P[c].to_numpy() for c in ("x", "y", "vx", "vy")]
+    w = 1.0 + (P["id"].to_numpy() % 101) / 101.0
+    key = np.add.reduceat((cols[0] + 1.3 * cols[1] + 1.7 * cols[2] + 2.3 * cols[3]) * w, start)
+    n = np.diff(poff)
+    order = np.lexsort((key, n))
+    cand = np.flatnonzero((key[order][1:] == key[order][:-1]) & (n[order][1:] == n[order][:-1]))
+    ids = P["id"].to_numpy()
+    for k in cand:
+        a, b = sorted((int(order[k]), int(order[k + 1])))
+        ra, rb = slice(poff[a], poff[a + 1]), slice(poff[b], poff[b + 1])
+        moving = np.any(cols[2][ra] != 0) or np.any(cols[3][ra] != 0)
+        if (
+            moving
+            and np.array_equal(ids[ra], ids[rb])
+            and all(np.array_equal(c[ra], c[rb]) for c in cols)
+        ):
+            raise RunDirError(
+                f"{fp}: snapshot {snap[b]} (t = {ts[b]:.9g}) repeats snapshot {snap[a]} (t = "
+                f"{ts[a]:.9g}): the same ids, positions x, y and velocities vx, vy, not all zero; "
+                "expected moving disks to have moved (a snapshot written twice would be "
+                "averaged twice)"
+            )
+    return ts
 
 
 def _check_duplicate_contacts(C, rows, n_rows, fc) -> None:
@@ -310,8 +434,9 @@ def read_run(run_dir) -> Run:
             f"{fp}: snapshot {s} has no flowing disk (column 'kind' == 0 expected in every "
             "snapshot)"
         )
-    t = P["t"].to_numpy()[start]
     _check_L_x(P, poff, float(params["L_x"]), fp, path / schema.RUN_JSON)
+    t = _check_snapshots(P, poff, fp)
+    _check_walls(P, poff, fp)
 
     # contacts: resolve (snapshot, id) -> particle row
     C = C.sort_values("snapshot", kind="stable", ignore_index=True)
@@ -344,6 +469,7 @@ def read_run(run_dir) -> Run:
         raise RunDirError(f"{fc}: columns 'p' and 'q' name the same disk (expected p != q)")
     _check_duplicate_contacts(C, rows, len(P), fc)
     _check_branches(C, P, rows, float(params["L_x"]), fc)
+    _check_far_contacts(C, P, rows, fp, fc)
     _check_force_sign(C, fc)
     cstart = np.searchsorted(csnap, snapshots, side="left")
     coff = np.append(cstart, len(C)).astype(np.int64)
@@ -375,19 +501,60 @@ def read_run(run_dir) -> Run:
     )
 
 
-def check_window(run: Run, W: float, dy: float) -> None:
-    """Refuse a window wider than the cell, a non-positive window or grid spacing."""
+#: finest accepted grid spacing dy, as a fraction of the mean diameter of the flowing disks
+DY_MIN_FRACTION = 1e-3
+
+
+def _check_dy(run: Run, dy: float) -> float:
+    """dy positive, at most the cell height, at least DY_MIN_FRACTION of the mean diameter;
+    returns the cell height."""
     fp = run.path / schema.PARTICLES
     if not (np.isfinite(dy) and dy > 0):
-        raise RunDirError(f"grid spacing dy = {dy!r}: expected a positive number")
-    if not (np.isfinite(W) and W > 0):
-        raise RunDirError(f"window W = {W!r}: expected a positive number")
+        raise RunDirError(f"grid spacing dy = {dy!r} (--dy): expected a positive number")
     H = run.cell_height()
-    if W > H:
+    if dy > H:
         raise RunDirError(
-            f"{fp}: window W = {W} is wider than the cell (column 'y': disk centres span "
-            f"{H:.6g} in the narrowest snapshot; expected W <= {H:.6g})"
+            f"{fp}: grid spacing dy = {dy:g} (--dy) is larger than the cell (column 'y': disk "
+            f"centres span {H:.6g} in the narrowest snapshot); expected dy <= {H:.6g}"
         )
+    d = 2.0 * float(np.mean(run.radius[run.kind == schema.KIND_FLOWING]))
+    if dy < DY_MIN_FRACTION * d:
+        raise RunDirError(
+            f"{fp}: grid spacing dy = {dy:g} (--dy) is finer than {DY_MIN_FRACTION:g} of the "
+            f"mean flowing-disk diameter {d:.6g} (column 'radius'); expected dy >= "
+            f"{DY_MIN_FRACTION * d:.6g} (a finer grid resolves nothing more, it only costs "
+            "memory and time)"
+        )
+    return H
+
+
+def _check_length(run: Run, value: float, dy: float, what: str, option: str) -> None:
+    """A window or slice width: positive, at most the cell height, at least dy."""
+    if not (np.isfinite(value) and value > 0):
+        raise RunDirError(f"{what} = {value!r} ({option}): expected a positive number")
+    H = _check_dy(run, dy)
+    fp = run.path / schema.PARTICLES
+    if value > H:
+        raise RunDirError(
+            f"{fp}: {what} = {value} ({option}) is wider than the cell (column 'y': disk "
+            f"centres span {H:.6g} in the narrowest snapshot); expected {what.split()[-1]} <= "
+            f"{H:.6g}"
+        )
+    if value < dy:
+        raise RunDirError(
+            f"{what} = {value:g} ({option}) is narrower than the grid spacing dy = {dy:g} "
+            f"(--dy); expected {what.split()[-1]} >= dy (the grid would step over it)"
+        )
+
+
+def check_window(run: Run, W: float, dy: float) -> None:
+    """Refuse a window or grid spacing that breaks the size rules of the module doc."""
+    _check_length(run, W, dy, "window W", "--window")
+
+
+def check_slice_width(run: Run, b: float, dy: float) -> None:
+    """The same rules for the slab width of :func:`granflow.cg.layering`."""
+    _check_length(run, b, dy, "slice width b", "--slice-width")
 
 
 def check_grid_memory(run: Run, dy: float, bytes_per_point: float, what: str) -> None:

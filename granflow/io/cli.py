@@ -32,7 +32,10 @@ def _import_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", required=True, metavar="RUN_DIR", help="new run directory")
     ap.add_argument("--kind", action="append", default=[], metavar="TYPE=KIND",
                     help="atom type of wall particles: TYPE=bottom|top|flowing (repeat); "
-                    "other types are flowing")  # fmt: skip
+                    "other types are flowing; a run needs a bottom and a top wall")  # fmt: skip
+    ap.add_argument("--no-walls", action="store_true",
+                    help="accept a run without bottom or top wall atoms (a free surface, a "
+                    "periodic box); default: refuse it")  # fmt: skip
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--dt", type=float, help="time step (t = timestep x dt)")
     g.add_argument("--log", help="LAMMPS log file whose 'timestep' command gives dt")
@@ -51,7 +54,7 @@ def import_main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
         print("usage: granflow import lammps ATOMS_DUMP... --pairs PAIRS_DUMP... --out RUN_DIR "
-              "[--kind TYPE=bottom|top|flowing ...] [--dt DT | --log LOG] "
+              "[--kind TYPE=bottom|top|flowing ...] [--no-walls] [--dt DT | --log LOG] "
               "[--pair-columns NAME=HEADER,...]\n\nformats: lammps (LAMMPS and LIGGGHTS text "
               "dumps); 'granflow import lammps --help' lists the options.")  # fmt: skip
         return 0 if argv else 2
@@ -66,7 +69,8 @@ def import_main(argv=None) -> int:
             warnings.simplefilter("ignore")
             meta = import_lammps(args.atoms, args.pairs, args.out, kinds=args.kind, dt=args.dt,
                                  log=args.log, pair_columns=args.pair_columns,
-                                 drop_truncated=args.drop_truncated, quiet=False)  # fmt: skip
+                                 drop_truncated=args.drop_truncated, quiet=False,
+                                 no_walls=args.no_walls)  # fmt: skip
     except InteropError as exc:
         print(f"granflow import lammps: error: {exc}", file=sys.stderr)
         return 2

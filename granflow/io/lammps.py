@@ -85,12 +85,37 @@ PAIR_NAMES = ("p", "q", "dx", "dy", "fnx", "fny", "ftx", "fty")
 PAIR_REQUIRED = ("p", "q", "fnx", "fny")
 #: largest Parquet row group (rows) buffered before it is written
 ROWS_PER_GROUP = 65_536
-#: accepted mismatch of |dx|, |dy| of the pairs dump vs the positions, in units of r_p + r_q
+#: accepted mismatch of (dx, dy) of the pairs dump vs the positions, in units of r_p + r_q
 DX_TOL = 1e-3
+#: largest accepted sine of the angle between the normal force and the branch (and the cosine
+#: between the tangential force and the branch): 0.05 rad, 500 times the rounding of the
+#: fixture's 6-digit dumps (measured at most 1e-4)
+ANGLE_TOL = 0.05
+#: least fraction of the overlapping contacts whose force pushes p away from q (measured: 99.8 %
+#: of the LAMMPS fixture, 87 % of granflow's quick V_top = 100 run; a mapping with x and y of a
+#: total force swapped gives about 50 %, a flipped sign or p and q swapped about 0-13 %)
+REPULSIVE_MIN = 0.6
+#: accepted time steps (any LAMMPS unit system: 1 fs in SI is 1e-15)
+DT_RANGE = (1e-15, 1e6)
 _INT32_MAX = 2**31 - 1
 
 
 # ----------------------------------------------------------------------------- options
+
+
+def check_dt(dt, what: str) -> float:
+    """``dt`` as a float in :data:`DT_RANGE`, else :class:`LammpsImportError` naming ``what``."""
+    try:
+        value = float(dt)
+    except (TypeError, ValueError):
+        raise LammpsImportError(f"{what} {dt!r}: expected a number") from None
+    lo, hi = DT_RANGE
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise LammpsImportError(
+            f"{what} {value!r}: expected a time step in [{lo:g}, {hi:g}] (a positive finite "
+            "number; 1 fs in SI units is 1e-15)"
+        )
+    return value
 
 
 def parse_kinds(items) -> dict[int, str]:
@@ -144,6 +169,14 @@ def parse_pair_columns(text) -> dict[str, str] | None:
         if name in out:
             raise LammpsImportError(f"--pair-columns: name {name!r} given twice")
         out[name] = header
+    seen = {}
+    for name, header in out.items():
+        if header in seen:
+            raise LammpsImportError(
+                f"--pair-columns: column {header!r} given for both {seen[header]} and {name}; "
+                "expected one column per name"
+            )
+        seen[header] = name
     missing = [n for n in PAIR_REQUIRED if n not in out]
     if missing:
         raise LammpsImportError(
@@ -181,10 +214,8 @@ def dt_from_log(path) -> float:
         raise LammpsImportError(
             f"--log {path}: several time steps ({where}); give the production's with --dt"
         )
-    dt = next(iter(values))
-    if not (math.isfinite(dt) and dt > 0):
-        raise LammpsImportError(f"--log {path}: timestep {dt!r}, expected a positive number")
-    return dt
+    ((dt, line),) = values.items()
+    return check_dt(dt, f"--log {path}: line {line}: timestep")
 
 
 # ----------------------------------------------------------------------------- snapshots
@@ -317,6 +348,7 @@ class _Particles:
                 raise LammpsImportError(f"{where(i)}: column {name!r} is not positive")
         self.snap = snap
         self.ids = ids
+        self.types = types
         self.kind = kind
         self.x, self.y, self.r = x, y, r
         self.cols = {
@@ -330,6 +362,61 @@ class _Particles:
             "radius": r,
             "mass": mass,
         }
+
+
+def _present(types) -> str:
+    t, n = np.unique(types, return_counts=True)
+    return ", ".join(f"{a} ({b} atoms)" for a, b in zip(t.tolist(), n.tolist(), strict=True))
+
+
+def _check_kinds(parts: _Particles, kinds: dict[int, str], no_walls: bool) -> None:
+    """The --kind mapping against one snapshot: no wall kind holding most of the atoms (the
+    flowing type named as a wall), a bottom and a top wall unless ``no_walls``, and no flowing
+    atom below the lowest bottom-wall atom or above the highest top-wall atom by more than the
+    largest radius (wall types swapped, or a wall type left flowing)."""
+    snap, kind, y = parts.snap, parts.kind, parts.y
+    here = f"{snap.path}: timestep {snap.timestep}"
+    given = {name: [t for t, k in kinds.items() if k == name] for name in ("bottom", "top")}
+    for name, ts in given.items():
+        for t in ts:
+            n = int((parts.types == t).sum())
+            if n > len(kind) / 2:
+                raise LammpsImportError(
+                    f"{here}: --kind {t}={name}: type {t} holds {n} of the {len(kind)} atoms, "
+                    f"more than half; expected wall types to be the minority of a shear cell "
+                    f"(types present: {_present(parts.types)}): is {t} the flowing type?"
+                )
+    present = {name: bool((kind == KIND_NAMES[name]).any()) for name in ("bottom", "top")}
+    missing = [name for name, ok in present.items() if not ok]
+    if missing and not no_walls:
+        said = "; ".join(
+            f"--kind {', '.join(f'{t}={n}' for t in given[n])}: no atom of type "
+            f"{' or '.join(map(str, given[n]))}" if given[n] else f"no --kind TYPE={n} given"
+            for n in missing
+        )  # fmt: skip
+        raise LammpsImportError(
+            f"{here}: no {' and no '.join(missing)} wall atoms ({said}; types present: "
+            f"{_present(parts.types)}); expected the wall types named with --kind TYPE=bottom "
+            "--kind TYPE=top (wall grains imported as flowing change the solid fraction and "
+            "the stresses), or --no-walls for a run without walls"
+        )
+    tol = float(parts.r.max())
+    flowing = kind == schema.KIND_FLOWING
+    for name, sign in (("bottom", 1.0), ("top", -1.0)):
+        if not present[name]:
+            continue
+        edge = sign * float((sign * y[kind == KIND_NAMES[name]]).min())
+        out = flowing & (sign * (edge - y) > tol)
+        i = _first(out)
+        if i is not None:
+            raise LammpsImportError(
+                f"{here}: atom {parts.ids[i]} (type {parts.types[i]}, flowing) is at y = "
+                f"{float(y[i])!r}, {'below the lowest' if sign > 0 else 'above the highest'} "
+                f"{name}-wall atom (y = {edge!r}, --kind "
+                f"{', '.join(f'{t}={name}' for t in given[name])}) by more than the largest radius "
+                f"{tol:g}; expected flowing atoms between the walls: are the --kind types right "
+                f"(types present: {_present(parts.types)})?"
+            )
 
 
 def _pair_mapping(snap, pair_columns):
@@ -412,17 +499,6 @@ def _contacts(snap, parts: _Particles, mapping: dict, L_x: float):
     lx -= L_x * np.round(lx / L_x)
     ly = parts.y[b] - parts.y[a]
     rsum = parts.r[a] + parts.r[b]
-    if "dx" in mapping:
-        for name, lv in (("dx", lx), ("dy", ly)):
-            d = np.abs(np.abs(col(name)[rows]) - np.abs(lv))
-            i = _first(~(d <= DX_TOL * rsum))
-            if i is not None:
-                raise LammpsImportError(
-                    f"{where(i)}: column {mapping[name]!r} ({name}) = "
-                    f"{float(col(name)[rows][i])!r} but the atoms {ip[i]} and {iq[i]} of "
-                    f"timestep {snap.timestep} are {float(lv[i])!r} apart (expected |d| equal "
-                    "within 1e-3 (r_p + r_q)): wrong column or wrong snapshot"
-                )
     fx, fy = fx[rows], fy[rows]
     dist = np.hypot(lx, ly)
     far = np.flatnonzero(~(dist <= (1.0 + DX_TOL) * rsum))
@@ -434,21 +510,83 @@ def _contacts(snap, parts: _Particles, mapping: dict, L_x: float):
             "touching disks; a contact across a periodic y boundary is not supported: walls "
             "of particles in y)"
         )
+    names = {k: f"{k} ({mapping[k]})" for k in mapping}
+    if "dx" in mapping:
+        # (dx, dy) = x_p - x_q = -l; LAMMPS before 12 Jun 2025 chose the sign by atom ids
+        ddx, ddy = col("dx")[rows], col("dy")[rows]
+        off = np.minimum(np.hypot(ddx + lx, ddy + ly), np.hypot(ddx - lx, ddy - ly))
+        i = _first(~(off <= DX_TOL * rsum))
+        if i is not None:
+            raise LammpsImportError(
+                f"{where(i)}: columns {names['dx']}, {names['dy']} = ({float(ddx[i])!r}, "
+                f"{float(ddy[i])!r}) but the atoms {ip[i]} and {iq[i]} of timestep "
+                f"{snap.timestep} are ({float(-lx[i])!r}, {float(-ly[i])!r}) apart (x_p - x_q, "
+                "minimum image; expected (dx, dy) equal to it or its negative within 1e-3 "
+                "(r_p + r_q)): wrong column or wrong snapshot"
+            )
     with np.errstate(invalid="ignore", divide="ignore"):
         nx, ny = lx / dist, ly / dist
+    _check_force_directions(snap, rows, col, names, nx, ny, lx, ly, rsum, ip, iq)
     fn = -(fx * nx + fy * ny)
     ft = fx * -ny + fy * nx
-    return {
-        "p": ip.astype(np.int32),
-        "q": iq.astype(np.int32),
-        "fx": fx,
-        "fy": fy,
-        "lx": lx,
-        "ly": ly,
-        "fn": fn,
-        "ft": ft,
-        "overlap": rsum - dist,
-    }, ndrop
+    over = rsum - dist > 0
+    first_attractive = _first(over & ~(fn > 0))
+    stats = (int(over.sum()), int((over & (fn > 0)).sum()),
+             None if first_attractive is None else where(first_attractive))  # fmt: skip
+    return (
+        {
+            "p": ip.astype(np.int32),
+            "q": iq.astype(np.int32),
+            "fx": fx,
+            "fy": fy,
+            "lx": lx,
+            "ly": ly,
+            "fn": fn,
+            "ft": ft,
+            "overlap": rsum - dist,
+        },
+        ndrop,
+        stats,
+    )
+
+
+def _check_force_directions(snap, rows, col, names, nx, ny, lx, ly, rsum, ip, iq) -> None:
+    """With the normal and tangential forces in separate columns, the normal force must lie
+    along the branch and the tangential one across it (:data:`ANGLE_TOL`); the normal force
+    must not be the branch itself (a dx, dy column mapped as fnx, fny)."""
+
+    def where(i):
+        return snap.where(int(rows[i]))
+
+    fnx, fny = col("fnx")[rows], col("fny")[rows]
+    if len(rows) and np.all(
+        np.minimum(np.hypot(fnx + lx, fny + ly), np.hypot(fnx - lx, fny - ly)) <= DX_TOL * rsum
+    ):
+        raise LammpsImportError(
+            f"{where(0)}: columns {names['fnx']}, {names['fny']} equal the branch x_p - x_q of "
+            f"every contact of timestep {snap.timestep} (contact {ip[0]}-{iq[0]}: "
+            f"({float(fnx[0])!r}, {float(fny[0])!r})): they hold dx, dy; expected the force on p"
+        )
+    if "ftx" not in names:
+        return
+    ftx, fty = col("ftx")[rows], col("fty")[rows]
+    for (ax, ay), along, what, expect in (
+        ((fnx, fny), False, "normal", "along the branch (pair/local fx fy)"),
+        ((ftx, fty), True, "tangential", "across the branch (pair/local p1 p2)"),
+    ):
+        size = np.hypot(ax, ay)
+        off = np.abs(ax * nx + ay * ny) if along else np.abs(ax * ny - ay * nx)
+        i = _first(off > ANGLE_TOL * size)
+        if i is not None:
+            cols = (names["ftx"], names["fty"]) if along else (names["fnx"], names["fny"])
+            raise LammpsImportError(
+                f"{where(i)}: columns {cols[0]}, {cols[1]}: the {what} force "
+                f"({float(ax[i])!r}, {float(ay[i])!r}) of contact {ip[i]}-{iq[i]} is at "
+                f"{math.degrees(math.asin(min(1.0, off[i] / size[i]))):.3g} degrees from "
+                f"{'across' if along else 'along'} the branch of the atoms' positions; expected "
+                f"it {expect} within {math.degrees(ANGLE_TOL):.2g} degrees: wrong or swapped "
+                "columns (x and y, or the normal and the tangential force)?"
+            )
 
 
 # ----------------------------------------------------------------------------- writer
@@ -503,14 +641,15 @@ def _check_target(out: Path):
 
 
 def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns=None,
-                  drop_truncated=False, quiet=True) -> dict:  # fmt: skip
+                  drop_truncated=False, quiet=True, no_walls=False) -> dict:  # fmt: skip
     """Import LAMMPS dumps into the run directory ``out``; returns its run.json as a dict.
 
     ``atoms`` / ``pairs``: paths (or glob patterns) of the per-atom and per-contact dumps;
     ``kinds``: ``{type: "bottom"|"top"|"flowing"}`` or ``["TYPE=KIND", ...]``; exactly one of
     ``dt`` (time step) and ``log`` (a LAMMPS log whose ``timestep`` command gives it);
     ``pair_columns``: ``{name: header}`` or ``"name=header,..."`` (module doc);
-    ``drop_truncated``: drop a truncated last snapshot with a warning instead of refusing it.
+    ``drop_truncated``: drop a truncated last snapshot with a warning instead of refusing it;
+    ``no_walls``: accept snapshots without bottom or top wall atoms (refused by default).
     """
     if isinstance(atoms, str | os.PathLike):
         atoms = [atoms]
@@ -523,12 +662,7 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
     pair_columns = parse_pair_columns(pair_columns)
     if (dt is None) == (log is None):
         raise LammpsImportError("give exactly one of --dt DT and --log LOG (the time step)")
-    if dt is not None:
-        dt = float(dt)
-        if not (math.isfinite(dt) and dt > 0):
-            raise LammpsImportError(f"--dt {dt!r}: expected a positive number")
-    else:
-        dt = dt_from_log(log)
+    dt = check_dt(dt, "--dt") if dt is not None else dt_from_log(log)
     out = Path(out)
     _check_target(out)
     apaths = expand_paths(atoms, "atoms dump")
@@ -539,7 +673,8 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
-        meta = _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet)
+        meta = _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet,
+                        no_walls)  # fmt: skip
         meta["files"]["log"] = None if log is None else {"path": str(log), "size": file_size(log)}
         write_json_atomic(tmp / schema.RUN_JSON, meta)
         os.chmod(tmp, _dir_mode())
@@ -551,7 +686,8 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
     return meta
 
 
-def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet) -> dict:
+def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet,
+             no_walls) -> dict:  # fmt: skip
     astream = snapshots(apaths, "NUMBER OF ATOMS", "ATOMS")
     pstream = snapshots(ppaths, "NUMBER OF ENTRIES", "ENTRIES")
     box = None
@@ -560,6 +696,8 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
     ndrop = 0
     nflow0 = None
     truncated = None
+    overlapping = [0, 0, None]  # overlapping contacts, repulsive ones, first attractive one
+    seen = set()  # atom types
     with atomic_path(tmp / schema.PARTICLES) as fp, atomic_path(tmp / schema.CONTACTS) as fc:
         wp = _TableWriter(fp, schema.PARTICLE_COLUMNS)
         wc = _TableWriter(fc, schema.CONTACT_COLUMNS)
@@ -585,12 +723,17 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
                 else:
                     box.check(sa)
                 parts = _Particles(sa, box, kinds)
+                _check_kinds(parts, kinds, no_walls)
+                seen.update(np.unique(parts.types).tolist())
                 amap = amap or parts.mapping
                 pm = _pair_mapping(sp, pair_columns)
                 if pmap is None:
                     pmap = pm
-                cols, nd = _contacts(sp, parts, pm, box.L_x)
+                cols, nd, (n_over, n_rep, attractive) = _contacts(sp, parts, pm, box.L_x)
                 ndrop += nd
+                overlapping[0] += n_over
+                overlapping[1] += n_rep
+                overlapping[2] = overlapping[2] or attractive
                 s = len(timesteps)
                 timesteps.append(int(sa.timestep))
                 n = len(parts.ids)
@@ -616,6 +759,14 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
             print(msg, file=sys.stderr)
     if not timesteps:
         raise LammpsImportError(f"{apaths[0]}: no complete snapshot (expected at least one)")
+    _check_repulsive(overlapping, pmap, ppaths)
+    unknown = sorted(set(kinds) - seen)
+    if unknown:
+        raise LammpsImportError(
+            f"--kind {', '.join(f'{t}={kinds[t]}' for t in unknown)}: no atom of type "
+            f"{' or '.join(map(str, unknown))} in any snapshot of {', '.join(map(str, apaths))} "
+            f"(types present: {', '.join(map(str, sorted(seen)))}); expected atom types of the dump"
+        )
     from granflow import __version__
 
     return {
@@ -629,6 +780,7 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
         "snapshot_times": [ts * dt for ts in timesteps],
         "box": {"xlo": box.xlo, "xhi": box.xhi, "boundary": " ".join(box.flags)},
         "kinds": {str(t): name for t, name in sorted(kinds.items())},
+        "no_walls": bool(no_walls),
         "mapping": {"atoms": amap, "pairs": pmap},
         "dropped": {"zero_force_pairs": ndrop, "truncated_snapshot": truncated},
         "files": {
@@ -636,6 +788,23 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
             "pairs": [{"path": str(p), "size": file_size(p)} for p in ppaths],
         },
     }
+
+
+def _check_repulsive(overlapping, pmap, ppaths) -> None:
+    """Most overlapping contacts must push p away from q (:data:`REPULSIVE_MIN`): the force
+    along the branch against the overlap, both from quantities the mapping cannot fool except
+    the force itself (wrong sign, p and q swapped, x and y swapped)."""
+    n, rep, where = overlapping
+    if n and rep < REPULSIVE_MIN * n:
+        force = ", ".join(f"{k} ({pmap[k]})" for k in ("fnx", "fny", "ftx", "fty") if k in pmap)
+        raise LammpsImportError(
+            f"{', '.join(map(str, ppaths))}: columns {force}: the force on p (p = {pmap['p']}) "
+            f"by q (q = {pmap['q']}) pushes p away from q in only {rep} of {n} overlapping "
+            f"contacts (r_p + r_q - |x_q - x_p| > 0 from the atoms' positions; first attractive "
+            f"one: {where}); expected at least {REPULSIVE_MIN:.0%}, as a compressed contact "
+            "repels (LAMMPS pair/local: fx fy + p1 p2 is the force on patom1): are p and q, "
+            "x and y, or the sign of the force mixed up?"
+        )
 
 
 def _mismatch(sa, sp, apaths, ppaths):
