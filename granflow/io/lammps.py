@@ -11,7 +11,12 @@ the position ``x y`` (or unwrapped ``xu yu``, or scaled ``xs ys``), ``vx vy omeg
 snapshot (a 2D run); the box must be orthogonal and periodic in x (``ITEM: BOX BOUNDS pp ..``),
 with the same x extent ``L_x = xhi - xlo`` in every snapshot. Positions are
 written as ``x - xlo`` wrapped into ``[0, L_x)`` and ``y`` as dumped. Atom types become kinds by
-``kinds`` (``{type: "bottom" | "top" | "flowing"}``); every other type is flowing.
+``kinds`` (``{type: "bottom" | "top" | "flowing"}``); every other type is flowing. The mapping is
+checked (:func:`_check_kinds`): every type it names must occur in the dump; a wall type may not
+hold more than half of the atoms of a snapshot (the flowing type named as a wall); every
+snapshot needs bottom and top wall atoms unless ``no_walls`` (``--no-walls``); and no flowing
+atom may lie below the lowest bottom-wall atom or above the highest top-wall atom by more than
+the largest radius (walls swapped, a wall type left flowing).
 
 **Per contact** the eight contract names ``p q dx dy fnx fny ftx fty`` are mapped to columns of
 the ``ITEM: ENTRIES`` header by ``pair_columns`` (``{name: header}``); without it the first
@@ -26,9 +31,14 @@ of ``pair/local`` is the *normal* force on atom i = ``patom1`` by j = ``patom2``
 included), ``p1 p2`` the tangential force on i, ``dx dy`` = x_i - x_j. The contract's contact is
 ``p`` = i, ``q`` = j, ``(fx, fy)`` = normal + tangential (the force ON p BY q) and the branch
 ``(lx, ly) = x_q - x_p`` is recomputed from the dumped positions (minimum image in x), so it
-agrees with ``particles.parquet`` to the last digit; ``dx dy``, when mapped, are only checked in
-magnitude against it (within 10⁻³ (r_p + r_q)), because LAMMPS before 12 Jun 2025 chose their sign
-by atom ids. ``ftx fty`` may be left unmapped (total force in ``fnx fny``, as LIGGGHTS
+agrees with ``particles.parquet`` to the last digit; ``dx dy``, when mapped, must equal
+x_p - x_q of the positions, or its negative (LAMMPS before 12 Jun 2025 chose their sign by atom
+ids), within 10⁻³ (r_p + r_q). The force columns are checked on quantities the mapping cannot
+fool: with ``ftx fty`` mapped, the normal force must lie along the branch of the positions and
+the tangential force across it (:data:`ANGLE_TOL`); ``fnx fny`` must not be the branch itself;
+and the force must push p away from q for :data:`REPULSIVE_MIN` of the overlapping pairs
+(r_p + r_q - |l| > 0, a compressed contact repels), which a flipped sign, swapped p and q or
+swapped x and y fail. ``ftx fty`` may be left unmapped (total force in ``fnx fny``, as LIGGGHTS
 ``pair/gran/local ... force`` gives it); ``dx dy`` may be left unmapped. Rows whose force is
 exactly zero (pairs within the cutoff but out of contact) are dropped. ``fn`` (repulsive
 positive), ``ft`` (along t = (-n_y, n_x), n from p to q) and ``overlap = r_p + r_q - |l|`` are
@@ -40,6 +50,8 @@ Memory: both dumps are streamed snapshot by snapshot into Parquet row groups of 
 :data:`ROWS_PER_GROUP` rows. The run directory is built in a temporary directory next to the
 target and renamed onto it at the end, so a failed import leaves nothing behind; an existing
 non-empty target is refused before anything is read.
+
+The time step (``dt`` or the log's ``timestep``) must lie in :data:`DT_RANGE`.
 
 Every bad input raises :class:`LammpsImportError` (or :class:`~granflow.io.dump.DumpError` for a
 malformed dump) naming the file, the line or timestep and what was expected.
