@@ -17,10 +17,12 @@ xc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(xc)
 
 LX = 10.0
+CONTACT_DISKS = (210, 220, 221, 231)
 
 
 def _run(tmp_path, gdot=0.3, S=4):
-    """Walls at y = 0 and 20, flowing disks on a grid in affine shear, two contacts."""
+    """Walls at y = 0 and 20, flowing disks on a grid in affine shear, two contacts (their
+    disks of radius 2, so that they touch; repulsive forces)."""
     P, C = [], []
     for s in range(S):
         ids, kind, x, y = [], [], [], []
@@ -37,14 +39,15 @@ def _run(tmp_path, gdot=0.3, S=4):
         y = np.array(y)
         kind = np.array(kind, np.int8)
         vx = np.where(kind == 0, gdot * y, np.where(kind == 2, 6.0, 0.0))
+        radius = np.where(np.isin(ids, CONTACT_DISKS), 2.0, 0.5)
         P.append(pd.DataFrame({"snapshot": s, "t": 0.5 * s, "id": ids, "kind": kind, "x": x,
-                               "y": y, "vx": vx, "vy": 0.0, "omega": 0.0, "radius": 0.5,
+                               "y": y, "vx": vx, "vy": 0.0, "omega": 0.0, "radius": radius,
                                "mass": 1.0}))  # fmt: skip
         # contact 210-220: branch from y = 6.1s.. to 10.x, crossing the bulk edge y = 8
         # (margin 8: bulk [8, 12]); contact 221-231: both disks at 10 and 14: half inside
         ys = {i: yy for i, yy in zip(ids, y, strict=True)}
         rows = []
-        for p, q, f in ((210, 220, (0.2, 1.0)), (221, 231, (-0.4, 2.0))):
+        for p, q, f in ((210, 220, (-0.2, -1.0)), (221, 231, (0.4, -2.0))):
             rows.append({"snapshot": s, "p": p, "q": q, "fx": f[0], "fy": f[1], "lx": 0.0,
                          "ly": ys[q] - ys[p], "fn": 0.0, "ft": 0.0, "overlap": 0.0})  # fmt: skip
         C.append(pd.DataFrame(rows))
@@ -59,19 +62,19 @@ def _run(tmp_path, gdot=0.3, S=4):
 def test_bulk_series_by_hand(tmp_path):
     b = xc.bulk_series(_run(tmp_path), margin=5.5)  # bulk: 5.5 <= y < 14.5, h = 9
     area = LX * 9.0
-    # rows at y = 6, 10, 14 (+ 0.1 s) inside: 30 disks of radius 0.5
-    np.testing.assert_allclose(b.nu, 30 * np.pi * 0.25 / area, rtol=1e-12)
-    # both contacts lie inside: branch (0, 4), forces (0.2, 1.0) and (-0.4, 2.0); affine
+    # rows at y = 6, 10, 14 (+ 0.1 s) inside: 26 disks of radius 0.5 and the 4 of radius 2
+    np.testing.assert_allclose(b.nu, (26 * 0.25 + 4 * 4.0) * np.pi / area, rtol=1e-12)
+    # both contacts lie inside: branch (0, 4), forces (-0.2, -1.0) and (0.4, -2.0); affine
     # shear without vy: no kinetic stress
-    np.testing.assert_allclose(b.P, -(4.0 * 1.0 + 4.0 * 2.0) / area, rtol=1e-12)
-    np.testing.assert_allclose(b.T_xy, 0.5 * (4.0 * 0.2 + 4.0 * -0.4) / area, rtol=1e-12)
+    np.testing.assert_allclose(b.P, (4.0 * 1.0 + 4.0 * 2.0) / area, rtol=1e-12)
+    np.testing.assert_allclose(b.T_xy, 0.5 * (4.0 * -0.2 + 4.0 * 0.4) / area, rtol=1e-12)
     # a margin that cuts both branches (bulk 8 <= y < 12; one row: no fit of gdot)
     (tmp_path / "b").mkdir()
     with np.errstate(invalid="ignore", divide="ignore"):
         h = xc.bulk_series(_run(tmp_path / "b"), margin=8.0)
     # snapshot s: rows at 6 + 0.1 s, 10 + 0.1 s, 14 + 0.1 s; inside lengths 2 + 0.1 s, 2 - 0.1 s
     sn = np.arange(4)
-    np.testing.assert_allclose(h.P, -((2 + 0.1 * sn) * 1.0 + (2 - 0.1 * sn) * 2.0) / (LX * 4.0),
+    np.testing.assert_allclose(h.P, ((2 + 0.1 * sn) * 1.0 + (2 - 0.1 * sn) * 2.0) / (LX * 4.0),
                                rtol=1e-12)  # fmt: skip
 
 
