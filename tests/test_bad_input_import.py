@@ -5,6 +5,7 @@ stresses change sign); a ``--kind`` mapping that names no atom, names the flowin
 leaves a wall flowing (ν changes); an absurd time step. The dumps stay byte-identical and
 nothing is written. Most cases run on the real LAMMPS fixture (tests/data/lammps)."""
 
+import gzip
 import json
 import math
 import sys
@@ -56,8 +57,8 @@ BRANCH = {"dx": "c_pl[1]", "dy": "c_pl[2]"}
     [
         (cols(q="c_pp[1]", p="c_pp[2]", **NORMAL, **TANGENTIAL),
          ["fnx (c_pl[3])", "fty (c_pl[6])", "p = c_pp[2]", "pushes p away from q in only",
-          "overlapping contacts", "expected at least 60%", "p and q"]),
-        (cols(q="c_pp[1]", p="c_pp[2]", **NORMAL), ["p = c_pp[2]", "expected at least 60%"]),
+          "overlapping contacts", "expected at least", "p and q"]),
+        (cols(q="c_pp[1]", p="c_pp[2]", **NORMAL), ["p = c_pp[2]", "expected at least"]),
         (cols(fnx="c_pl[4]", fny="c_pl[3]", **TANGENTIAL),
          ["fnx (c_pl[4]), fny (c_pl[3])", "normal force", "degrees from along the branch",
           "x and y"]),
@@ -144,6 +145,37 @@ def test_wrong_pair_data_is_refused(tmp_path, capsys, negate, swap, fragments):
     rc, err = run_import(capsys, tmp_path, *WALLS, atoms=fa, pairs=fp, dt=("--dt", "0.001"))
     assert rc == 2
     assert_one_line_error(err, *fragments)
+
+
+def _negate_one_snapshot(tmp_path, columns, which=-1):
+    """The fixture's pairs dump with ``columns`` negated in one snapshot only."""
+    parts = gzip.decompress(PAIRS.read_bytes()).decode().split("ITEM: TIMESTEP\n")
+    snap = parts[which].splitlines()
+    header = snap[7].split()[2:]
+    idx = [header.index(c) for c in columns]
+    for k in range(8, len(snap)):
+        w = snap[k].split()
+        for i in idx:
+            w[i] = repr(-float(w[i]))
+        snap[k] = " ".join(w)
+    parts[which] = "\n".join(snap) + "\n"
+    out = tmp_path / "pairs.dump"
+    out.write_text("ITEM: TIMESTEP\n".join(parts))
+    return out
+
+
+@pytest.mark.parametrize(
+    "columns,which",
+    [(("c_pl[3]", "c_pl[4]", "c_pl[5]", "c_pl[6]"), -1), (("c_pl[3]", "c_pl[4]"), 1)],
+    ids=["force-flipped-in-the-last", "normal-flipped-in-the-first"],
+)  # fmt: skip
+def test_a_flip_in_one_snapshot_is_refused(tmp_path, capsys, columns, which):
+    """Over the run 80 % of the contacts still repel: the per-snapshot bound (1/3) catches it."""
+    fp = _negate_one_snapshot(tmp_path, columns, which)
+    rc, err = run_import(capsys, tmp_path, *WALLS, pairs=fp)
+    assert rc == 2
+    assert_one_line_error(err, "pushes p away from q in only", "overlapping contacts of "
+                          "timestep", "expected at least 33%")  # fmt: skip
 
 
 def test_the_old_branch_sign_by_atom_ids_is_accepted(tmp_path, capsys):

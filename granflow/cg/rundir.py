@@ -333,10 +333,10 @@ def _check_snapshots(P, poff, fp) -> np.ndarray:
     vary = np.minimum.reduceat(t, start) != np.maximum.reduceat(t, start)
     if vary.any():
         s = int(np.flatnonzero(vary)[0])
+        ts_s = t[poff[s] : poff[s + 1]]
         raise RunDirError(
-            f"{fp}: column 't' varies within snapshot {snap[s]} (from "
-            f"{t[poff[s] : poff[s + 1]].min():.9g} to {t[poff[s] : poff[s + 1]].max():.9g}); "
-            "expected one time per snapshot"
+            f"{fp}: column 't' varies within snapshot {snap[s]} (from {float(ts_s.min())!r} to "
+            f"{float(ts_s.max())!r}); expected one time per snapshot"
         )
     order = np.argsort(ts, kind="stable")
     same = np.flatnonzero(ts[order][1:] == ts[order][:-1])

@@ -37,8 +37,9 @@ ids), within 10⁻³ (r_p + r_q). The force columns are checked on quantities th
 fool: with ``ftx fty`` mapped, the normal force must lie along the branch of the positions and
 the tangential force across it (:data:`ANGLE_TOL`); ``fnx fny`` must not be the branch itself;
 and the force must push p away from q for :data:`REPULSIVE_MIN` of the overlapping pairs
-(r_p + r_q - |l| > 0, a compressed contact repels), which a flipped sign, swapped p and q or
-swapped x and y fail. ``ftx fty`` may be left unmapped (total force in ``fnx fny``, as LIGGGHTS
+(r_p + r_q - |l| > 0, a compressed contact repels; and :data:`REPULSIVE_MIN_SNAPSHOT` in each
+snapshot of at least :data:`REPULSIVE_SNAPSHOT_N` of them), which a flipped sign, swapped p and
+q or swapped x and y fail. ``ftx fty`` may be left unmapped (total force in ``fnx fny``, as LIGGGHTS
 ``pair/gran/local ... force`` gives it); ``dx dy`` may be left unmapped. Rows whose force is
 exactly zero (pairs within the cutoff but out of contact) are dropped. ``fn`` (repulsive
 positive), ``ft`` (along t = (-n_y, n_x), n from p to q) and ``overlap = r_p + r_q - |l|`` are
@@ -107,6 +108,11 @@ ANGLE_TOL = 0.05
 #: of the LAMMPS fixture, 87 % of granflow's quick V_top = 100 run; a mapping with x and y of a
 #: total force swapped gives about 50 %, a flipped sign or p and q swapped about 0-13 %)
 REPULSIVE_MIN = 0.6
+#: and per snapshot with at least REPULSIVE_SNAPSHOT_N overlapping contacts, at least this
+#: fraction (a sign flipped in some snapshots only; with 30 % attractive contacts, a snapshot of
+#: 30 falls below 1/3 with a probability of about 1e-6)
+REPULSIVE_MIN_SNAPSHOT = 1 / 3
+REPULSIVE_SNAPSHOT_N = 30
 #: accepted time steps (any LAMMPS unit system: 1 fs in SI is 1e-15)
 DT_RANGE = (1e-15, 1e6)
 _INT32_MAX = 2**31 - 1
@@ -746,6 +752,10 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
                 overlapping[0] += n_over
                 overlapping[1] += n_rep
                 overlapping[2] = overlapping[2] or attractive
+                if n_over >= REPULSIVE_SNAPSHOT_N:  # also per snapshot, more loosely
+                    one = (n_over, n_rep, attractive)
+                    at = f" of timestep {sp.timestep}"
+                    _check_repulsive(one, pmap, [sp.path], REPULSIVE_MIN_SNAPSHOT, at)
                 s = len(timesteps)
                 timesteps.append(int(sa.timestep))
                 n = len(parts.ids)
@@ -802,18 +812,19 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
     }
 
 
-def _check_repulsive(overlapping, pmap, ppaths) -> None:
-    """Most overlapping contacts must push p away from q (:data:`REPULSIVE_MIN`): the force
-    along the branch against the overlap, both from quantities the mapping cannot fool except
-    the force itself (wrong sign, p and q swapped, x and y swapped)."""
+def _check_repulsive(overlapping, pmap, ppaths, least=REPULSIVE_MIN, which="") -> None:
+    """Most overlapping contacts must push p away from q (``least``: :data:`REPULSIVE_MIN` over
+    the run, :data:`REPULSIVE_MIN_SNAPSHOT` in a snapshot): the force along the branch against
+    the overlap, both from quantities the mapping cannot fool except the force itself (wrong
+    sign, p and q swapped, x and y swapped)."""
     n, rep, where = overlapping
-    if n and rep < REPULSIVE_MIN * n:
+    if n and rep < least * n:
         force = ", ".join(f"{k} ({pmap[k]})" for k in ("fnx", "fny", "ftx", "fty") if k in pmap)
         raise LammpsImportError(
             f"{', '.join(map(str, ppaths))}: columns {force}: the force on p (p = {pmap['p']}) "
             f"by q (q = {pmap['q']}) pushes p away from q in only {rep} of {n} overlapping "
-            f"contacts (r_p + r_q - |x_q - x_p| > 0 from the atoms' positions; first attractive "
-            f"one: {where}); expected at least {REPULSIVE_MIN:.0%}, as a compressed contact "
+            f"contacts{which} (r_p + r_q - |x_q - x_p| > 0 from the atoms' positions; first "
+            f"attractive one: {where}); expected at least {least:.0%}, as a compressed contact "
             "repels (LAMMPS pair/local: fx fy + p1 p2 is the force on patom1): are p and q, "
             "x and y, or the sign of the force mixed up?"
         )
