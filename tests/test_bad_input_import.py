@@ -232,6 +232,31 @@ def test_wrong_kind_mapping_is_refused(tmp_path, capsys, args, fragments):
     assert_one_line_error(err, *fragments)
 
 
+def _some_flowing_as_type_4(tmp_path):
+    """The fixture's atoms dump with every 7th flowing atom (type 1) given type 4."""
+    lines = gzip.decompress(ATOMS.read_bytes()).decode().splitlines()
+    for k, line in enumerate(lines):
+        w = line.split()
+        if len(w) == 12 and not line.startswith("ITEM") and w[1] == "1" and int(w[0]) % 7 == 0:
+            w[1] = "4"
+            lines[k] = " ".join(w)
+    out = tmp_path / "atoms.dump"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+@pytest.mark.parametrize("extra", [["--kind", "4=top"], ["--kind", "4=top", "--no-walls"]])
+def test_a_flowing_type_named_as_a_wall_is_refused(tmp_path, capsys, extra):
+    """A minority flowing type given as a wall: its atoms never move together."""
+    fa = _some_flowing_as_type_4(tmp_path)
+    rc, err = run_import(capsys, tmp_path, *WALLS, *extra, atoms=fa)
+    assert rc == 2
+    assert_one_line_error(err, "--kind 4=top", "the atoms of type 4 do not move together",
+                          "is 4 a flowing type?")  # fmt: skip
+    rc, err = run_import(capsys, tmp_path, *WALLS, "--kind", "4=flowing", atoms=fa)
+    assert rc == 0, err
+
+
 @pytest.mark.parametrize(
     "args,no_walls",
     [(WALLS, False), ([*WALLS, "--kind", "1=flowing"], False), (["--no-walls"], True),

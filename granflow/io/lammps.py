@@ -13,7 +13,8 @@ with the same x extent ``L_x = xhi - xlo`` in every snapshot. Positions are
 written as ``x - xlo`` wrapped into ``[0, L_x)`` and ``y`` as dumped. Atom types become kinds by
 ``kinds`` (``{type: "bottom" | "top" | "flowing"}``); every other type is flowing. The mapping is
 checked (:func:`_check_kinds`): every type it names must occur in the dump; a wall type may not
-hold more than half of the atoms of a snapshot (the flowing type named as a wall); every
+hold more than half of the atoms of a snapshot, nor atoms that never move together
+(:data:`RIGID_SPREAD`; the flowing type named as a wall); every
 snapshot needs bottom and top wall atoms unless ``no_walls`` (``--no-walls``); and no flowing
 atom may lie below the lowest bottom-wall atom or above the highest top-wall atom by more than
 the largest radius (walls swapped, a wall type left flowing).
@@ -113,6 +114,10 @@ REPULSIVE_MIN = 0.6
 #: 30 falls below 1/3 with a probability of about 1e-6)
 REPULSIVE_MIN_SNAPSHOT = 1 / 3
 REPULSIVE_SNAPSHOT_N = 30
+#: a wall type whose velocity spread (sqrt(var vx + var vy) over its atoms) is above this
+#: fraction of the flowing atoms' spread in every snapshot is refused: wall atoms move together
+#: (frozen, driven or rigid; a wall of tethered grains vibrates far less than the flow)
+RIGID_SPREAD = 0.5
 #: accepted time steps (any LAMMPS unit system: 1 fs in SI is 1e-15)
 DT_RANGE = (1e-15, 1e6)
 _INT32_MAX = 2**31 - 1
@@ -387,11 +392,13 @@ def _present(types) -> str:
     return ", ".join(f"{a} ({b} atoms)" for a, b in zip(t.tolist(), n.tolist(), strict=True))
 
 
-def _check_kinds(parts: _Particles, kinds: dict[int, str], no_walls: bool) -> None:
+def _check_kinds(parts: _Particles, kinds: dict[int, str], no_walls: bool, rigid: dict) -> None:
     """The --kind mapping against one snapshot: no wall kind holding most of the atoms (the
     flowing type named as a wall), a bottom and a top wall unless ``no_walls``, and no flowing
     atom below the lowest bottom-wall atom or above the highest top-wall atom by more than the
-    largest radius (wall types swapped, or a wall type left flowing)."""
+    largest radius (wall types swapped, or a wall type left flowing). ``rigid`` collects, per wall
+    type, None once its atoms moved together (:data:`RIGID_SPREAD`) in a snapshot, else the
+    first snapshot's velocity spreads."""
     snap, kind, y = parts.snap, parts.kind, parts.y
     here = f"{snap.path}: timestep {snap.timestep}"
     given = {name: [t for t, k in kinds.items() if k == name] for name in ("bottom", "top")}
@@ -420,6 +427,16 @@ def _check_kinds(parts: _Particles, kinds: dict[int, str], no_walls: bool) -> No
         )
     tol = float(parts.r.max())
     flowing = kind == schema.KIND_FLOWING
+    vx, vy = parts.cols["vx"], parts.cols["vy"]
+    spread_f = math.sqrt(float(vx[flowing].var() + vy[flowing].var()))
+    for name, ts in given.items():
+        for t in ts:
+            of_t = parts.types == t
+            if of_t.any():
+                spread = math.sqrt(float(vx[of_t].var() + vy[of_t].var()))
+                rigid.setdefault(t, (name, spread, spread_f, snap.timestep))
+                if spread <= RIGID_SPREAD * spread_f:
+                    rigid[t] = None  # moves together in this snapshot: a wall
     for name, sign in (("bottom", 1.0), ("top", -1.0)):
         if not present[name]:
             continue
@@ -716,6 +733,7 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
     truncated = None
     overlapping = [0, 0, None]  # overlapping contacts, repulsive ones, first attractive one
     seen = set()  # atom types
+    rigid = {}  # wall type -> None once its atoms moved together
     with atomic_path(tmp / schema.PARTICLES) as fp, atomic_path(tmp / schema.CONTACTS) as fc:
         wp = _TableWriter(fp, schema.PARTICLE_COLUMNS)
         wc = _TableWriter(fc, schema.CONTACT_COLUMNS)
@@ -741,7 +759,7 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
                 else:
                     box.check(sa)
                 parts = _Particles(sa, box, kinds)
-                _check_kinds(parts, kinds, no_walls)
+                _check_kinds(parts, kinds, no_walls, rigid)
                 seen.update(np.unique(parts.types).tolist())
                 amap = amap or parts.mapping
                 pm = _pair_mapping(sp, pair_columns)
@@ -782,6 +800,16 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
     if not timesteps:
         raise LammpsImportError(f"{apaths[0]}: no complete snapshot (expected at least one)")
     _check_repulsive(overlapping, pmap, ppaths)
+    loose = {t: v for t, v in rigid.items() if v is not None}
+    if loose:
+        t, (name, spread, spread_f, ts) = next(iter(loose.items()))
+        raise LammpsImportError(
+            f"{', '.join(map(str, apaths))}: --kind {t}={name}: the atoms of type {t} do not move "
+            f"together in any snapshot (velocity spread {spread:.3g} among them against "
+            f"{spread_f:.3g} among the flowing atoms in timestep {ts}); expected wall atoms to "
+            f"move as a rigid row (frozen or driven), with a spread below {RIGID_SPREAD:g} of "
+            f"the flowing one: is {t} a flowing type?"
+        )
     unknown = sorted(set(kinds) - seen)
     if unknown:
         raise LammpsImportError(
