@@ -386,6 +386,12 @@ def test_a_new_file_in_the_run_directory_is_allowed(good, tmp_path, capsys):
     assert {k: v for k, v in after.items() if k != "layering.parquet"} == before
 
 
+@pytest.mark.parametrize("kw", [{"windows": []}, {"methods": ()}])
+def test_average_without_window_or_method_is_refused(good, tmp_path, kw):
+    with pytest.raises(ValueError, match="expected at least one of each"):
+        average(_variant(tmp_path, good), **kw)
+
+
 def test_average_prints_no_pandas_warning(good, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")

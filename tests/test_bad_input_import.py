@@ -299,3 +299,33 @@ def test_time_steps_at_the_bounds_are_accepted(tmp_path, capsys, value):
     assert rc == 0, err
     t = read_run(tmp_path / "run").t
     assert (t[1:] > t[:-1]).all() and math.isclose(t[0], 40000 * float(value))
+
+
+# ------------------------------------------------------------------ the Python API
+@pytest.mark.parametrize(
+    "kw,fragment",
+    [
+        ({"dt": True}, "--dt True: expected a number"),
+        ({"dt": "abc"}, "--dt 'abc': expected a number"),
+        ({"dt": float("nan")}, "expected a time step"),
+        ({"kinds": {2.5: "bottom", 3: "top"}}, "TYPE must be an integer atom type, got 2.5"),
+        ({"kinds": {2: "side", 3: "top"}}, "kind 'side' unknown"),
+    ],
+    ids=["dt-bool", "dt-text", "dt-nan", "kind-type-float", "kind-name"],
+)
+def test_api_refuses_the_same(tmp_path, kw, fragment):
+    from granflow.io.lammps import LammpsImportError, import_lammps
+
+    kw = {"kinds": {2: "bottom", 3: "top"}, "dt": 1e-4, **kw}
+    with pytest.raises(LammpsImportError) as exc:
+        import_lammps(ATOMS, PAIRS, tmp_path / "run", **kw)
+    assert fragment in str(exc.value)
+    assert not (tmp_path / "run").exists()
+
+
+def test_api_kinds_with_text_types_are_the_same_types(tmp_path):
+    from granflow.io.lammps import import_lammps
+
+    meta = import_lammps(ATOMS, PAIRS, tmp_path / "run", kinds={"2": "bottom", "3": "top"},
+                         dt="1e-4")  # fmt: skip
+    assert meta["kinds"] == {"2": "bottom", "3": "top"} and meta["dt"] == 1e-4

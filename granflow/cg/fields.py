@@ -393,6 +393,8 @@ def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="hea
     _check_methods(methods)
     dy = float(dy)
     windows = [float(w) for w in windows]
+    if not windows or not methods:
+        raise ValueError("windows and methods: expected at least one of each")
     _check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)

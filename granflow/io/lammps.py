@@ -129,6 +129,8 @@ _INT32_MAX = 2**31 - 1
 def check_dt(dt, what: str) -> float:
     """``dt`` as a float in :data:`DT_RANGE`, else :class:`LammpsImportError` naming ``what``."""
     try:
+        if isinstance(dt, bool):
+            raise TypeError
         value = float(dt)
     except (TypeError, ValueError):
         raise LammpsImportError(f"{what} {dt!r}: expected a number") from None
@@ -152,7 +154,7 @@ def parse_kinds(items) -> dict[int, str]:
             if not sep:
                 raise LammpsImportError(f"--kind {item!r}: expected TYPE=bottom|top|flowing")
         try:
-            t = int(t)
+            t = int(str(t).strip())  # not int(2.5) == 2
         except ValueError:
             raise LammpsImportError(
                 f"--kind {item!r}: TYPE must be an integer atom type, got {t!r}"
@@ -690,10 +692,7 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
         atoms = [atoms]
     if isinstance(pairs, str | os.PathLike):
         pairs = [pairs]
-    kinds = kinds if isinstance(kinds, dict) else parse_kinds(kinds)
-    for t, name in kinds.items():
-        if name not in KIND_NAMES:
-            raise LammpsImportError(f"kind of type {t}: {name!r}, expected bottom, top or flowing")
+    kinds = parse_kinds(kinds.items() if isinstance(kinds, dict) else kinds)  # int types
     pair_columns = parse_pair_columns(pair_columns)
     if (dt is None) == (log is None):
         raise LammpsImportError("give exactly one of --dt DT and --log LOG (the time step)")
