@@ -285,12 +285,14 @@ LAYERING_ONLY = [
 ]
 
 
-@pytest.mark.parametrize("args,fragments", SIZES + LAYERING_ONLY,
-                         ids=[" ".join(a) for a, _ in SIZES + LAYERING_ONLY])  # fmt: skip
-@pytest.mark.parametrize("command", ["average", "layering"])
-def test_size_that_makes_no_sense_for_the_cell(good, tmp_path, capsys, args, fragments, command):
-    if command == "average" and "--slice-width" in args:
-        pytest.skip("layering option")
+SIZE_CASES = [(c, a, f) for c in ("average", "layering") for a, f in SIZES] + [
+    ("layering", a, f) for a, f in LAYERING_ONLY
+]
+
+
+@pytest.mark.parametrize("command,args,fragments", SIZE_CASES,
+                         ids=[f"{c} {' '.join(a)}" for c, a, _ in SIZE_CASES])  # fmt: skip
+def test_size_that_makes_no_sense_for_the_cell(good, tmp_path, capsys, command, args, fragments):
     if command == "average" and "--window" not in args:
         args = [*args, "--window", "1"]
     rc, err = run_cli(capsys, tmp_path, _variant(tmp_path, good), *args, command=command)
