@@ -229,3 +229,21 @@ def test_filtered_production_wall_holds_P0_over_the_production(tmp_path):
     T = ts.t.iloc[-1] - ts.t.iloc[0]
     boundary = 20.0 / 12.0 * abs(ts.H.iloc[-1] - ts.H.iloc[0]) / T
     assert abs(ts.P_w.mean() - 1.0) <= boundary + 0.05
+
+
+def test_a_steady_stage_under_the_preparation_law_continues_its_window(tmp_path):
+    """production_wall = 'filtered' with production_g_p = prep_g_p: the steady stage is the
+    preparation's dynamics, its first test (after steady_min_time, shorter than the window)
+    may use rows of the preparation; with another g it waits for a window of its own."""
+    base = dict(TINY, production_wall="filtered", prep_g_p=20.0, steady_min_time=0.05,
+                steady_block=0.05, steady_nblocks=4, steady_max_time=0.3,
+                steady_tol_power=10.0, steady_tol_ke=10.0, steady_tol_P=1e9)  # fmt: skip
+    same = S.run({**base, "production_g_p": 20.0}, tmp_path / "same")
+    other = S.run({**base, "production_g_p": 30.0}, tmp_path / "other")
+    stage = {}
+    for name, out in (("same", same), ("other", other)):
+        rec = json.loads((out / schema.RUN_JSON).read_text())["preparation"]["steady"]
+        stage[name] = rec["t_end"] - rec["t_start"]
+        assert rec["criterion_met"]  # tolerances wide open: the first test passes
+    assert stage["same"] == pytest.approx(0.05, abs=1e-9)  # steady_min_time
+    assert stage["other"] == pytest.approx(0.2, abs=1e-9)  # its own window, 4 x 0.05

@@ -19,7 +19,9 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
    least ``prep_time``, at most ``prep_max_time``).
 2. ``steady``: the production wall law (below); the stationarity test is applied at the end
    of every block (at least ``steady_min_time`` and one test window, at most
-   ``steady_max_time``). The time it passes is the steady-state time; if it never passes,
+   ``steady_max_time``; where the production law is the preparation's own, ``filtered`` with
+   ``production_g_p = prep_g_p``, the stage continues the preparation's dynamics and its
+   window may reach back into it: at least ``steady_min_time``). The time it passes is the steady-state time; if it never passes,
    production starts anyway with a warning and run.json says ``"reached": false``.
 3. ``production``: ``t_production``; snapshot ``k = 0, 1, ...`` at
    ``t_steady + (k+1) snapshot_interval``.
@@ -198,6 +200,14 @@ class _Runner(Checkpointing):
                 g_p=g_soft, filter_time=cfg["prep_filter_time"], wall_law=law
             )
 
+    def _continues_prep(self) -> bool:
+        """Whether the current stage is a steady stage under the preparation's wall law."""
+        phases = self.info["phases"]
+        if self.phase != "steady" or "prep" not in phases:
+            return False
+        keys = ("g_p", "filter_time", "wall_law")
+        return all(phases["prep"].get(k) == phases["steady"].get(k) for k in keys)
+
     def _leave(self, phase, **extra):
         sys_ = self.sim.system
         self.info["phases"][phase].update({"t_end": sys_.t, "H_end": sys_.H, **extra})
@@ -246,7 +256,12 @@ class _Runner(Checkpointing):
             # compaction that changes the solid fraction by percents over a long production
             g = self.info["phases"][self.phase]["g_p"] if self.phase == "prep" else cfg["g_p"]
             L_over_g = cfg["L_x"] / g
-            if rel * self.dt >= max(min_t, window) - 1e-9:  # the window inside the stage
+            # the window lies inside the stage, except where the steady stage moves the wall
+            # by the preparation's own law (production_wall = 'filtered' with the
+            # preparation's g): then the two are one dynamics and the window reaches back
+            if self._continues_prep():
+                window = 0.0
+            if rel * self.dt >= max(min_t, window) - 1e-9:
                 stat = stationarity_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"],
                                          L_over_g=L_over_g, P0=cfg["P0"], V_top=cfg["V_top"],
                                          L_x=cfg["L_x"])  # fmt: skip
