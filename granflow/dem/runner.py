@@ -21,8 +21,9 @@ Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
    of every block (at least ``steady_min_time`` and one test window, at most
    ``steady_max_time``; where the production law is the preparation's own, ``filtered`` with
    ``production_g_p = prep_g_p``, the stage continues the preparation's dynamics and its
-   window may reach back into it: at least ``steady_min_time``). The time it passes is the steady-state time; if it never passes,
-   production starts anyway with a warning and run.json says ``"reached": false``.
+   window may reach back into it: at least ``steady_min_time``). The time it passes is the
+   steady-state time; if it never passes, production starts anyway with a warning and
+   run.json says ``"reached": false``.
 3. ``production``: ``t_production``; snapshot ``k = 0, 1, ...`` at
    ``t_steady + (k+1) snapshot_interval``.
 
