@@ -32,6 +32,12 @@ simulate:
   t_production: 24
   snapshot_interval: 0.09375  # 256 snapshots
 
+# V_top = 100 dilates from H ~ 28 to ~ 51 within ~30 time units; a 4-block test (2 degrees of
+# freedom) can pass while H still rises (measured: seed 2 left the preparation at t = 30 with
+# H = 62 rising 0.15 d per time unit, seeds 1 and 3 settled at 51 after 54): at least 60
+simulate_by_V_top:
+  100: {prep_time: 60}
+
 average:
   windows: [1, 2, 5]
   methods: [babic, artoni]
