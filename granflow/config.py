@@ -37,6 +37,9 @@ __all__ = [
     "load_yaml",
     "max_cell_height",
     "run_memory_estimate",
+    "TIME_STEP_BOUNDS",
+    "check_time_step",
+    "time_step_arg",
 ]
 
 
@@ -143,7 +146,7 @@ PARAMETERS: dict[str, tuple] = {
         "number of flowing disks, walls excluded (2930: H ~ 84 at V_top = 100)",
         Range(2, 10_000_000, integer=True),
     ),
-    "L_x": (60.0, "d", "periodic length of the cell along x", Range(10.0, None)),
+    "L_x": (60.0, "d", "periodic length of the cell along x", Range(10.0, 1e6)),
     "V_top": (10.0, "d sqrt(P0/m)", "top-wall velocity along x", Range(-1e4, 1e4)),
     "seed": (
         1,
@@ -152,16 +155,21 @@ PARAMETERS: dict[str, tuple] = {
         Range(0, 2**63 - 1, integer=True),
     ),
     "dt": (1e-4, "sqrt(m/P0)", "time step", _POS),
-    "k_n": (1e5, "P0", "normal spring stiffness", _POS),
-    "k_t": (2e5 / 7, "P0", "tangential spring stiffness (default 2 k_n/7, follows k_n)", _NONNEG),
+    "k_n": (1e5, "P0", "normal spring stiffness (10 to 1e10 P0)", _POS),
+    "k_t": (
+        2e5 / 7,
+        "P0",
+        "tangential spring stiffness (default 2 k_n/7, follows k_n)",
+        Range(0.0, 1e12),
+    ),
     "e_n": (
         0.5,
         "-",
         "normal restitution coefficient of a binary collision",
         Range(0.0, 1.0, lo_open=True),
     ),
-    "mu": (0.5, "-", "Coulomb friction coefficient", _NONNEG),
-    "gamma_t": (0.0, "sqrt(m P0)", "tangential viscous damping", _NONNEG),
+    "mu": (0.5, "-", "Coulomb friction coefficient", Range(0.0, 1e6)),
+    "gamma_t": (0.0, "sqrt(m P0)", "tangential viscous damping", Range(0.0, 1e12)),
     "P0": (1.0, "P0", "imposed normal pressure on the top wall (force per length)", _POS),
     "g_p": (
         100.0 * math.sqrt(1e5),
@@ -192,8 +200,18 @@ PARAMETERS: dict[str, tuple] = {
         "fraction of hexagonal lattice sites occupied initially",
         Range(0.05, 1.0, lo_open=True),
     ),
-    "init_spacing": (1.25, "d", "hexagonal lattice spacing of the initial state (>= 1+p)", _POS),
-    "init_velocity": (1.0, "d sqrt(P0/m)", "std. dev. of each initial velocity component", _NONNEG),
+    "init_spacing": (
+        1.25,
+        "d",
+        "hexagonal lattice spacing of the initial state (>= 1+p)",
+        Range(0.0, 100.0, lo_open=True),
+    ),
+    "init_velocity": (
+        1.0,
+        "d sqrt(P0/m)",
+        "std. dev. of each initial velocity component (6 of them cross at most 0.1 d per step)",
+        _NONNEG,
+    ),
     "init_jitter": (
         0.5,
         "-",
@@ -214,7 +232,7 @@ PARAMETERS: dict[str, tuple] = {
         None,
         "d",
         "initial top-wall height (null: just above the lattice)",
-        Range(0.0, None, lo_open=True, none_ok=True),
+        Range(0.0, 5e5, lo_open=True, none_ok=True),
     ),
     "prep_compress_speed": (
         2.0,
@@ -318,6 +336,41 @@ DEFAULTS: dict = {name: spec[0] for name, spec in PARAMETERS.items()}
 _FOLLOWS_KN = {"k_t": lambda c: 2.0 * c["k_n"] / 7.0, "g_p": lambda c: 100.0 * math.sqrt(c["k_n"])}
 
 
+#: the time steps a user may give to a converter (``export --dt``, ``import lammps --dt``, dt of
+#: an imported run.json), in any unit system: the granular time steps of LAMMPS' units lie far
+#: inside (lj ~1e-3, si ~1e-6 s, real ~1 fs, micro/nano ~1e-3 to 1), and outside the timestep
+#: numbers t / dt stop being meaningful integers (LAMMPS stores them in 64 bits)
+TIME_STEP_BOUNDS = (1e-12, 1e6)
+
+
+def check_time_step(value, name: str = "--dt") -> float:
+    """``value`` as a time step in :data:`TIME_STEP_BOUNDS`; ConfigError naming ``name``."""
+    lo, hi = TIME_STEP_BOUNDS
+    try:
+        dt = float(value)
+    except (TypeError, ValueError):
+        dt = math.nan
+    if isinstance(value, bool) or not lo <= dt <= hi:
+        raise ConfigError(
+            f"{name} = {value!r}: expected a time step in [{lo:g}, {hi:g}] (a positive finite "
+            "number in the run's time unit)"
+        )
+    return dt
+
+
+def time_step_arg(text: str) -> float:
+    """argparse ``type=`` of a ``--dt`` option (:func:`check_time_step`)."""
+    import argparse
+
+    try:
+        return check_time_step(text)
+    except ConfigError:
+        lo, hi = TIME_STEP_BOUNDS
+        raise argparse.ArgumentTypeError(
+            f"expected a time step in [{lo:g}, {hi:g}], got {text!r}"
+        ) from None
+
+
 def contact_time(k_n: float, m_eff: float) -> float:
     """Half period pi sqrt(m_eff / k_n) of an undamped linear contact (time units)."""
     return math.pi * math.sqrt(m_eff / k_n)
@@ -362,9 +415,15 @@ def load_yaml(path):
     StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        line = path.read_bytes()[: exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"config file {str(path)!r}, line {line}: not UTF-8 text (byte "
+            f"0x{exc.object[exc.start]:02x} at offset {exc.start}); expected a YAML text file"
+        ) from None
     try:
         return yaml.load(text, Loader=StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
@@ -468,6 +527,7 @@ def _check_consistency(cfg: dict) -> None:
         ),
         ("t_production", cfg["snapshot_interval"], "snapshot_interval", ""),
         ("prep_max_time", cfg["prep_time"], "prep_time", ""),
+        ("prep_filter_time", cfg["dt"], "dt", ""),
         ("steady_max_time", cfg["steady_min_time"], "steady_min_time", ""),
     )
     for name, bound, bound_text, why in lower_bounds:
@@ -475,16 +535,88 @@ def _check_consistency(cfg: dict) -> None:
             raise ConfigError(
                 f"parameter {name!r} must be >= {bound_text} = {bound:g}{why}, got {cfg[name]!r}"
             )
+    _check_scales(cfg)
     ncol, _ax, nrows = lattice_rows(cfg)
     ay = cfg["init_spacing"] * math.sqrt(3.0) / 2.0
     if cfg["H_init"] is not None:
         # rows fit between y = init_spacing and H_init - init_spacing
         rows_fit = int(math.floor((cfg["H_init"] - 2.0 * cfg["init_spacing"]) / ay)) + 1
         if rows_fit < 1 or cfg["N"] > rows_fit * ncol:
+            rows = math.ceil(cfg["N"] / ncol)
+            h_min = 2.0 * cfg["init_spacing"] + (rows - 1) * ay
             nmax = max(0, rows_fit) * ncol
             raise ConfigError(
-                f"parameter 'N' must be <= {nmax} (disks that fit a lattice of spacing "
-                f"{cfg['init_spacing']:g} below H_init = {cfg['H_init']:g}), got {cfg['N']!r}"
+                f"parameter 'H_init' must be >= {h_min:.6g} for N = {cfg['N']} disks (a lattice "
+                f"of spacing init_spacing = {cfg['init_spacing']:g} on {ncol} columns of L_x = "
+                f"{cfg['L_x']:g}: 2 init_spacing + the rows between; below H_init = "
+                f"{cfg['H_init']:g} at most {nmax} disks fit), got {cfg['H_init']!r}; or a "
+                "smaller N or init_spacing, or H_init = null"
+            )
+    height = cfg["H_init"] or 2.0 * cfg["init_spacing"] + (nrows - 1) * ay
+    if height > MAX_INITIAL_HEIGHT:
+        raise ConfigError(
+            f"parameters 'N', 'L_x', 'init_spacing', 'H_init': the initial cell would be "
+            f"{height:.4g} d high (N = {cfg['N']} disks on {ncol} columns, L_x = "
+            f"{cfg['L_x']:g}, init_spacing = {cfg['init_spacing']:g}, init_fill = "
+            f"{cfg['init_fill']:g}, H_init = {cfg['H_init']}); expected at most "
+            f"{MAX_INITIAL_HEIGHT:g} d: a larger L_x, a smaller N or H_init"
+        )
+
+
+#: the most steps one stage may take (each of prep_max_time, steady_max_time, t_production over
+#: dt): 1e10 steps take days even for a few disks (~1e7 particle-steps per second on two
+#: cores); the paper's stages take 1.3e6 to 4e6
+MAX_STAGE_STEPS = 1e10
+#: the highest initial cell (H_init, or the lattice of N disks); the kernels refuse disks spread
+#: over more than 1e6 d (half of that: room for the cell to dilate)
+MAX_INITIAL_HEIGHT = 5e5
+#: the stiffness relative to the pressure, k_n / P0: at least 10 (mean overlap ~ P0/k_n = 0.1
+#: d), at most 1e10 (the paper: 1e5)
+KN_OVER_P0 = (10.0, 1e10)
+#: the furthest a disk or the wall may move in one step (d): 0.1 (the Verlet skin is 0.3)
+MAX_STEP_MOVE = 0.1
+
+
+def _check_scales(cfg: dict) -> None:
+    """Consistency of the scales: stages of a bounded number of steps, stiffness against the
+    pressure, and nothing (a disk, the wall, the damping) that moves too far in one step.
+    Each rule raises ConfigError naming the parameter(s)."""
+    dt = cfg["dt"]
+    for name in ("prep_max_time", "steady_max_time", "t_production"):
+        steps = cfg[name] / dt
+        if steps > MAX_STAGE_STEPS:
+            raise ConfigError(
+                f"parameters 'dt' = {dt!r} and {name!r} = {cfg[name]!r} make a stage of "
+                f"{name} / dt = {steps:.3g} steps; expected at most {MAX_STAGE_STEPS:.0e} "
+                f"steps (days of computing): a larger dt or a smaller {name}"
+            )
+    ratio = cfg["k_n"] / cfg["P0"]
+    if not KN_OVER_P0[0] <= ratio <= KN_OVER_P0[1]:
+        raise ConfigError(
+            f"parameters 'k_n' = {cfg['k_n']!r} and 'P0' = {cfg['P0']!r}: k_n / P0 = "
+            f"{ratio:.3g}, expected in [{KN_OVER_P0[0]:g}, {KN_OVER_P0[1]:g}] (the stiffness "
+            "against the pressure: below, the disks overlap by more than 0.1 d; the paper has "
+            "1e5)"
+        )
+    # (name, value, bound, how the bound is written, upper bound?): a disk or the wall would
+    # move more than MAX_STEP_MOVE in one step
+    move = MAX_STEP_MOVE
+    g_min = cfg["L_x"] * cfg["P0"] * dt / move
+    rules = [
+        ("V_top", abs(cfg["V_top"]), move / dt, f"{move:g} d / dt (in absolute value)", True),
+        ("init_velocity", 6 * cfg["init_velocity"], move / dt, f"{move:g} d / (6 dt)", True),
+        ("prep_compress_speed", cfg["prep_compress_speed"], move / dt, f"{move:g} d / dt", True),
+    ]
+    rules += [(g, cfg[g], g_min, f"L_x P0 dt / {move:g} d", False)
+              for g in ("g_p", "prep_g_p", "production_g_p")]  # fmt: skip
+    for name, value, bound, text, upper in rules:
+        if (value > bound) if upper else (value < bound):
+            shown = bound / 6 if name == "init_velocity" else bound
+            what = "a disk" if name == "init_velocity" else "the wall"
+            raise ConfigError(
+                f"parameter {name!r} must be {'<=' if upper else '>='} {text} = {shown:.4g} "
+                f"(beyond, {what} would move more than {move:g} d in one step of dt = {dt:g})"
+                f", got {cfg[name]!r}"
             )
 
 
@@ -496,6 +628,8 @@ MEMORY_BASE = 300 * 2**20
 MEMORY_PER_DISK = 600
 #: a snapshot held until the next checkpoint, plus half again for pandas' concatenation there
 MEMORY_PER_DISK_SNAPSHOT = 320
+#: a timeseries row (8 float64 columns, TS_COLUMNS), twice: the rows and their stacked copy
+MEMORY_PER_TIMESERIES_ROW = 128
 #: an upper bound of the simulator's speed (particle-steps per second; measured: ~1e7 on two
 #: cores): how many snapshots at most accumulate between two checkpoints
 MAX_PARTICLE_STEPS_PER_S = 1e8
@@ -514,10 +648,16 @@ def run_memory_estimate(cfg: dict) -> dict:
     snap_steps = max(1, round(cfg["snapshot_interval"] / cfg["dt"]))
     per_interval = cfg["checkpoint_interval_s"] * MAX_PARTICLE_STEPS_PER_S / (n * snap_steps)
     pending = min(nsnap, math.ceil(per_interval) + 1)
+    # every timeseries row of the run is held (the preparation's for run.json's record), and
+    # stacked once more at a checkpoint
+    t_all = 2 * cfg["prep_max_time"] + cfg["steady_max_time"] + cfg["t_production"]
+    rows = t_all / cfg["timeseries_interval"]
     return {
         "interpreter and libraries": MEMORY_BASE,
         f"the state of {n} disks": n * MEMORY_PER_DISK,
         f"{pending} snapshots held until a checkpoint": pending * n * MEMORY_PER_DISK_SNAPSHOT,
+        f"{rows:.3g} timeseries rows (timeseries_interval = {cfg['timeseries_interval']:g} over "
+        f"up to {t_all:g} time units)": rows * MEMORY_PER_TIMESERIES_ROW,
     }
 
 

@@ -43,7 +43,7 @@ BAD = [
     ({"k_n": 0}, "k_n"),
     ({"N": 0}, "N"),
     ({"N": 2.5}, "N"),
-    ({"N": 5000, "H_init": 20.0}, "N"),  # more disks than fit
+    ({"N": 5000, "H_init": 20.0}, "H_init"),  # more disks than fit below H_init
     ({"polydispersity": 0.7}, "polydispersity"),
     ({"L_x": 3.0}, "L_x"),
     ({"P0": -1}, "P0"),

@@ -1,11 +1,12 @@
 """``granflow simulate [CONFIG.yaml] --out RUN_DIR [--set key=value ...]``.
 
 Without a config file the paper's defaults are used; ``--set`` overrides single parameters
-(values parsed as YAML scalars). Exit codes: 0 success (or the run directory was already
-complete), 2 bad parameters, a bad ``--out``, a damaged run directory or a run that would not
-fit in memory (nothing was run), 3 blow-up (the last checkpoint is intact), 130 / 143
-interrupted by SIGINT / SIGTERM (a checkpoint of that moment is written; the same command
-continues the run). Every error is one line on stderr, never a traceback.
+(values parsed as YAML scalars; a key given twice is refused). Exit codes: 0 success (or the
+run directory was already complete), 2 bad parameters, a bad ``--out`` (also one in use by
+another ``granflow simulate``), a damaged run directory or a run that would not fit in memory
+(nothing was run), 3 blow-up (the message says whether a checkpoint of before it is kept),
+130 / 143 interrupted by SIGINT / SIGTERM (a checkpoint of that moment is written; the same
+command continues the run). Every error is one line on stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -54,14 +55,37 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_overrides(items) -> dict:
-    out = {}
+    """``--set`` words (one list per ``--set``) as a dict; a key given twice is refused, as in
+    a config file (keeping the last value would hide the first)."""
+    out, given = {}, {}
     for group in items:
         for item in group:
             if "=" not in item:
                 raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
             key, value = item.split("=", 1)
-            out[key.strip()] = parse_value(value.strip())
+            key = key.strip()
+            if key in given:
+                raise ConfigError(
+                    f"--set: key {key!r} given twice ({given[key]!r} and {item!r}); expected "
+                    "each key once"
+                )
+            given[key] = item
+            out[key] = parse_value(value.strip())
     return out
+
+
+def _blow_up_note(out) -> str:
+    """What a blow-up left in the run directory ``out``: the truth about its checkpoint."""
+    from pathlib import Path
+
+    from granflow.dem.checkpoint import CHECKPOINT_DIR
+
+    ck = Path(out) / CHECKPOINT_DIR
+    if (ck / "meta.json").is_file():
+        return (f"the checkpoint {ck} of before the blow-up is intact, but continuing it with "
+                "the same parameters repeats the blow-up: delete it or use another --out "
+                "with other parameters (a smaller dt, ...)")  # fmt: skip
+    return f"no checkpoint had been written, so {out} holds nothing to continue from"
 
 
 def main(argv=None) -> int:
@@ -78,7 +102,7 @@ def main(argv=None) -> int:
         print(f"granflow simulate: error: {exc}", file=sys.stderr)
         return 2
     except BlowUpError as exc:
-        print(f"granflow simulate: error: {exc}; the last checkpoint is intact", file=sys.stderr)
+        print(f"granflow simulate: error: {exc}; {_blow_up_note(args.out)}", file=sys.stderr)
         return 3
     except Interrupted as exc:
         print(f"granflow simulate: {exc}", file=sys.stderr)

@@ -71,7 +71,7 @@ from pathlib import Path
 import numba
 
 from granflow import schema
-from granflow._io import write_json_atomic, write_parquet_atomic
+from granflow._io import staged_files, write_json_atomic, write_parquet_atomic
 from granflow._numba import set_threads
 from granflow.dem.checkpoint import CHECKPOINT_DIR, Checkpointing
 from granflow.dem.parallel.governor import ThreadGovernor
@@ -402,8 +402,6 @@ class _Runner(Checkpointing):
         out = self.out
         parts = [self.ckdir / p for p, _ in self.chunks] + [p for p, _ in self.pending]
         conts = [self.ckdir / c for _, c in self.chunks] + [c for _, c in self.pending]
-        _concat_parquet(parts, out / schema.PARTICLES)
-        _concat_parquet(conts, out / schema.CONTACTS)
         ts_prod = self._stack(self.ts_prod)
         drift = production_drift(ts_prod, self.cfg)
         self.info["production_drift"] = drift
@@ -414,10 +412,18 @@ class _Runner(Checkpointing):
                 "% of the wall power (run.json production.drift)",
                 file=sys.stderr,
             )
-        write_parquet_atomic(timeseries_frame(ts_prod), out / schema.TIMESERIES)
-        write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)), out / PREP_TIMESERIES)
-        meta = run_metadata(self.cfg, self.sim.system, self.info, self.snap_done,
-                            self.ts_every * self.dt)  # fmt: skip
-        write_json_atomic(out / schema.RUN_JSON, meta)
+        names = (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, PREP_TIMESERIES,
+                 schema.RUN_JSON)  # fmt: skip
+        # every file under a temporary name, renamed together, run.json last: a failure (a full
+        # disk) leaves no output without run.json, and the checkpoint to continue from
+        with staged_files([out / n for n in names]) as tmp:
+            _concat_parquet(parts, tmp[out / schema.PARTICLES])
+            _concat_parquet(conts, tmp[out / schema.CONTACTS])
+            write_parquet_atomic(timeseries_frame(ts_prod), tmp[out / schema.TIMESERIES])
+            write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)),
+                                 tmp[out / PREP_TIMESERIES])  # fmt: skip
+            meta = run_metadata(self.cfg, self.sim.system, self.info, self.snap_done,
+                                self.ts_every * self.dt)  # fmt: skip
+            write_json_atomic(tmp[out / schema.RUN_JSON], meta)
         shutil.rmtree(self.ckdir, ignore_errors=True)
         return out

@@ -13,30 +13,31 @@ Public API
     preparation, the steady-state test, production, checkpoints, SIGINT/SIGTERM), resumable
     from checkpoints (:mod:`granflow.dem.checkpoint`).
 
-Before any work :func:`run` refuses an ``out_dir`` that is empty, a file or not writable
-(:class:`granflow._io.OutputPathError`), a damaged ``run.json`` or checkpoint
-(:class:`granflow.dem.checkpoint.CheckpointError`, naming the file) and a run whose memory
-estimate (:func:`granflow.config.run_memory_estimate`) exceeds the available memory
-(:class:`granflow._memory.MemoryEstimateError`).
+Before any work :func:`run` refuses an ``out_dir`` that is empty, a file or not writable, or a
+directory of files that are not a run of granflow (:class:`granflow._io.OutputPathError`), a
+damaged ``run.json`` or checkpoint (:class:`granflow.dem.checkpoint.CheckpointError`, naming
+the file) and a run whose memory estimate (:func:`granflow.config.run_memory_estimate`)
+exceeds the available memory (:class:`granflow._memory.MemoryEstimateError`). While it runs,
+``out_dir`` is locked (:class:`granflow._io.DirectoryLock`): a second ``run`` into it fails at
+once (:class:`granflow._io.OutputInUseError`).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from granflow import schema
-from granflow._io import check_output_dir
+from granflow._io import DirectoryLock, check_output_dir
 from granflow._memory import check_memory
 from granflow._numba import set_threads
 from granflow.config import ConfigError, make_config, run_memory_estimate
+from granflow.dem.outdir import existing_run
 from granflow.dem.protocol import (
     PREP_TIMESERIES,
     RESULT_INDEPENDENT,
-    _result_config,
     timeseries_frame,
 )
 from granflow.dem.setup import initial_state, state_from_file
@@ -218,35 +219,26 @@ def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
     """
     cfg = make_config(config)
     out = check_output_dir(out_dir)
-    rj = out / schema.RUN_JSON
-    if rj.exists():
-        try:
-            done = json.loads(rj.read_text())
-            problem = None if isinstance(done, dict) else "not a JSON object"
-        except (OSError, ValueError) as exc:
-            problem = f"not readable as JSON ({exc})"
-        if problem:
-            from granflow.dem.checkpoint import CheckpointError
-
-            raise CheckpointError(
-                f"{rj}: {problem}; expected the run.json of a complete run: use another --out, "
-                "or remove the damaged run.json"
-            )
-        if done.get("complete") and _result_config(done.get("parameters", {})) == json.loads(
-            json.dumps(_result_config(cfg))
-        ):
-            return out
-        raise ConfigError(
-            f"run directory {str(out)!r} already holds a run of another configuration; "
-            "use another --out"
-        )
+    if existing_run(out, cfg):
+        return out
     parts = run_memory_estimate(cfg)
     check_memory(sum(parts.values()), f"the run (N = {cfg['N']})", parts)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    from granflow.dem.runner import _Runner
+    try:
+        with DirectoryLock(out):
+            if existing_run(out, cfg):  # completed by another process meanwhile
+                return out
+            from granflow.dem.runner import _Runner
 
-    runner = _Runner(cfg, out)
-    if not runner.resume():
-        runner.fresh()
-    runner.loop(cfg["progress"] if progress is None else progress)
-    return runner.finish()
+            runner = _Runner(cfg, out)
+            if not runner.resume():
+                runner.fresh()
+            runner.loop(cfg["progress"] if progress is None else progress)
+            return runner.finish()
+    finally:
+        if created:  # a failure before anything was kept leaves no empty directory
+            try:
+                out.rmdir()
+            except OSError:
+                pass

@@ -10,6 +10,7 @@ import argparse
 import sys
 import warnings
 
+from granflow.config import time_step_arg
 from granflow.io.dump import InteropError
 
 
@@ -93,8 +94,9 @@ def _export_parser() -> argparse.ArgumentParser:
     ap.add_argument("--snapshots", metavar="RANGE",
                     help="snapshots by position, Python slice syntax: 5, -1, 0:10, ::4 "
                     "(default: all)")  # fmt: skip
-    ap.add_argument("--dt", type=float,
-                    help="time step for LAMMPS timesteps (default: dt of run.json)")  # fmt: skip
+    ap.add_argument("--dt", type=time_step_arg,
+                    help="time step for LAMMPS timesteps (default: dt of run.json); in "
+                    "[1e-12, 1e6]")  # fmt: skip
     return ap
 
 

@@ -27,6 +27,12 @@ digits (they read back bit for bit):
     ``ForceMagnitude``, ``Fn``, ``Ft``, ``P``, ``Q``) and the time series ``particles.pvd``,
     ``contacts.pvd``.
 
+The files are written into a temporary directory next to ``out`` and moved into place at the
+end (:func:`granflow._io.staged_dir`), so that a failure partway (a full disk, a bad snapshot)
+leaves ``out`` as it was. ``out`` is checked first (:func:`granflow._io.check_output_dir`: not
+a file or a device, writable); a time step (``dt``, or dt of run.json) must lie in
+:data:`granflow.config.TIME_STEP_BOUNDS`, and every timestep number fit LAMMPS' 64 bits.
+
 ``snapshots`` selects by position in the run's sorted snapshot list with Python's slice syntax
 (``"5"``, ``"-1"``, ``"0:10"``, ``"::4"``). Bad input raises :class:`ExportError` naming the
 file, column or option.
@@ -43,7 +49,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from granflow import schema
-from granflow._io import atomic_path
+from granflow._io import OutputPathError, atomic_path, check_output_dir, staged_dir
+from granflow.config import ConfigError, check_time_step
 from granflow.io.dump import InteropError
 
 FORMATS = ("extxyz", "lammps", "vtk")
@@ -164,13 +171,16 @@ def _write(path: Path, text: str) -> None:
         Path(tmp).write_text(text)
 
 
-def _dt(params, dt):
-    if dt is not None:
-        return float(dt)
-    for d in (params, params.get("parameters") or {}):
-        v = d.get("dt") if isinstance(d, dict) else None
-        if isinstance(v, int | float) and not isinstance(v, bool) and v > 0:
-            return float(v)
+def _dt(params, dt, fj):
+    try:
+        if dt is not None:
+            return check_time_step(dt, "--dt")
+        for key, d in (("dt", params), ("parameters.dt", params.get("parameters") or {})):
+            v = d.get("dt") if isinstance(d, dict) else None
+            if v is not None:
+                return check_time_step(v, f"{fj}: key {key!r}")
+    except ConfigError as exc:
+        raise ExportError(str(exc)) from None
     return None
 
 
@@ -217,6 +227,11 @@ def _lammps(out, L_x, P, C, picked, dt):
     atoms, pairs = [], []
     for _s, p, c in _groups(P, C, picked):
         t = float(p["t"].iloc[0])
+        if not abs(t / dt) < 2**63:
+            raise ExportError(
+                f"snapshot time t = {t!r} is t / dt = {t / dt:.3g} steps of dt = {dt!r}, beyond "
+                "LAMMPS' largest timestep 2^63 - 1 (give --dt with the run's time step)"
+            )
         step = int(round(t / dt))
         if not math.isclose(step * dt, t, rel_tol=1e-9, abs_tol=1e-12):
             raise ExportError(
@@ -329,19 +344,25 @@ def export(run_dir, fmt: str, out, snapshots=None, dt=None) -> list[Path]:
     """Write snapshots of ``run_dir`` as ``fmt`` into the directory ``out``; returns the files."""
     if fmt not in FORMATS:
         raise ExportError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
-    run_dir, out = Path(run_dir), Path(out)
-    if out.exists() and not out.is_dir():
-        raise ExportError(f"--out {out}: exists and is not a directory")
+    run_dir = Path(run_dir)
+    try:
+        out = check_output_dir(out, "--out")
+    except OutputPathError as exc:
+        raise ExportError(str(exc)) from None
     params, L_x, picked, P, C = _read(run_dir, snapshots)
-    out.mkdir(parents=True, exist_ok=True)
-    if fmt == "extxyz":
-        return _extxyz(out, L_x, P, C, picked)
-    if fmt == "vtk":
-        return _vtk(out, L_x, P, C, picked)
-    step = _dt(params, dt)
-    if step is None:
-        raise ExportError(
-            f"{run_dir / schema.RUN_JSON}: no time step ('dt' or 'parameters.dt'); give --dt "
-            "to write LAMMPS timesteps"
-        )
-    return _lammps(out, L_x, P, C, picked, step)
+    step = None
+    if fmt == "lammps":
+        step = _dt(params, dt, run_dir / schema.RUN_JSON)
+        if step is None:
+            raise ExportError(
+                f"{run_dir / schema.RUN_JSON}: no time step ('dt' or 'parameters.dt'); give "
+                "--dt to write LAMMPS timesteps"
+            )
+    with staged_dir(out) as tmp:
+        if fmt == "extxyz":
+            files = _extxyz(tmp, L_x, P, C, picked)
+        elif fmt == "vtk":
+            files = _vtk(tmp, L_x, P, C, picked)
+        else:
+            files = _lammps(tmp, L_x, P, C, picked, step)
+    return [out / f.name for f in files]
