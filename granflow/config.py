@@ -343,14 +343,15 @@ _FOLLOWS_KN = {"k_t": lambda c: 2.0 * c["k_n"] / 7.0, "g_p": lambda c: 100.0 * m
 TIME_STEP_BOUNDS = (1e-12, 1e6)
 
 
-def check_time_step(value, name: str = "--dt") -> float:
-    """``value`` as a time step in :data:`TIME_STEP_BOUNDS`; ConfigError naming ``name``."""
+def check_time_step(value, name: str = "--dt", text_ok: bool = True) -> float:
+    """``value`` as a time step in :data:`TIME_STEP_BOUNDS`; ConfigError naming ``name``.
+    ``text_ok``: a string is parsed (an option), else refused (a value of a JSON file)."""
     lo, hi = TIME_STEP_BOUNDS
     try:
         dt = float(value)
     except (TypeError, ValueError):
         dt = math.nan
-    if isinstance(value, bool) or not lo <= dt <= hi:
+    if isinstance(value, bool) or (isinstance(value, str) and not text_ok) or not lo <= dt <= hi:
         raise ConfigError(
             f"{name} = {value!r}: expected a time step in [{lo:g}, {hi:g}] (a positive finite "
             "number in the run's time unit)"

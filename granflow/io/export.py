@@ -178,7 +178,7 @@ def _dt(params, dt, fj):
         for key, d in (("dt", params), ("parameters.dt", params.get("parameters") or {})):
             v = d.get("dt") if isinstance(d, dict) else None
             if v is not None:
-                return check_time_step(v, f"{fj}: key {key!r}")
+                return check_time_step(v, f"{fj}: key {key!r}", text_ok=False)
     except ConfigError as exc:
         raise ExportError(str(exc)) from None
     return None

@@ -58,6 +58,62 @@ def _check_config():
     return problems
 
 
+def _check_names():
+    """Sweep points that name the same run after formatting (`V_top: [10, "10"]`, two V_top
+    equal to 6 significant digits, `seeds: [1, "1"]`, two `simulate_by_V_top` keys of one
+    V_top) and a V_top its run directory name does not hold (the simulator gets that name)."""
+    problems = []
+    for key, values, names, prefix in (("V_top", config["V_top"], V_TOPS, "V"),
+                                       ("seeds", config["seeds"], SEEDS, "seed")):
+        by_name = {}
+        for value, name in zip(values, names):
+            by_name.setdefault(name, []).append(value)
+        problems += [
+            f"{key}: {' and '.join(repr(v) for v in vs)} name the same run ({prefix}{name}); "
+            "expected distinct values"
+            for name, vs in by_name.items() if len(vs) > 1
+        ]
+    problems += [
+        f"V_top = {v!r} would run as V_top = {name} (the run directory V{name} holds 6 "
+        f"significant digits, and the simulator gets them); expected a V_top of at most 6 "
+        "significant digits"
+        for v, name in zip(config["V_top"], V_TOPS)
+        if V_TOPS.count(name) == 1 and float(name) != float(v)
+    ]
+    by_value = {}
+    for key in config.get("simulate_by_V_top") or {}:
+        try:
+            by_value.setdefault(f"{float(key):g}", []).append(key)
+        except ValueError:
+            pass  # named by _check_config
+    problems += [
+        f"simulate_by_V_top: keys {' and '.join(repr(k) for k in keys)} are the same V_top; "
+        "expected each V_top once"
+        for keys in by_value.values() if len(keys) > 1
+    ]
+    return problems
+
+
+def _check_results():
+    """`results` must be a directory that can be written, and one of its own: not the root,
+    the home directory, the repository or a directory above it (their files would mix with
+    the study's, and a `snakemake --delete-all-output` would reach them)."""
+    from granflow._io import OutputPathError, check_output_dir
+
+    try:
+        check_output_dir(R, "results")
+    except OutputPathError as exc:
+        return [str(exc)]
+    where = Path(R).resolve()
+    repo = Path(workflow.main_snakefile).resolve().parent
+    if where == Path(where.anchor) or where == Path.home().resolve() or where in (repo, *repo.parents):
+        return [
+            f"results = {R!r} is {str(where)!r}, the root, the home directory, the repository or "
+            "a directory above it; expected a directory of the study's own (e.g. 'results')"
+        ]
+    return []
+
+
 def _check_sweep():
     """Before any job: every sweep point's `granflow simulate --set ...` through the simulator's
     own validation (granflow.config.make_config), `average.extra_args` through `granflow
@@ -182,7 +238,7 @@ def simulate_sets(wildcards, threads):
 #: `average.extra_args`, each word quoted for the shell
 AVG_EXTRA = " ".join(shlex.quote(a) for a in shlex.split(AVG.get("extra_args", "")))
 
-_problems = _check_config() + _check_sweep()
+_problems = _check_results() + _check_config() + _check_names() + _check_sweep()
 if _problems:
     raise ValueError("invalid config: " + "; ".join(_problems))
 
