@@ -215,8 +215,9 @@ def test_a_completed_run_leaves_no_checkpoint_nor_lock(tmp_path):
 @pytest.mark.parametrize("fmt", ["extxyz", "vtk", "lammps"])
 @pytest.mark.parametrize("existing", [False, True], ids=["new-out", "existing-out"])
 @pytest.mark.parametrize("n", [1, 2], ids=["first-file", "second-file"])
-def test_a_failure_while_export_writes_leaves_out_as_it_was(run_dir, tmp_path, capsys,
-                                                            monkeypatch, fmt, existing, n):  # fmt: skip
+def test_a_failure_while_export_writes_leaves_out_as_it_was(
+    run_dir, tmp_path, capsys, monkeypatch, fmt, existing, n
+):
     E = importlib.import_module("granflow.io.export")
 
     out = tmp_path / "out"

@@ -296,3 +296,179 @@ def test_bad_set_is_refused(tmp_path, capsys, sets, fragments):
     assert rc == 2
     assert_one_line_error(capsys.readouterr().err, *fragments)
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ issue 27, part A
+@pytest.mark.parametrize(
+    "data,byte",
+    [
+        ("N: 100  # caf\u00e9\n".encode("latin-1"), "0xe9"),
+        ("N: 100\n".encode("utf-16"), "0xff"),
+        (b"\x89PNG\r\n\x1a\n\x00\x00", "0x89"),
+        (b"N: 100\nL_x: 12\n\x80\n", "0x80"),
+    ],
+    ids=["latin-1", "utf-16", "binary", "bad-byte-line-3"],
+)
+def test_a_config_file_that_is_not_utf8_is_named(tmp_path, capsys, data, byte):
+    path = tmp_path / "c.yaml"
+    path.write_bytes(data)
+    before = digest(path)
+    out = tmp_path / "run"
+    assert main([str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert_one_line_error(err, "c.yaml", "not UTF-8 text", byte, "expected a YAML text file")
+    if byte == "0x80":
+        assert "line 3" in err
+    assert digest(path) == before and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "meta,key",
+    [
+        ({"complete": "yes", "parameters": {}}, "complete"),
+        ({"complete": 1, "parameters": {}}, "complete"),
+        ({"parameters": {}}, "complete"),
+        ({"complete": True, "parameters": [1, 2]}, "parameters"),
+        ({"complete": True, "parameters": "N=100"}, "parameters"),
+        ({"complete": True}, "parameters"),
+        ({"complete": True, "parameters": None}, "parameters"),
+    ],
+    ids=["complete-str", "complete-int", "complete-missing", "parameters-list",
+         "parameters-str", "parameters-missing", "parameters-null"],
+)  # fmt: skip
+def test_a_run_json_of_wrong_types_names_the_key(tmp_path, capsys, meta, key):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / schema.RUN_JSON).write_text(json.dumps(meta))
+    before = digest(out)
+    rc, err = simulate(capsys, out)
+    assert rc == 2
+    assert_one_line_error(err, str(out / schema.RUN_JSON), f"key {key!r}", "expected")
+    assert digest(out) == before
+
+
+EXTREME = [
+    ("dt", 1e-300, ["'dt'", "steps", "expected at most"]),
+    ("dt", 1e-12, ["'dt'", "steps"]),
+    ("H_init", 1e300, ["'H_init'", "in (0, 500000]"]),
+    ("H_init", 6e5, ["'H_init'"]),
+    ("L_x", 1e300, ["'L_x'", "[10, 1e+06]"]),
+    ("L_x", 2e6, ["'L_x'"]),
+    ("P0", 1e-300, ["'P0'", "'k_n'", "k_n / P0"]),
+    ("P0", 1e300, ["'P0'", "k_n / P0"]),
+    ("k_n", 1e-300, ["'k_n'"]),
+    ("k_n", 5.0, ["'k_n'", "k_n / P0"]),
+    ("k_t", 1e300, ["'k_t'", "[0, 1e+12]"]),
+    ("gamma_t", 1e300, ["'gamma_t'"]),
+    ("mu", 1e300, ["'mu'"]),
+    ("g_p", 1e-300, ["'g_p'", "the wall would move"]),
+    ("prep_g_p", 1e-300, ["'prep_g_p'"]),
+    ("production_g_p", 1e-300, ["'production_g_p'"]),
+    ("prep_compress_speed", 1e300, ["'prep_compress_speed'"]),
+    ("init_velocity", 1e300, ["'init_velocity'", "a disk would move"]),
+    ("init_spacing", 1e300, ["'init_spacing'"]),
+    ("init_spacing", 200.0, ["'init_spacing'", "in (0, 100]"]),
+    ("prep_filter_time", 1e-300, ["'prep_filter_time'", ">= dt"]),
+    ("V_top", 5000.0, ["'V_top'", "0.1 d / dt"]),
+    ("V_top", -5000.0, ["'V_top'", "absolute value"]),
+    ("t_production", 1e300, ["'t_production'", "steps"]),
+    ("prep_max_time", 1e300, ["'prep_max_time'", "steps"]),
+    ("steady_max_time", 1e300, ["'steady_max_time'", "steps"]),
+]
+
+
+@pytest.mark.parametrize("name,value,fragments", EXTREME,
+                         ids=[f"{n}={v:g}" for n, v, _ in EXTREME])  # fmt: skip
+def test_an_extreme_value_is_refused_naming_the_parameter(tmp_path, capsys, name, value,
+                                                          fragments):  # fmt: skip
+    out = tmp_path / "run"
+    sets = [s for s in SETS if s.split("=")[0] != name] + [f"{name}={value!r}"]
+    rc = main(["--out", str(out), "--set", *sets])
+    assert rc == 2
+    assert_one_line_error(capsys.readouterr().err, *fragments)
+    assert not out.exists()
+
+
+def test_a_large_cell_of_the_largest_N_is_refused_by_its_height(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["--out", str(out), "--set", "N=10000000", "L_x=10", "progress=false"]) == 2
+    assert_one_line_error(capsys.readouterr().err, "'N'", "'L_x'", "initial cell would be",
+                          "expected at most 500000 d")  # fmt: skip
+    assert not out.exists()
+
+
+def test_many_timeseries_rows_are_in_the_memory_estimate(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("GRANFLOW_MAX_MEMORY_MB", "2048")
+    out = tmp_path / "run"
+    sets = [s for s in SETS if not s.startswith(("timeseries_interval", "t_production"))]
+    rc = main(["--out", str(out), "--set", *sets, "timeseries_interval=1e-4",
+               "t_production=1e5"])  # fmt: skip
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert_one_line_error(err, "timeseries rows", "timeseries_interval = 0.0001", "needs about")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("H_init,N", [(0.5, 100), (2.0, 100), (10.0, 100), (20.0, 5000),
+                                      (3.0, 10)])  # fmt: skip
+def test_an_H_init_too_low_names_H_init(tmp_path, capsys, H_init, N):
+    out = tmp_path / "run"
+    sets = [s for s in SETS if not s.startswith("N=")]
+    assert main(["--out", str(out), "--set", *sets, f"N={N}", f"H_init={H_init}"]) == 2
+    err = capsys.readouterr().err
+    assert_one_line_error(err, "parameter 'H_init' must be >=", f"N = {N} disks",
+                          "init_spacing", f"got {H_init!r}")  # fmt: skip
+    assert "parameter 'N'" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "sets,key",
+    [
+        (["N=61", "N=62"], "N"),
+        (["N=61", "N=61"], "N"),
+        (["N=61", "L_x=12", " N=62"], "N"),
+        (["V_top=1", "V_top=1.0"], "V_top"),
+    ],
+    ids=["different", "same-value", "spaces", "V_top"],
+)
+def test_a_set_key_given_twice_is_refused(tmp_path, capsys, sets, key):
+    out = tmp_path / "run"
+    assert main(["--out", str(out), "--set", *sets]) == 2
+    assert_one_line_error(capsys.readouterr().err, f"--set: key {key!r} given twice",
+                          "expected each key once")  # fmt: skip
+    assert not out.exists()
+
+
+def test_a_set_key_given_twice_in_two_set_options_is_refused(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["--out", str(out), "--set", "N=61", "--set", "progress=false", "N=62"]) == 2
+    assert_one_line_error(capsys.readouterr().err, "'N=61' and 'N=62'")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("checkpoint", [False, True], ids=["no-checkpoint", "checkpoint"])
+def test_a_blow_up_says_the_truth_about_the_checkpoint(tmp_path, capsys, monkeypatch,
+                                                       checkpoint):  # fmt: skip
+    from granflow.dem.system import BlowUpError
+
+    original = S.Simulation.advance
+
+    def blowing(self, nsteps, ts_every=0):
+        if self.step > 600:
+            raise BlowUpError(f"DEM blow-up at step {self.step}: test", self.step)
+        return original(self, nsteps, ts_every=ts_every)
+
+    monkeypatch.setattr(S.Simulation, "advance", blowing)
+    out = tmp_path / "run"
+    extra = ["checkpoint_interval_s=1e-9"] if checkpoint else []
+    rc, err = simulate(capsys, out, *extra)
+    assert rc == 3
+    if checkpoint:
+        assert_one_line_error(err, "DEM blow-up at step", str(out / S.CHECKPOINT_DIR),
+                              "is intact", "repeats the blow-up")  # fmt: skip
+        assert (out / S.CHECKPOINT_DIR / "meta.json").exists()
+    else:
+        assert_one_line_error(err, "DEM blow-up at step", "no checkpoint had been written")
+        assert "intact" not in err
+        assert not out.exists()

@@ -59,6 +59,24 @@ CASES = [
                                                                   "not one of V_top"]),
     (_set(None, "simulate_by_V_top", {10: {"t_production": -4}}), ["t_production",
                                                                    "V10/seed1"]),
+    # sweep points that name the same run after formatting
+    (_set(None, "V_top", [10, "10"]), ["V_top: 10 and '10' name the same run (V10)"]),
+    (_set(None, "V_top", [1, 1.0000001]), ["V_top: 1 and 1.0000001 name the same run (V1)"]),
+    (_set(None, "V_top", [100, "100.00000004", 3]), ["V_top: 100 and '100.00000004'",
+                                                    "(V100)"]),
+    (_set(None, "V_top", ["1e1", 10]), ["V_top: '1e1' and 10", "(V10)"]),
+    (_set(None, "V_top", [1.0000001]), ["V_top = 1.0000001 would run as V_top = 1",
+                                        "at most 6 significant digits"]),
+    (_set(None, "seeds", [1, "1"]), ["seeds: 1 and '1' name the same run (seed1)"]),
+    (_set(None, "seeds", ["02", 2, 3]), ["seeds: '02' and 2", "(seed2)"]),
+    (_set(None, "simulate_by_V_top", {10: {"t_production": 48}, "10.0": {"t_production": 24}}),
+     ["simulate_by_V_top: keys 10 and '10.0' are the same V_top"]),
+    # results
+    (_set(None, "results", "/"), ["results = '/'", "the root", "expected a directory"]),
+    (_set(None, "results", str(ROOT)), [f"results = {str(ROOT)!r}", "the repository"]),
+    (_set(None, "results", str(ROOT.parent)), ["a directory above it"]),
+    (_set(None, "results", "/sys/granflow-results"), ["results '/sys/granflow-results'",
+                                                      "cannot write"]),
 ]  # fmt: skip
 
 
@@ -66,7 +84,10 @@ CASES = [
 @pytest.mark.parametrize("change,fragments", CASES, ids=[
     "misspelled-key", "N-abc", "V_top-1e5", "V_top-nan", "dt-too-large", "window-500",
     "extra-bogus", "extra-dy", "extra-window", "extra-injection", "by-V_top-unknown",
-    "by-V_top-bad-value",
+    "by-V_top-bad-value", "V_top-int-and-str", "V_top-1e-7-apart", "V_top-4e-8-apart-str",
+    "V_top-1e1", "V_top-7-digits", "seeds-int-and-str", "seeds-leading-zero",
+    "by-V_top-same-key", "results-root", "results-repo", "results-above-repo",
+    "results-read-only",
 ])  # fmt: skip
 def test_bad_config_is_refused_by_a_dry_run(tmp_path, change, fragments):
     bad = quick_with(tmp_path, change)
@@ -133,3 +154,19 @@ def test_simulate_by_V_top_reaches_only_its_runs(tmp_path):
     assert len(commands) == 2, commands
     for line in commands:
         assert ("t_production=48" in line) == ("V_top=1 " in line), line
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("make", [
+    lambda t: (t / "afile").write_text("mine") and "afile",
+    lambda t: (t / "afile").write_text("mine") and "afile/sub",
+], ids=["file", "below-a-file"])  # fmt: skip
+def test_results_that_is_an_existing_file_is_refused(tmp_path, make):
+    results = make(tmp_path)
+    bad = quick_with(tmp_path, _set(None, "results", results))
+    before = digest(tmp_path / "afile")
+    rc, out = dry_run(tmp_path, "--configfile", str(bad))
+    assert rc != 0
+    assert "invalid config" in out and f"results {results!r}" in out, out[-3000:]
+    assert "Traceback" not in out
+    assert digest(tmp_path / "afile") == before
