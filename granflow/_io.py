@@ -109,10 +109,11 @@ def check_output_file(path, option: str = "--out", protect=()) -> Path:
             f"{option} {str(path)!r} is {kind}, not a regular file: writing the output would "
             "replace it; expected a path of a regular file (new or existing)"
         )
-    if str(path).endswith(("/", os.sep)):
+    if str(path).endswith(("/", os.sep)) or os.path.basename(str(path)) in (".", ".."):
+        end = "/" if str(path).endswith(("/", os.sep)) else os.path.basename(str(path))
         raise OutputPathError(
-            f"{option} {str(path)!r} ends with '/', which names a directory; expected a file "
-            "path (without the trailing '/')"
+            f"{option} {str(path)!r} ends with {end!r}, which names a directory; expected a "
+            f"file path (without the trailing {end!r})"
         )
     for inp in protect:
         inp = Path(inp)
@@ -222,7 +223,15 @@ def staged_dir(path):
         if not path.exists():
             os.rename(tmp, path)
             return
-        for f in sorted(tmp.iterdir()):
+        files = sorted(tmp.iterdir())
+        for f in files:  # checked before the first move, so that none is moved
+            kind = _special_kind(path / f.name)
+            if kind:
+                raise OutputPathError(
+                    f"{str(path / f.name)!r} is {kind}: the output file {f.name!r} cannot "
+                    f"replace it; expected {str(path)!r} without it, or another directory"
+                )
+        for f in files:
             os.replace(f, path / f.name)
         tmp.rmdir()
     finally:

@@ -103,7 +103,9 @@ def test_dev_null_itself_is_refused(run_dir, capsys):
     assert Path("/dev/null").is_char_device()
 
 
-@pytest.mark.parametrize("name", ["newdir/", "newdir//", "a/b/", "existing.parquet/"])
+@pytest.mark.parametrize(
+    "name", ["newdir/", "newdir//", "a/b/", "existing.parquet/", "newdir/.", "x.parquet/.."]
+)
 @pytest.mark.parametrize("command", ["average", "layering"])
 def test_a_file_path_with_a_trailing_slash_is_refused(run_dir, tmp_path, capsys, monkeypatch,
                                                       name, command):  # fmt: skip
@@ -112,7 +114,7 @@ def test_a_file_path_with_a_trailing_slash_is_refused(run_dir, tmp_path, capsys,
     before = digest(tmp_path)
     assert main([command, str(run_dir), "--out", name]) == 2
     err = capsys.readouterr().err
-    assert "is a file" in err or "ends with '/'" in err, err
+    assert "is a file" in err or "ends with '" in err, err
     assert_one_line_error(err, "--out", name)
     assert digest(tmp_path) == before
 
@@ -250,6 +252,18 @@ def test_export_into_an_existing_directory_replaces_only_its_files(run_dir, tmp_
     assert main(["export", str(run_dir), "--format", "extxyz", "--out", str(out)]) == 0
     assert (out / "mine.txt").read_text() == "mine"
     assert "Lattice=" in (out / "particles.extxyz").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_export_over_a_directory_of_an_output_name_moves_nothing(run_dir, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "contacts.dump").mkdir()  # the second file of the extxyz export
+    before = digest(out)
+    assert main(["export", str(run_dir), "--format", "extxyz", "--out", str(out)]) == 2
+    assert_one_line_error(capsys.readouterr().err, "contacts.dump", "is a directory",
+                          "cannot replace it")  # fmt: skip
+    assert digest(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 

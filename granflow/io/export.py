@@ -358,11 +358,14 @@ def export(run_dir, fmt: str, out, snapshots=None, dt=None) -> list[Path]:
                 f"{run_dir / schema.RUN_JSON}: no time step ('dt' or 'parameters.dt'); give "
                 "--dt to write LAMMPS timesteps"
             )
-    with staged_dir(out) as tmp:
-        if fmt == "extxyz":
-            files = _extxyz(tmp, L_x, P, C, picked)
-        elif fmt == "vtk":
-            files = _vtk(tmp, L_x, P, C, picked)
-        else:
-            files = _lammps(tmp, L_x, P, C, picked, step)
+    try:
+        with staged_dir(out) as tmp:
+            if fmt == "extxyz":
+                files = _extxyz(tmp, L_x, P, C, picked)
+            elif fmt == "vtk":
+                files = _vtk(tmp, L_x, P, C, picked)
+            else:
+                files = _lammps(tmp, L_x, P, C, picked, step)
+    except OutputPathError as exc:
+        raise ExportError(f"--out: {exc}") from None
     return [out / f.name for f in files]
