@@ -336,11 +336,11 @@ DEFAULTS: dict = {name: spec[0] for name, spec in PARAMETERS.items()}
 _FOLLOWS_KN = {"k_t": lambda c: 2.0 * c["k_n"] / 7.0, "g_p": lambda c: 100.0 * math.sqrt(c["k_n"])}
 
 
-#: the time steps a user may give to a converter (``export --dt``, ``import lammps --dt``, dt of
-#: an imported run.json), in any unit system: the granular time steps of LAMMPS' units lie far
-#: inside (lj ~1e-3, si ~1e-6 s, real ~1 fs, micro/nano ~1e-3 to 1), and outside the timestep
-#: numbers t / dt stop being meaningful integers (LAMMPS stores them in 64 bits)
-TIME_STEP_BOUNDS = (1e-12, 1e6)
+#: the time steps a user may give to a converter (``export --dt``, ``import lammps --dt`` and
+#: ``--log``, dt of a run.json), in any unit system: 1 fs in SI units is 1e-15, and the granular
+#: time steps of LAMMPS' units lie far inside (lj ~1e-3, si ~1e-6 s, real ~1 fs); outside, the
+#: timestep numbers t / dt stop being meaningful integers (LAMMPS stores them in 64 bits)
+TIME_STEP_BOUNDS = (1e-15, 1e6)
 
 
 def check_time_step(value, name: str = "--dt", text_ok: bool = True) -> float:

@@ -268,7 +268,7 @@ def test_export_over_a_directory_of_an_output_name_moves_nothing(run_dir, tmp_pa
 
 
 # ----------------------------------------------------------------- export --dt
-@pytest.mark.parametrize("dt", ["0", "-1", "nan", "inf", "-inf", "1e-300", "1e300", "1e-13",
+@pytest.mark.parametrize("dt", ["0", "-1", "nan", "inf", "-inf", "1e-300", "1e300", "1e-16",
                                 "2e6", "abc", ""])  # fmt: skip
 def test_export_dt_outside_its_bounds_is_refused(run_dir, tmp_path, capsys, dt):
     out = tmp_path / "out"
@@ -276,7 +276,7 @@ def test_export_dt_outside_its_bounds_is_refused(run_dir, tmp_path, capsys, dt):
         main(["export", str(run_dir), "--format", "lammps", "--out", str(out), f"--dt={dt}"])
     assert exc.value.code == 2
     assert_one_line_error(capsys.readouterr().err, "argument --dt", "expected a time step in",
-                          "1e-12", "1e+06", repr(dt))  # fmt: skip
+                          "1e-15", "1e+06", repr(dt))  # fmt: skip
     assert not out.exists()
 
 

@@ -211,9 +211,11 @@ def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
         Bad parameters, or a run directory that belongs to another configuration
         (:class:`CheckpointError`: a damaged run.json or checkpoint, naming the file).
     granflow._io.OutputPathError, granflow._memory.MemoryEstimateError
-        ``out_dir`` empty, a file or not writable; the run would not fit in memory.
+        ``out_dir`` empty, a file or not writable, a directory of other files, or locked by
+        another run (:class:`granflow._io.OutputInUseError`); the run would not fit in memory.
     granflow.dem.system.BlowUpError
-        The integration blew up; the message names the step. The last checkpoint is intact.
+        The integration blew up; the message names the step. A checkpoint written before it
+        is kept.
     Interrupted
         SIGINT or SIGTERM; a checkpoint of that moment was written.
     """

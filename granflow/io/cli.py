@@ -96,7 +96,7 @@ def _export_parser() -> argparse.ArgumentParser:
                     "(default: all)")  # fmt: skip
     ap.add_argument("--dt", type=time_step_arg,
                     help="time step for LAMMPS timesteps (default: dt of run.json); in "
-                    "[1e-12, 1e6]")  # fmt: skip
+                    "[1e-15, 1e6]")  # fmt: skip
     return ap
 
 

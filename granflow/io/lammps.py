@@ -76,6 +76,7 @@ import pyarrow.parquet as pq
 
 from granflow import schema
 from granflow._io import atomic_path, write_json_atomic
+from granflow.config import TIME_STEP_BOUNDS
 from granflow.io.dump import (
     InteropError,
     TruncatedSnapshot,
@@ -118,8 +119,8 @@ REPULSIVE_SNAPSHOT_N = 30
 #: fraction of the flowing atoms' spread in every snapshot is refused: wall atoms move together
 #: (frozen, driven or rigid; a wall of tethered grains vibrates far less than the flow)
 RIGID_SPREAD = 0.5
-#: accepted time steps (any LAMMPS unit system: 1 fs in SI is 1e-15)
-DT_RANGE = (1e-15, 1e6)
+#: accepted time steps (granflow.config.TIME_STEP_BOUNDS, shared with export)
+DT_RANGE = TIME_STEP_BOUNDS
 _INT32_MAX = 2**31 - 1
 
 
