@@ -257,7 +257,14 @@ class DirectoryLock:
         import fcntl
 
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise OutputPathError(
+                    f"{self.option} {str(self.directory)!r}: cannot open its lock file "
+                    f"{str(self.path)!r} ({exc.strerror}); expected a regular file of that name, "
+                    "or none"
+                ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:

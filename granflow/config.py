@@ -155,7 +155,7 @@ PARAMETERS: dict[str, tuple] = {
         Range(0, 2**63 - 1, integer=True),
     ),
     "dt": (1e-4, "sqrt(m/P0)", "time step", _POS),
-    "k_n": (1e5, "P0", "normal spring stiffness (10 to 1e10 P0)", _POS),
+    "k_n": (1e5, "P0", "normal spring stiffness (1e3 to 1e10 P0)", _POS),
     "k_t": (
         2e5 / 7,
         "P0",
@@ -564,16 +564,17 @@ def _check_consistency(cfg: dict) -> None:
         )
 
 
-#: the most steps one stage may take (each of prep_max_time, steady_max_time, t_production over
-#: dt): 1e10 steps take days even for a few disks (~1e7 particle-steps per second on two
-#: cores); the paper's stages take 1.3e6 to 4e6
+#: the most steps one stage may take (each of prep_max_time, steady_max_time, t_production and
+#: steady_block, the least a stage runs, over dt): 1e10 steps take days even for a few disks
+#: (~1e7 particle-steps per second on two cores); the paper's stages take 1.3e6 to 4e6
 MAX_STAGE_STEPS = 1e10
 #: the highest initial cell (H_init, or the lattice of N disks); the kernels refuse disks spread
 #: over more than 1e6 d (half of that: room for the cell to dilate)
 MAX_INITIAL_HEIGHT = 5e5
-#: the stiffness relative to the pressure, k_n / P0: at least 10 (mean overlap ~ P0/k_n = 0.1
-#: d), at most 1e10 (the paper: 1e5)
-KN_OVER_P0 = (10.0, 1e10)
+#: the stiffness relative to the pressure, k_n / P0: at least 1e3 (the overlaps under the
+#: pressure, ~ P0/k_n d, approach the kernels' limit of 0.1 of a radius: k_n / P0 = 100 blows up
+#: in a small run), at most 1e10 (the paper: 1e5)
+KN_OVER_P0 = (1e3, 1e10)
 #: the furthest a disk or the wall may move in one step (d): 0.1 (the Verlet skin is 0.3)
 MAX_STEP_MOVE = 0.1
 
@@ -583,7 +584,8 @@ def _check_scales(cfg: dict) -> None:
     pressure, and nothing (a disk, the wall, the damping) that moves too far in one step.
     Each rule raises ConfigError naming the parameter(s)."""
     dt = cfg["dt"]
-    for name in ("prep_max_time", "steady_max_time", "t_production"):
+    # a stage runs at least one steady_block
+    for name in ("prep_max_time", "steady_max_time", "t_production", "steady_block"):
         steps = cfg[name] / dt
         if steps > MAX_STAGE_STEPS:
             raise ConfigError(
@@ -596,8 +598,8 @@ def _check_scales(cfg: dict) -> None:
         raise ConfigError(
             f"parameters 'k_n' = {cfg['k_n']!r} and 'P0' = {cfg['P0']!r}: k_n / P0 = "
             f"{ratio:.3g}, expected in [{KN_OVER_P0[0]:g}, {KN_OVER_P0[1]:g}] (the stiffness "
-            "against the pressure: below, the disks overlap by more than 0.1 d; the paper has "
-            "1e5)"
+            "against the pressure: below, the overlaps approach the kernels' limit of 0.1 of a "
+            "radius; the paper has 1e5)"
         )
     # (name, value, bound, how the bound is written, upper bound?): a disk or the wall would
     # move more than MAX_STEP_MOVE in one step

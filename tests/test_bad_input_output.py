@@ -321,12 +321,30 @@ def test_a_run_directory_in_use_is_refused_in_process(tmp_path, capsys):
         pass
 
 
+def test_a_lock_name_taken_by_a_directory_is_named(tmp_path, capsys):
+    out = tmp_path / "run"
+    (out / DirectoryLock.NAME).mkdir(parents=True)
+    before = digest(out)
+    assert main(["simulate", "--out", str(out), "--set", *SETS]) == 2
+    assert_one_line_error(capsys.readouterr().err, "cannot open its lock file", DirectoryLock.NAME)
+    assert digest(out) == before
+
+
+def test_a_stale_lock_file_of_a_killed_process_does_not_block(tmp_path, capsys):
+    """A lock file left by a process killed with SIGKILL holds no flock: the run goes on."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / DirectoryLock.NAME).write_text("99999\n")
+    assert main(["simulate", "--out", str(out), "--set", *SETS]) == 0
+    assert not (out / DirectoryLock.NAME).exists() and (out / schema.RUN_JSON).exists()
+
+
 @pytest.mark.slow
 def test_two_simulate_into_one_directory(tmp_path):
     """The second of two concurrent `granflow simulate` fails at once naming the directory; the
     first completes, with neither checkpoint nor lock left."""
     out = tmp_path / "run"
-    sets = [f"{k}={v}" for k, v in dict(TINY, t_production=6.0, snapshot_interval=0.5,
+    sets = [f"{k}={v}" for k, v in dict(TINY, t_production=100.0, snapshot_interval=2.0,
                                          checkpoint_interval_s=0.2).items()]  # fmt: skip
     cmd = [sys.executable, "-m", "granflow.cli", "simulate", "--out", str(out), "--set", *sets]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

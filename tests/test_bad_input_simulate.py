@@ -332,9 +332,10 @@ def test_a_config_file_that_is_not_utf8_is_named(tmp_path, capsys, data, byte):
         ({"complete": True, "parameters": "N=100"}, "parameters"),
         ({"complete": True}, "parameters"),
         ({"complete": True, "parameters": None}, "parameters"),
+        ({"complete": False, "parameters": {}}, "complete"),
     ],
     ids=["complete-str", "complete-int", "complete-missing", "parameters-list",
-         "parameters-str", "parameters-missing", "parameters-null"],
+         "parameters-str", "parameters-missing", "parameters-null", "complete-false"],
 )  # fmt: skip
 def test_a_run_json_of_wrong_types_names_the_key(tmp_path, capsys, meta, key):
     out = tmp_path / "run"
@@ -374,6 +375,8 @@ EXTREME = [
     ("t_production", 1e300, ["'t_production'", "steps"]),
     ("prep_max_time", 1e300, ["'prep_max_time'", "steps"]),
     ("steady_max_time", 1e300, ["'steady_max_time'", "steps"]),
+    ("steady_block", 1e300, ["'steady_block'", "steps"]),  # a stage runs at least one block
+    ("P0", 1000.0, ["'P0'", "k_n / P0 = 100,"]),  # blows up in a small run
 ]
 
 

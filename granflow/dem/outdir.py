@@ -69,9 +69,9 @@ def existing_run(out: Path, cfg: dict) -> bool:
                                  ("parameters", dict, "an object of parameters")):  # fmt: skip
         if not isinstance(done.get(key), types):
             raise _damaged(rj, f"key {key!r} = {done.get(key)!r}, expected {expected}")
-    if done["complete"] and _result_config(done["parameters"]) == json.loads(
-        json.dumps(_result_config(cfg))
-    ):
+    if not done["complete"]:  # granflow writes run.json last, with complete = true
+        raise _damaged(rj, "key 'complete' = false, which no run of granflow writes")
+    if _result_config(done["parameters"]) == json.loads(json.dumps(_result_config(cfg))):
         return True
     raise ConfigError(
         f"run directory {str(out)!r} already holds a run of another configuration; "
