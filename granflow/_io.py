@@ -68,8 +68,9 @@ def _nearest_existing(path: Path) -> Path:
 def _probe_writable(directory: Path, option: str, path) -> None:
     """Create and remove a temporary file in ``directory``; OutputPathError if that fails."""
     if not directory.is_dir():
+        kind = _special_kind(directory) or "a file"
         raise OutputPathError(
-            f"{option} {str(path)!r}: {str(directory)!r} is a file, expected a directory there"
+            f"{option} {str(path)!r}: {str(directory)!r} is {kind}, expected a directory there"
         )
     try:
         with tempfile.TemporaryFile(dir=directory):

@@ -96,6 +96,15 @@ def test_a_special_file_as_an_out_directory_is_refused(run_dir, short_tmp, capsy
     assert _kinds(short_tmp) == kinds
 
 
+@pytest.mark.parametrize("command", ["average", "layering", "simulate"])
+def test_a_path_below_a_fifo_names_the_fifo(run_dir, short_tmp, capsys, command):
+    out = _fifo(short_tmp) / "x"
+    argv = ["simulate", "--out", str(out), "--set", *SETS] if command == "simulate" else [
+        command, str(run_dir), "--out", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    assert_one_line_error(capsys.readouterr().err, "is a FIFO (named pipe), expected a directory")
+
+
 def test_dev_null_itself_is_refused(run_dir, capsys):
     for command in ("average", "layering"):
         assert main([command, str(run_dir), "--out", "/dev/null"]) == 2
