@@ -190,3 +190,15 @@ def test_production_drift_spans_the_production_and_records_the_ratio():
     ts[:, 4] = 5e4 + 50.0 * np.random.default_rng(4).standard_normal(len(ts))
     assert production_drift(ts, cfg)["stationary"]
     assert production_drift(ts[:10], cfg) is None
+
+
+def test_production_drift_without_wall_power_falls_back_to_the_relative_rule():
+    """No power flows in (the wall force is 0): the ratio is NaN and the verdict comes from
+    the relative change of E (steady_tol_ke)."""
+    from granflow.dem.protocol import production_drift
+
+    cfg = {**CFG, "L_x": 60.0, "g_p": 31622.8, "P0": 1.0, "V_top": 10.0}
+    ts, _ = _stage(1.0, 0.0, seconds=64.0, seed=2, ke0=100.0, ke_trend=-0.5, P_noise=0.0)
+    d = production_drift(ts, cfg)
+    assert np.isnan(d["ke_power_ratio"]) and d["ke_drift"] < -0.3
+    assert not d["stationary"]

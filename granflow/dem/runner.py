@@ -62,6 +62,7 @@ Before any work :func:`run` refuses an ``out_dir`` that is empty, a file or not 
 
 from __future__ import annotations
 
+import math
 import shutil
 import signal
 import sys
@@ -406,12 +407,13 @@ class _Runner(Checkpointing):
         drift = production_drift(ts_prod, self.cfg)
         self.info["production_drift"] = drift
         if drift is not None and not drift["stationary"]:
-            print(
-                "granflow simulate: warning: the production is not steady: dE/dt = "
-                f"{100 * drift['ke_power_ratio']:+.1f} +- {100 * drift['ke_power_ratio_se']:.1f} "
-                "% of the wall power (run.json production.drift)",
-                file=sys.stderr,
-            )
+            if math.isfinite(drift["ke_power_ratio"]):
+                how = (f"dE/dt = {100 * drift['ke_power_ratio']:+.1f} +- "
+                       f"{100 * drift['ke_power_ratio_se']:.1f} % of the wall power")  # fmt: skip
+            else:  # no power flows in (V_top = 0, or no wall contact): the relative rule
+                how = f"E changes by {100 * drift['ke_drift']:+.1f} % over the production"
+            print(f"granflow simulate: warning: the production is not steady: {how} "
+                  "(run.json production.drift)", file=sys.stderr)  # fmt: skip
         names = (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, PREP_TIMESERIES,
                  schema.RUN_JSON)  # fmt: skip
         # every file under a temporary name, renamed together, run.json last: a failure (a full
