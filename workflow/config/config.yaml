@@ -23,10 +23,33 @@ simulate:
   # a denser initial lattice: a shorter compression (the loose lattice's gas holds the wall)
   init_fill: 1.0
   init_spacing: 1.2
+  # the stationarity test on 12 blocks of 4: a 48-unit window resolves dE/dt to ~1 % of the
+  # wall power (24 units: +-3.4 % at V_top = 100, docs/dem.md#stationarity); the steady stage
+  # continues the preparation's window (same wall law)
+  steady_block: 4
+  prep_max_time: 200
 
-# more `--set` parameters for the runs of one V_top (keys: V_top values of the sweep), e.g.
-# {1: {t_production: 512}}; none in the paper study
-simulate_by_V_top: {}
+# more `--set` parameters for the runs of one V_top (keys: V_top values of the sweep)
+simulate_by_V_top:
+  # V_top = 100 relaxes over ~10^3 time units (slip layers grow at both walls): its runs start
+  # from the shipped relaxed states (docs/workflow.md#relaxed-starting-states), seed s from
+  # snapshot s - 1, with velocity noise of std 0.5 so that the seeds part ways; production
+  # twice as long as at V_top = 1, 10 for the rapid flow's noisier fields (512 snapshots)
+  100:
+    init_state: workflow/states/V100.parquet
+    init_velocity: 0.5
+    steady_max_time: 96
+    t_production: 256
+
+# `snakemake -j2 relaxed_states` regenerates the relaxed states under results/states/ (one
+# ~2400-unit run per V_top, about an hour at V_top = 100 on 2 cores): the study's settings
+# of that V_top without init_state, then these
+relax:
+  V_top: [100]
+  seed: 1
+  simulate: {init_velocity: 1.0, steady_block: 2, prep_max_time: 400, steady_max_time: 200,
+             t_production: 1800, snapshot_interval: 10}
+  state_times: [1600, 1700, 1800]   # production times of the saved snapshots
 
 average:
   windows: [1, 2, 5]       # full window widths W, d
