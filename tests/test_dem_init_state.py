@@ -81,3 +81,31 @@ def test_state_files_that_do_not_fit_the_cell_are_refused(states, tmp_path):
     text.write_text("not parquet")
     with pytest.raises(ConfigError, match="not a readable Parquet file"):
         state_from_file(make_config({**TINY, "init_state": str(text)}))
+
+
+def test_the_workflow_script_writes_the_snapshots_nearest_the_times(states, tmp_path):
+    """workflow/scripts/relaxed_state.py: production times -> the nearest snapshots, in a
+    state file whose metadata names the run and its parameters."""
+    import importlib.util
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    from granflow.dem.setup import STATE_META_KEY
+
+    run, parts, _path = states
+    script = Path(__file__).resolve().parents[1] / "workflow/scripts/relaxed_state.py"
+    spec = importlib.util.spec_from_file_location("relaxed_state", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "V2.parquet"
+    mod.main([str(run), str(out), "0.1", "0.29"])  # snapshots at 0.1 and 0.3 after the start
+    table = pq.read_table(out)
+    meta = json.loads(table.schema.metadata[STATE_META_KEY])
+    t0 = json.loads((run / schema.RUN_JSON).read_text())["production"]["t_start"]
+    assert meta["provenance"]["snapshot_times"] == pytest.approx([t0 + 0.1, t0 + 0.3])
+    assert meta["provenance"]["parameters"]["N"] == 100 and meta["L_x"] == 12.0
+    got = table.to_pandas()
+    assert sorted(got.snapshot.unique()) == [0, 1]
+    ref = parts[parts.snapshot == 2]
+    np.testing.assert_array_equal(got[got.snapshot == 1].x.to_numpy(), ref.x.to_numpy())

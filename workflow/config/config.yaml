@@ -24,8 +24,8 @@ simulate:
   init_fill: 1.0
   init_spacing: 1.2
   # the stationarity test on 12 blocks of 4: a 48-unit window resolves dE/dt to ~1 % of the
-  # wall power (24 units: +-3.4 % at V_top = 100, docs/dem.md#stationarity); the steady stage
-  # continues the preparation's window (same wall law)
+  # wall power (24 units: +-3.4 % at V_top = 100; docs/dem.md, "Stationarity test"); the steady
+  # stage continues the preparation's window (same wall law)
   steady_block: 4
   prep_max_time: 200
 
