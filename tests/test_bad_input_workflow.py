@@ -55,8 +55,8 @@ CASES = [
                                                    "set by the workflow"]),
     (_set("average", "extra_args", "--dy 0.1 ; touch PWNED"), ["average.extra_args",
                                                                "unrecognized arguments"]),
-    (_set(None, "simulate_by_V_top", {3: {"t_production": 48}}), ["simulate_by_V_top", "3",
-                                                                  "not one of V_top"]),
+    (_set(None, "simulate_by_V_top", {"fast": {"t_production": 48}}), ["simulate_by_V_top",
+                                                                       "'fast'", "not a number"]),
     (_set(None, "simulate_by_V_top", {10: {"t_production": -4}}), ["t_production",
                                                                    "V10/seed1"]),
     # sweep points that name the same run after formatting
@@ -145,7 +145,9 @@ def test_simulate_by_V_top_reaches_only_its_runs(tmp_path):
     def change(cfg):
         cfg["V_top"] = [1, 10]
         cfg["seeds"] = [1]
-        cfg["simulate_by_V_top"] = {1: {"t_production": 48}}
+        # an entry of a V_top outside the sweep (a sweep restricted from the config file's)
+        # is unused, not refused
+        cfg["simulate_by_V_top"] = {1: {"t_production": 48}, 100: {"t_production": 7}}
 
     good = quick_with(tmp_path, change)
     rc, out = dry_run(tmp_path, "--configfile", str(good), "-p")
@@ -154,6 +156,7 @@ def test_simulate_by_V_top_reaches_only_its_runs(tmp_path):
     assert len(commands) == 2, commands
     for line in commands:
         assert ("t_production=48" in line) == ("V_top=1 " in line), line
+        assert "t_production=7" not in line
 
 
 @pytest.mark.slow

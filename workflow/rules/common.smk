@@ -44,16 +44,14 @@ def _check_config():
             problems.append(f"rheology.method = {rheo['method']} is not in average.methods")
     if "artoni" not in AVG["methods"]:
         problems.append("average.methods must include artoni (the figures and checks use it)")
-    sweep = [float(v) for v in config["V_top"]]
+    # a key must be a V_top; one outside the sweep is unused (a sweep restricted with
+    # `--config 'V_top=[10]'` keeps the config file's entries for the other V_top)
     for key in config.get("simulate_by_V_top") or {}:
         try:
-            known = float(key) in sweep
+            float(key)
         except ValueError:
-            known = False
-        if not known:
             problems.append(
-                f"simulate_by_V_top: {key!r} is not one of V_top = {config['V_top']}; expected "
-                "a V_top of the sweep"
+                f"simulate_by_V_top: {key!r} is not a number; expected a V_top value as key"
             )
     return problems
 
@@ -197,10 +195,14 @@ def run_inputs(wildcards):
 
 
 def simulate_by_V_top(v):
-    """The `simulate_by_V_top` entry of V_top = v (keys compared as numbers), or {}."""
+    """The `simulate_by_V_top` entry of V_top = v (keys compared as numbers), or {}; a key
+    that is not a number matches nothing (`_check_config` reports it)."""
     for key, sets in (config.get("simulate_by_V_top") or {}).items():
-        if float(key) == float(v):
-            return sets
+        try:
+            if float(key) == float(v):
+                return sets
+        except ValueError:
+            continue
     return {}
 
 
