@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -138,10 +139,13 @@ def state_from_file(cfg: dict) -> dict:
     n_f = len(flow)
     vx = flow["vx"].to_numpy() + rng.normal(0.0, noise, n_f)
     vy = flow["vy"].to_numpy() + rng.normal(0.0, noise, n_f)
-    cat = lambda col: np.concatenate([p[col].to_numpy(np.float64) for p in parts])  # noqa: E731
+
+    def cat(col):
+        return np.concatenate([p[col].to_numpy(np.float64) for p in parts])
+
     radius = cat("radius")
     H = float(top["y"].mean())
-    digest = hashlib.sha256(open(path, "rb").read()).hexdigest()
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
     return {
         "x": cat("x"),
         "y": cat("y"),
