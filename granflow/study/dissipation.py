@@ -200,26 +200,94 @@ def region_masks(regions: Regions, y_top: float):
     return masks
 
 
-def wall_summary(ts: pd.DataFrame, L_x: float, v_top: float) -> dict:
-    """Means and blocking errors of a production timeseries: ``tau_wall`` (-F_shear_top/L_x),
+@dataclass(frozen=True)
+class PressureLaw:
+    """How the production's top-wall law pins the mean wall pressure: P_w - P0 = dQ/dt with
+    Q = a H + b Pbar, so that <P_w> - P0 = (Q_end - Q_start) / T exactly.
+
+    The paper's law dH/dt = (P_w - P0) L_x / g_p gives a = g_p / L_x, b = 0. The filtered law
+    (:class:`granflow.dem.wall.WallLaw` PREPARATION), dH/dt = (Pbar - P0) L_x / g_s + (P_w -
+    Pbar) L_x / g_f with dPbar/dt = (P_w - Pbar) / tau, gives P_w - P0 = (g_s / L_x) dH/dt +
+    (1 - g_s / g_f)(P_w - Pbar) = d/dt [(g_s / L_x) H + tau (1 - g_s / g_f) Pbar]. The error of
+    <P_w> is then that of the boundary term, sqrt(2 var Q) / T, not the blocking error of P_w:
+    the wall's own motion pins the mean (measured at V_top = 100: blocking +-2 %, boundary term
+    +-0.55 %, the three seeds' means scatter by 0.4 %)."""
+
+    a: float  # dQ/dH
+    b: float  # dQ/dPbar
+    tau: float  # the running mean's time, for Pbar rebuilt from the timeseries rows
+
+    @classmethod
+    def of_run(cls, params: dict, L_x: float) -> "PressureLaw | None":
+        """The law of a run's production from run.json ``parameters``; None when the wall does
+        not pin <P_w> (a fixed height, g_p = inf) or the law is unknown."""
+        law = params.get("production_wall", "paper")
+        g_p = float(params.get("g_p", np.inf))
+        if law == "paper":
+            return None if not np.isfinite(g_p) else cls(g_p / L_x, 0.0, 0.0)
+        if law == "filtered" and "production_g_p" in params and "prep_filter_time" in params:
+            g_s, tau = float(params["production_g_p"]), float(params["prep_filter_time"])
+            if not np.isfinite(g_s):
+                return None
+            return cls(g_s / L_x, tau * (1.0 - g_s / g_p), tau)
+        return None
+
+    def q(self, t: np.ndarray, h: np.ndarray, p_w: np.ndarray) -> np.ndarray:
+        """Q at the timeseries rows; Pbar rebuilt as the running mean of the rows' P_w."""
+        if self.b == 0.0:
+            return self.a * h
+        pbar = np.empty_like(p_w)
+        pbar[0] = p_w[0]
+        for k in range(1, len(p_w)):
+            pbar[k] = pbar[k - 1] + (p_w[k] - pbar[k - 1]) * min(1.0, (t[k] - t[k - 1]) / self.tau)
+        return self.a * h + self.b * pbar
+
+    def mean_se(self, t: np.ndarray, h: np.ndarray, p_w: np.ndarray) -> float:
+        """Error of the production's <P_w>: the boundary term's, sqrt(2 var Q) / T."""
+        span = float(t[-1] - t[0]) + float(np.median(np.diff(t)))
+        return float(np.sqrt(2.0) * np.std(self.q(t, h, p_w)) / span)
+
+
+def wall_summary(ts: pd.DataFrame, L_x: float, v_top: float,
+                 law: "PressureLaw | None" = None) -> dict:  # fmt: skip
+    """Means and errors of a production timeseries: ``tau_wall`` (-F_shear_top/L_x),
     ``tau_wall_bottom`` (F_shear_bottom/L_x, the grains' drag on the fixed bottom wall, when
     the timeseries has the column), ``P_wall`` (P_w), ``wall_power`` (-F_shear_top V_top /
     L_x), ``normal_power`` (-P_w dH/dt, the work of the wall's vertical motion on the grains
     per time and length, trapezoidal between the rows), and ``ke_rate``, the rate of change of
     the kinetic energy (translational + rotational) per length, from the means of the two
-    halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; each with ``<name>_se``."""
+    halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; each with ``<name>_se``.
+
+    Errors are blocking errors, except with the production's wall ``law``
+    (:class:`PressureLaw`): then <P_w>'s error is its boundary term's, and each wall force x is
+    split by regression into beta P_w + r (at V_top = 100 the shear forces follow P_w with
+    correlation 0.95): se(<x>)^2 = se_blocking(<r>)^2 + (beta se(<P_w>))^2, the cross term
+    neglected (r is uncorrelated with P_w at equal times by construction)."""
     require_columns(ts, ["t", "F_shear_top", "P_w", "H", "ke_trans", "ke_rot"], "timeseries")
     out = {}
+    p_w = ts["P_w"].to_numpy()
     series = [
         ("tau_wall", -ts["F_shear_top"].to_numpy() / L_x),
-        ("P_wall", ts["P_w"].to_numpy()),
         ("wall_power", -ts["F_shear_top"].to_numpy() * v_top / L_x),
     ]
     if "F_shear_bottom" in ts:  # timeseries written before the column existed lack it
         series.append(("tau_wall_bottom", ts["F_shear_bottom"].to_numpy() / L_x))
+    out["P_wall"] = float(np.mean(p_w))
+    pinned = law is not None and len(p_w) > 2 and np.std(p_w) > 0
+    if pinned:
+        p_se = law.mean_se(ts["t"].to_numpy(), ts["H"].to_numpy(), p_w)
+    else:
+        p_se = stats.series_error(p_w)[0]
+    out["P_wall_se"] = p_se
+    dp = p_w - p_w.mean()
     for name, x in series:
         out[name] = float(np.mean(x))
-        out[f"{name}_se"] = stats.series_error(x)[0]
+        if pinned:
+            beta = float(np.dot(x - x.mean(), dp) / np.dot(dp, dp))
+            out[f"{name}_se"] = float(np.hypot(stats.series_error(x - beta * p_w)[0],
+                                               beta * p_se))  # fmt: skip
+        else:
+            out[f"{name}_se"] = stats.series_error(x)[0]
     t = ts["t"].to_numpy()
     p_w, h = ts["P_w"].to_numpy(), ts["H"].to_numpy()
     if len(t) > 1:

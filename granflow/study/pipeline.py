@@ -16,7 +16,12 @@ from granflow.cg.fields import region_series, snapshot_wall_power
 from granflow.cg.rundir import read_run
 from granflow.schema import KIND_TOP_WALL, PARTICLES, RUN_JSON, TIMESERIES
 from granflow.study import figures
-from granflow.study.dissipation import dissipation_checks, region_masks, wall_summary
+from granflow.study.dissipation import (
+    PressureLaw,
+    dissipation_checks,
+    region_masks,
+    wall_summary,
+)
 from granflow.study.layering import layering_table
 from granflow.study.profiles import profile_table, top_wall_height
 from granflow.study.regions import Regions, require_columns
@@ -88,7 +93,8 @@ def _wall(run_dir) -> tuple[tuple, dict]:
     v_top = float(par.get("V_top", params.get("V_top")))
     seed = int(params.get("seed", par.get("seed")))
     ts = pd.read_parquet(Path(run_dir) / TIMESERIES)
-    return (v_top, seed), wall_summary(ts, float(params["L_x"]), v_top)
+    L_x = float(params["L_x"])
+    return (v_top, seed), wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
 
 
 def build_dissipation_checks(profiles_path, series_paths, run_dirs, out, analysis: dict):
