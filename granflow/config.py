@@ -443,12 +443,48 @@ def _load_yaml(path) -> dict:
     return data
 
 
-def lattice_rows(cfg: dict) -> tuple[int, float, int]:
-    """Initial lattice: (columns, spacing along x, rows needed for N disks at init_fill)."""
-    ncol = max(1, int(math.floor(cfg["L_x"] / cfg["init_spacing"])))
+#: spacing of the wall disks, d: each wall has round(L_x / 1.2) of them (:func:`n_wall_disks`)
+WALL_SPACING = 1.2
+
+
+def n_wall_disks(L_x: float) -> int:
+    """Disks in each wall row: round(L_x / WALL_SPACING), at least 1."""
+    return max(1, int(round(L_x / WALL_SPACING)))
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """The initial hexagonal lattice (:func:`granflow.dem.setup.initial_state`): ``ncol``
+    columns at spacing ``ax = L_x / ncol`` (>= init_spacing), rows ``ay = ax sqrt(3)/2`` apart
+    from ``y0 = init_spacing``; ``nrows`` rows (enough for N disks at init_fill, or as many as
+    fit below H_init - init_spacing) and the top wall at ``height``."""
+
+    ncol: int
+    ax: float
+    ay: float
+    nrows: int
+    y0: float
+    height: float
+
+    @property
+    def sites(self) -> int:
+        return self.ncol * self.nrows
+
+
+def initial_lattice(cfg: dict) -> Lattice:
+    """The one definition of the initial lattice's geometry (used by the validation and by
+    the state it builds)."""
+    spacing = cfg["init_spacing"]
+    ncol = max(1, int(math.floor(cfg["L_x"] / spacing)))
     ax = cfg["L_x"] / ncol
-    nrows = int(math.ceil(cfg["N"] / (ncol * cfg["init_fill"])))
-    return ncol, ax, nrows
+    ay = ax * math.sqrt(3.0) / 2.0
+    if cfg["H_init"] is not None:
+        nrows = int(math.floor((cfg["H_init"] - 2.0 * spacing) / ay)) + 1
+        height = cfg["H_init"]
+    else:
+        nrows = int(math.ceil(cfg["N"] / (ncol * cfg["init_fill"])))
+        height = spacing + (nrows - 1) * ay + spacing
+    return Lattice(ncol, ax, ay, nrows, spacing, height)
 
 
 def make_config(overrides: dict | None = None, path=None) -> dict:
@@ -537,23 +573,21 @@ def _check_consistency(cfg: dict) -> None:
                 f"parameter {name!r} must be >= {bound_text} = {bound:g}{why}, got {cfg[name]!r}"
             )
     _check_scales(cfg)
-    ncol, _ax, nrows = lattice_rows(cfg)
-    ay = cfg["init_spacing"] * math.sqrt(3.0) / 2.0
-    if cfg["H_init"] is not None:
+    lat = initial_lattice(cfg)
+    ncol = lat.ncol
+    if cfg["H_init"] is not None and (lat.nrows < 1 or cfg["N"] > lat.sites):
         # rows fit between y = init_spacing and H_init - init_spacing
-        rows_fit = int(math.floor((cfg["H_init"] - 2.0 * cfg["init_spacing"]) / ay)) + 1
-        if rows_fit < 1 or cfg["N"] > rows_fit * ncol:
-            rows = math.ceil(cfg["N"] / ncol)
-            h_min = 2.0 * cfg["init_spacing"] + (rows - 1) * ay
-            nmax = max(0, rows_fit) * ncol
-            raise ConfigError(
-                f"parameter 'H_init' must be >= {h_min:.6g} for N = {cfg['N']} disks (a lattice "
-                f"of spacing init_spacing = {cfg['init_spacing']:g} on {ncol} columns of L_x = "
-                f"{cfg['L_x']:g}: 2 init_spacing + the rows between; below H_init = "
-                f"{cfg['H_init']:g} at most {nmax} disks fit), got {cfg['H_init']!r}; or a "
-                "smaller N or init_spacing, or H_init = null"
-            )
-    height = cfg["H_init"] or 2.0 * cfg["init_spacing"] + (nrows - 1) * ay
+        rows = math.ceil(cfg["N"] / ncol)
+        h_min = 2.0 * cfg["init_spacing"] + (rows - 1) * lat.ay
+        nmax = max(0, lat.nrows) * ncol
+        raise ConfigError(
+            f"parameter 'H_init' must be >= {h_min:.6g} for N = {cfg['N']} disks (a lattice "
+            f"of spacing init_spacing = {cfg['init_spacing']:g} on {ncol} columns of L_x = "
+            f"{cfg['L_x']:g}: 2 init_spacing + the rows between; below H_init = "
+            f"{cfg['H_init']:g} at most {nmax} disks fit), got {cfg['H_init']!r}; or a "
+            "smaller N or init_spacing, or H_init = null"
+        )
+    height = lat.height
     if height > MAX_INITIAL_HEIGHT:
         raise ConfigError(
             f"parameters 'N', 'L_x', 'init_spacing', 'H_init': the initial cell would be "
@@ -646,7 +680,7 @@ def run_memory_estimate(cfg: dict) -> dict:
     fastest conceivable run takes within ``checkpoint_interval_s``), which stay in memory until
     the checkpoint writes them.
     """
-    n = cfg["N"] + 2 * max(1, round(cfg["L_x"] / 1.2))
+    n = cfg["N"] + 2 * n_wall_disks(cfg["L_x"])
     nsnap = max(1, round(cfg["t_production"] / cfg["snapshot_interval"]))
     snap_steps = max(1, round(cfg["snapshot_interval"] / cfg["dt"]))
     per_interval = cfg["checkpoint_interval_s"] * MAX_PARTICLE_STEPS_PER_S / (n * snap_steps)

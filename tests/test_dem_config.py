@@ -44,6 +44,8 @@ BAD = [
     ({"N": 0}, "N"),
     ({"N": 2.5}, "N"),
     ({"N": 5000, "H_init": 20.0}, "H_init"),  # more disks than fit below H_init
+    # 9 columns of 12/9 d, rows 1.155 d apart: 16 rows fit below H_init = 20, 144 < 150 sites
+    ({"L_x": 12.0, "H_init": 20.0, "N": 150}, "H_init"),
     ({"polydispersity": 0.7}, "polydispersity"),
     ({"L_x": 3.0}, "L_x"),
     ({"P0": -1}, "P0"),
@@ -94,3 +96,16 @@ def test_cli_refuses_bad_parameter_before_work(tmp_path, capsys):
     assert not out.exists()
     assert main(["--out", str(out), "--set", "nonsense=3"]) == 2
     assert not out.exists()
+
+
+def test_every_accepted_lattice_builds():
+    """The validation and the initial state share one lattice: a config at the edge of what
+    fits below H_init is accepted exactly when its state can be built."""
+    from granflow.dem.setup import initial_state
+
+    for n in (143, 144):
+        cfg = make_config({"L_x": 12.0, "H_init": 20.0, "N": n})
+        state = initial_state(cfg)
+        assert (state["kind"] == 0).sum() == n
+    with pytest.raises(ConfigError, match="H_init"):
+        make_config({"L_x": 12.0, "H_init": 20.0, "N": 145})

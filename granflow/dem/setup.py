@@ -1,15 +1,17 @@
 """Initial state from a config: a randomly diluted hexagonal lattice between two bumpy walls.
 
-* Lattice: ``ncol = floor(L_x / init_spacing)`` columns (spacing ``a = L_x / ncol``), rows at
-  ``y = init_spacing + k a sqrt(3)/2``, odd rows shifted by ``a/2``; enough rows that a fraction
-  ``init_fill`` of the sites holds the N disks (or every row below ``H_init``); N sites chosen at
-  random. Each disk is displaced uniformly by up to ``init_jitter`` times half the free gap
-  ``a - d_max`` in x and y (no initial overlap).
+* Lattice (:func:`granflow.config.initial_lattice`): ``ncol = floor(L_x / init_spacing)``
+  columns (spacing ``a = L_x / ncol``), rows at ``y = init_spacing + k a sqrt(3)/2``, odd rows
+  shifted by ``a/2``; enough rows that a fraction ``init_fill`` of the sites holds the N disks
+  (or every row below ``H_init``); N sites chosen at random. Each disk is displaced uniformly
+  by up to ``init_jitter`` times half the free gap ``a - d_max`` in x and y (no initial
+  overlap).
 * Velocities: Gaussian with standard deviation ``init_velocity`` per component, plus the linear
   profile ``V_top y / H``; angular velocities zero.
-* Walls: ``n_w = round(L_x / 1.2)`` disks each (spacing ``L_x / n_w``, 1.2 for L_x = 60), with
-  the flowing disks' size distribution; the bottom row at ``y = 0`` is fixed, the top row at
-  ``y = H`` (one lattice spacing above the top row, or ``H_init``) moves at ``V_top``.
+* Walls: ``n_w = round(L_x / 1.2)`` disks each (:func:`granflow.config.n_wall_disks`; spacing
+  ``L_x / n_w``, 1.2 for L_x = 60), with the flowing disks' size distribution; the bottom row
+  at ``y = 0`` is fixed, the top row at ``y = H`` (one lattice spacing above the top row, or
+  ``H_init``) moves at ``V_top``.
 * Diameters uniform in ``[1 - p, 1 + p]``, masses ``d^2`` (m = 1 for d = 1), all from ``seed``.
 
 Or, with ``init_state`` (:func:`state_from_file`), a saved state: one snapshot of a Parquet
@@ -24,20 +26,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
-from granflow.config import ConfigError, lattice_rows
+from granflow.config import ConfigError, initial_lattice, n_wall_disks
 from granflow.schema import KIND_BOTTOM_WALL, KIND_FLOWING, KIND_TOP_WALL
 
 #: columns a state file must hold (those of particles.parquet the state is made of)
 STATE_COLUMNS = ("snapshot", "t", "kind", "x", "y", "vx", "vy", "omega", "radius")
 #: Parquet key-value metadata of a state file written by :func:`write_states`
 STATE_META_KEY = b"granflow.state"
-
-WALL_SPACING = 1.2
 
 
 def initial_state(cfg: dict) -> dict:
@@ -46,11 +45,8 @@ def initial_state(cfg: dict) -> dict:
     L = cfg["L_x"]
     p = cfg["polydispersity"]
     N = cfg["N"]
-    ncol, ax, nrows = lattice_rows(cfg)
-    ay = ax * math.sqrt(3.0) / 2.0
-    y0 = cfg["init_spacing"]
-    if cfg["H_init"] is not None:
-        nrows = int(math.floor((cfg["H_init"] - 2.0 * cfg["init_spacing"]) / ay)) + 1
+    lat = initial_lattice(cfg)
+    ncol, ax, ay, nrows, y0 = lat.ncol, lat.ax, lat.ay, lat.nrows, lat.y0
     nsites = ncol * nrows
     sites = np.sort(rng.choice(nsites, size=N, replace=False))
     row, col = np.divmod(sites, ncol)
@@ -59,8 +55,8 @@ def initial_state(cfg: dict) -> dict:
     amp = 0.5 * cfg["init_jitter"] * gap
     x = (col + 0.5 * (row % 2) + 0.25) * ax + rng.uniform(-amp, amp, N)
     y = y0 + row * ay + rng.uniform(-amp, amp, N)
-    H = cfg["H_init"] if cfg["H_init"] is not None else y0 + (nrows - 1) * ay + cfg["init_spacing"]
-    nw = max(1, int(round(L / WALL_SPACING)))
+    H = lat.height
+    nw = n_wall_disks(L)
     sw = L / nw
     d_bot = rng.uniform(1.0 - p, 1.0 + p, nw)
     d_top = rng.uniform(1.0 - p, 1.0 + p, nw)
