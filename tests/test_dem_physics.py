@@ -118,8 +118,10 @@ def test_periodic_box_conserves_momentum():
     om = rng.normal(0, 1.0, n)
     s = make_system(xs.ravel(), ys.ravel(), v[0], v[1], om, r, L_x=11.0)
     p0 = np.array([np.sum(s.mass * s.vx), np.sum(s.mass * s.vy)])
+    e0 = sum(s.kinetic_energy())
     s.advance(5000)
-    assert len(s.contacts()[0]) > 0 or s.n_builds > 0
+    # the disks collided (the dashpots and friction took energy): momentum is tested under load
+    assert sum(s.kinetic_energy()) < 0.9 * e0
     p1 = np.array([np.sum(s.mass * s.vx), np.sum(s.mass * s.vy)])
     scale = np.sum(s.mass * np.hypot(s.vx, s.vy))
     assert np.all(np.abs(p1 - p0) <= 1e-12 * scale)

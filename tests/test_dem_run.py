@@ -159,7 +159,15 @@ def test_cli_quick_run(tmp_path):
     out = tmp_path / "cli"
     sets = [f"{k}={v}" for k, v in TINY.items()]
     assert main(["--out", str(out), "--set", *sets]) == 0
-    assert (out / schema.RUN_JSON).exists()
+    meta = json.loads((out / schema.RUN_JSON).read_text())
+    assert meta["complete"] is True and meta["N"] == TINY["N"] and meta["seed"] == TINY["seed"]
+    parts = pd.read_parquet(out / schema.PARTICLES)
+    n_snap = meta["production"]["n_snapshots"]
+    assert parts["snapshot"].nunique() == n_snap == len(meta["snapshot_times"]) > 0
+    assert (parts.groupby("snapshot").size() == meta["n_particles"]).all()
+    assert np.isfinite(parts[["x", "y", "vx", "vy"]].to_numpy()).all()
+    ts = pd.read_parquet(out / schema.TIMESERIES)
+    assert len(ts) > 0 and (ts["P_w"] > 0).any()
 
 
 @pytest.mark.slow

@@ -1,13 +1,18 @@
 """The workflow's file-level steps on fake run directories and synthetic per-run tables."""
 
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from granflow.study import pipeline
-from granflow.study.synthetic import synthetic_layering, synthetic_profiles, synthetic_series
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from study_synthetic import synthetic_layering, synthetic_profiles, synthetic_series  # noqa: E402
 
 ANALYSIS = {"bulk_margin": 15, "wall_zone": 10, "edge": 1,
             "reference": {"method": "artoni", "window": 1}, "figure_window": 2,

@@ -1,4 +1,7 @@
-"""Study tables on synthetic profiles with known answers (granflow.study.synthetic)."""
+"""Study tables on synthetic profiles with known answers (tests/study_synthetic.py)."""
+
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -10,12 +13,15 @@ from granflow.study.profiles import profile_table
 from granflow.study.regions import FIELDS, Regions
 from granflow.study.scale_dependence import scale_dependence
 from granflow.study.stats import STATES
-from granflow.study.synthetic import (
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from study_synthetic import (
     synthetic_layering,
     synthetic_profiles,
     synthetic_series,
     synthetic_walls,
-)
+)  # noqa: E402
 
 
 @pytest.fixture(scope="module")
