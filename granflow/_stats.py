@@ -1,10 +1,13 @@
-"""Quantiles shared by the simulator's tests of a stage and the study's checks (no scipy).
+"""Statistics shared by the simulator's tests of a stage and the study's checks (no scipy).
 
 One definition each: :func:`t_critical`, the two-sided 95 % quantile of Student's t;
-:func:`chi2_upper`, the upper 95 % quantile of chi-square.
+:func:`chi2_upper`, the upper 95 % quantile of chi-square; :func:`drift_test`, a line
+through block means with its AR(1)-corrected error.
 """
 
 import math
+
+import numpy as np
 
 #: two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom (then 1.96)
 _T975 = (12.71, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
@@ -31,3 +34,29 @@ def chi2_upper(dof: int) -> float:
         return 3.841  # exact; Wilson-Hilferty is 3 % off here
     c = 2.0 / (9.0 * k)
     return k * (1.0 - c + 1.6449 * math.sqrt(c)) ** 3
+
+
+def drift_test(means: np.ndarray, centres: np.ndarray) -> dict:
+    """Least-squares line through block means: the slope, its standard error and
+    ``significant`` (|slope| / error above Student's 95 % quantile).
+
+    The error comes from the scatter about the line (n - 2 degrees of freedom). Block means
+    of a series whose correlation time is not short against the block are themselves
+    correlated, which makes that error too small; the residuals' lag-1 correlation r (when
+    positive) corrects for it as for an AR(1) series: the error is multiplied by
+    sqrt((1 + r) / (1 - r)) and the degrees of freedom by (1 - r) / (1 + r) (the effective
+    number of independent blocks)."""
+    n = len(means)
+    tc = centres - centres.mean()
+    sxx = float((tc * tc).sum())
+    slope = float((tc * (means - means.mean())).sum() / sxx)
+    resid = means - means.mean() - slope * tc
+    ss = float((resid * resid).sum())
+    se = float(np.sqrt(ss / max(n - 2, 1) / sxx))
+    r1 = float((resid[1:] * resid[:-1]).sum() / ss) if ss > 0 else 0.0
+    r1 = min(max(r1, 0.0), 0.9)
+    se *= np.sqrt((1.0 + r1) / (1.0 - r1))
+    dof = max(1, int(round((n - 2) * (1.0 - r1) / (1.0 + r1))))
+    z = slope / se if se > 0 else (0.0 if slope == 0 else float("inf"))
+    return {"slope": slope, "slope_se": float(se), "z": float(z), "lag1": r1, "dof": dof,
+            "significant": bool(abs(z) > t_critical(dof))}  # fmt: skip

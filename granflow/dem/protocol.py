@@ -16,7 +16,7 @@ import pandas as pd
 
 from granflow import schema
 from granflow._io import atomic_path
-from granflow._stats import t_critical
+from granflow._stats import drift_test, t_critical
 from granflow.dem.diagnostics import TS_COLUMNS
 
 #: parameters that do not change the trajectory (may differ when resuming)
@@ -64,32 +64,6 @@ def compression_test(ts: np.ndarray, t_end: float, block: float):
     m = H[0]
     return {"H_drop": float((m[0] - m[1]) / max(abs(m.mean()), 1e-300)),
             "P_w": float(P[0].mean())}  # fmt: skip
-
-
-def drift_test(means: np.ndarray, centres: np.ndarray) -> dict:
-    """Least-squares line through block means: the slope, its standard error and
-    ``significant`` (|slope| / error above Student's 95 % quantile).
-
-    The error comes from the scatter about the line (n - 2 degrees of freedom). Block means
-    of a series whose correlation time is not short against the block are themselves
-    correlated, which makes that error too small; the residuals' lag-1 correlation r (when
-    positive) corrects for it as for an AR(1) series: the error is multiplied by
-    sqrt((1 + r) / (1 - r)) and the degrees of freedom by (1 - r) / (1 + r) (the effective
-    number of independent blocks)."""
-    n = len(means)
-    tc = centres - centres.mean()
-    sxx = float((tc * tc).sum())
-    slope = float((tc * (means - means.mean())).sum() / sxx)
-    resid = means - means.mean() - slope * tc
-    ss = float((resid * resid).sum())
-    se = float(np.sqrt(ss / max(n - 2, 1) / sxx))
-    r1 = float((resid[1:] * resid[:-1]).sum() / ss) if ss > 0 else 0.0
-    r1 = min(max(r1, 0.0), 0.9)
-    se *= np.sqrt((1.0 + r1) / (1.0 - r1))
-    dof = max(1, int(round((n - 2) * (1.0 - r1) / (1.0 + r1))))
-    z = slope / se if se > 0 else (0.0 if slope == 0 else float("inf"))
-    return {"slope": slope, "slope_se": float(se), "z": float(z), "lag1": r1, "dof": dof,
-            "significant": bool(abs(z) > t_critical(dof))}  # fmt: skip
 
 
 def stationarity_test(ts: np.ndarray, t_end: float, block: float, nblocks: int, *,

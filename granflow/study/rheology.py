@@ -20,7 +20,8 @@ walls) of the per-snapshot series of :func:`granflow.cg.fields.region_series`, e
 a function of those means, its error the blocking error of its linearised per-snapshot
 series (:func:`granflow.study.stats.combine`); the wall pressure ``P_wall`` and friction
 ``mu_wall`` from the production timeseries (blocking); ``H_drift``, the relative change of
-the wall height over the production from a line through 16 block means (a compaction or
+the wall height over the production from a line through 16 block means (the simulator's
+``drift_test``, error corrected for correlated blocks; a compaction or
 dilation still going on), and ``strain``, :math:`V_{top} T / \bar H`.
 
 **Seed mean** (``stat = mean``, ``seed = -1``): the mean over the seeds of each quantity, its
@@ -45,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from granflow._stats import drift_test
 from granflow.study import stats
 from granflow.study.regions import RHO_SOLID, Regions, require_columns
 
@@ -89,18 +91,16 @@ SERIES_COLUMNS = ["T_yx", "T_yy", "dvx_dy", "nu", "eps", "rho"]
 
 def _relative_drift(t: np.ndarray, h: np.ndarray, nblocks: int = 16) -> tuple[float, float]:
     """Relative change of ``h`` over the span of ``t`` from a least-squares line through
-    ``nblocks`` block means, and its error from the scatter about the line."""
+    ``nblocks`` block means (:func:`granflow._stats.drift_test`, the simulator's own test: its
+    error from the scatter about the line, corrected for the blocks' lag-1 correlation)."""
     n = len(h) // nblocks
-    if n < 1:
+    if n < 1 or nblocks < 3:
         return np.nan, np.nan
     tb = t[: n * nblocks].reshape(nblocks, n).mean(axis=1)
     hb = h[: n * nblocks].reshape(nblocks, n).mean(axis=1)
-    tc = tb - tb.mean()
-    slope = float(np.sum(tc * (hb - hb.mean())) / np.sum(tc * tc))
-    resid = hb - hb.mean() - slope * tc
-    se = float(np.sqrt(np.sum(resid**2) / (nblocks - 2) / np.sum(tc * tc)))
+    d = drift_test(hb, tb)
     span = float(t[-1] - t[0])
-    return slope * span / float(h.mean()), se * span / float(h.mean())
+    return d["slope"] * span / float(h.mean()), d["slope_se"] * span / float(h.mean())
 
 
 def run_rheology(series: pd.DataFrame, ts: pd.DataFrame, window: float, method: str) -> dict:
