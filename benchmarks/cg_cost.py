@@ -35,7 +35,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from granflow._numba import set_threads
-    from granflow.cg import average, read_run
+    from granflow.cg import average
+    from granflow.rundir import read_run
 
     if args.threads:
         print(f"threads: {set_threads(args.threads)}")

@@ -59,8 +59,8 @@ INPUT = REPO / "benchmarks" / "lammps" / "crosscheck.in"
 sys.path.insert(0, str(REPO))
 
 from granflow import schema  # noqa: E402
-from granflow.cg.rundir import read_run  # noqa: E402
 from granflow.cli import main as granflow  # noqa: E402
+from granflow.rundir import read_run  # noqa: E402
 
 
 def ensure_lammps(bench_dir: Path) -> dict:

@@ -18,8 +18,9 @@ from bad_input import assert_one_line_error, digest  # noqa: E402
 from cg_synthetic import shear_run, write_run  # noqa: E402
 from test_bad_input_simulate import read_only_dir  # noqa: E402
 
-from granflow.cg import average, read_run  # noqa: E402
+from granflow.cg import average  # noqa: E402
 from granflow.cli import main  # noqa: E402
+from granflow.rundir import read_run  # noqa: E402
 
 L_X = 8.0
 
@@ -391,11 +392,11 @@ def test_a_new_file_in_the_run_directory_is_allowed(good, tmp_path, capsys):
 @pytest.mark.parametrize("kw", [{"windows": []}, {"methods": ()}])
 def test_average_without_window_or_method_is_refused(good, tmp_path, kw):
     with pytest.raises(ValueError, match="expected at least one of each"):
-        average(_variant(tmp_path, good), **kw)
+        average(read_run(_variant(tmp_path, good)), **kw)
 
 
 def test_average_prints_no_pandas_warning(good, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        df = average(_variant(tmp_path, good), windows=(1, 2), dy=0.2)
+        df = average(read_run(_variant(tmp_path, good)), windows=(1, 2), dy=0.2)
     assert (df.L_x == L_X).all() and (df.note == "synthetic").all()

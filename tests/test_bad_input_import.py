@@ -18,8 +18,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from bad_input import assert_one_line_error, digest  # noqa: E402
 
-from granflow.cg import read_run  # noqa: E402
 from granflow.cli import main  # noqa: E402
+from granflow.rundir import read_run  # noqa: E402
 from tests.test_import_lammps import make  # noqa: E402
 from tests.test_import_lammps_fixture import ATOMS, LOG, PAIRS  # noqa: E402
 

@@ -15,6 +15,7 @@ from cg_synthetic import shear_run, write_run  # noqa: E402
 
 from granflow.cg import FIELDS, average  # noqa: E402
 from granflow.cg.weights import branch_weight, phi, second_moment  # noqa: E402
+from granflow.rundir import read_run  # noqa: E402
 
 SIGMA = (0.3, 0.2)
 GDOT = 1.5
@@ -31,7 +32,7 @@ def shear_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def shear_profiles(shear_dir):
-    return average(shear_dir, windows=(1, 2, 5), methods=("babic", "artoni"))
+    return average(read_run(shear_dir), windows=(1, 2, 5), methods=("babic", "artoni"))
 
 
 def _bulk(df, W, method, H=30.0):
@@ -55,7 +56,7 @@ def test_artoni_eps_is_noise_energy_and_babic_exceeds_it(shear_profiles, W):
 
 @pytest.mark.parametrize("kernel", ["heaviside", "lucy", "gaussian"])
 def test_Dy_is_the_kernel_second_moment(shear_dir, kernel):
-    df = average(shear_dir, windows=(1, 4), methods=("artoni",), kernel=kernel)
+    df = average(read_run(shear_dir), windows=(1, 4), methods=("artoni",), kernel=kernel)
     for W in (1.0, 4.0):
         a = _bulk(df, W, "artoni")
         assert a.Dy.mean() == pytest.approx(math.sqrt(second_moment(kernel, W)), rel=0.01)
@@ -67,7 +68,7 @@ def test_Dy_is_the_kernel_second_moment(shear_dir, kernel):
 @pytest.mark.parametrize("kernel", ["heaviside", "lucy", "gaussian"])
 def test_mass_integrates_to_total_mass(shear_dir, kernel):
     # disk centres lie in [0.5, H - 0.5]: the support of W = 1 stays on the grid [0, H]
-    df = average(shear_dir, windows=(1,), methods=("artoni",), kernel=kernel)
+    df = average(read_run(shear_dir), windows=(1,), methods=("artoni",), kernel=kernel)
     P = pd.read_parquet(shear_dir / "particles.parquet")
     total = P[P.kind == 0].groupby("snapshot").mass.sum().mean()
     tol = 1e-10 if kernel == "heaviside" else 1e-4
@@ -78,7 +79,7 @@ def test_mass_integrates_to_total_mass(shear_dir, kernel):
 
 def test_whole_cell_contact_stress_is_the_virial(shear_dir):
     H = 30.0  # disk centres (walls included) span exactly [0, H]
-    df = average(shear_dir, windows=(H,), methods=("artoni",))
+    df = average(read_run(shear_dir), windows=(H,), methods=("artoni",))
     row = df[np.isclose(df.y, H / 2)].iloc[0]
     C = pd.read_parquet(shear_dir / "contacts.parquet")
     S = C.snapshot.nunique()
@@ -113,7 +114,7 @@ def test_branch_crossing_window_edge_through_the_kernels(tmp_path):
                       "lx": [0.5], "ly": [1.0], "fn": [2.0], "ft": [0.0],
                       "overlap": [0.0]})  # fmt: skip
     write_run(tmp_path, P, C, {"L_x": 10.0})
-    df = average(tmp_path, windows=(2,), methods=("artoni",))
+    df = average(read_run(tmp_path), windows=(2,), methods=("artoni",))
     row = df[np.isclose(df.y, 3.0)].iloc[0]
     assert row.Tc_yy == pytest.approx(1.0 * -2.0 * 0.8 / (2.0 * 10.0), rel=1e-14)
     assert row.Tc_xy == pytest.approx(0.5 * -2.0 * 0.8 / (2.0 * 10.0), rel=1e-14)
@@ -125,7 +126,7 @@ def test_branch_crossing_window_edge_through_the_kernels(tmp_path):
 def test_kernels_agree_with_naive_reference(tmp_path, kernel):
     run = shear_run(tmp_path, n=25, L_x=5.0, H=5.0, gamma_dot=1.0, y_ref=2.5, n_snapshots=3,
                     seed=7, contacts_per_snapshot=20, cutoff=1.5)  # fmt: skip
-    df = average(run, windows=(1.0, 2.0), methods=("babic", "artoni"), kernel=kernel)
+    df = average(read_run(run), windows=(1.0, 2.0), methods=("babic", "artoni"), kernel=kernel)
     for W in (1.0, 2.0):
         for method in ("babic", "artoni"):
             got = df[(df.window == W) & (df.method == method)]

@@ -14,6 +14,7 @@ from cg_synthetic import shear_run, write_run  # noqa: E402
 
 from granflow.cg import FIELDS, average, layering  # noqa: E402
 from granflow.cli import main  # noqa: E402
+from granflow.rundir import read_run  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,7 @@ def row_dir(tmp_path_factory):
 
 
 def test_layering_on_a_row_of_disks(row_dir):
-    df = layering(row_dir, dy=0.1, slice_width=1.0, window=1.0)
+    df = layering(read_run(row_dir), dy=0.1, slice_width=1.0, window=1.0)
     at = df.set_index(np.round(df.y, 6))
     assert at.loc[2.0, "nu_line"] == pytest.approx(0.8, rel=1e-12)
     assert at.loc[2.2, "nu_line"] == pytest.approx(2 * math.sqrt(0.16 - 0.04), rel=1e-12)
@@ -59,7 +60,7 @@ def test_average_cli_writes_the_table(tmp_path, capsys):
                "--kernel", "lucy", "--dy", "0.2", "--out", str(out)])  # fmt: skip
     assert rc == 0 and out.exists()
     df = pd.read_parquet(out)
-    ref = average(run, windows=(1, 2), kernel="lucy", dy=0.2)
+    ref = average(read_run(run), windows=(1, 2), kernel="lucy", dy=0.2)
     pd.testing.assert_frame_equal(df, ref)
     assert set(df.method) == {"babic", "artoni"} and set(df.window) == {1.0, 2.0}
     for name in FIELDS:

@@ -12,8 +12,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from cg_synthetic import shear_run, write_run  # noqa: E402
 
-from granflow.cg import FIELDS, average, read_run  # noqa: E402
+from granflow.cg import FIELDS, average  # noqa: E402
 from granflow.cg.fields import region_series, snapshot_wall_power  # noqa: E402
+from granflow.rundir import read_run  # noqa: E402
 
 H = 12.0
 
@@ -30,11 +31,11 @@ def run_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def series(run_dir):
-    return region_series(run_dir, _masks, windows=(1.0, 2.0), methods=("babic", "artoni"))
+    return region_series(read_run(run_dir), _masks, windows=(1.0, 2.0), methods=("babic", "artoni"))
 
 
 def test_time_mean_is_the_region_mean_of_the_profile(run_dir, series):
-    prof = average(run_dir, windows=(1.0, 2.0), methods=("babic", "artoni"))
+    prof = average(read_run(run_dir), windows=(1.0, 2.0), methods=("babic", "artoni"))
     for (W, method, region), s in series.groupby(["window", "method", "region"]):
         p = prof[(prof.window == W) & (prof.method == method)]
         mask = _masks(p["y"].to_numpy(), W)[region]
@@ -54,8 +55,8 @@ def test_linear_fields_are_the_per_snapshot_region_means(run_dir, series, tmp_pa
     for snap in (0, 3):
         one = write_run(tmp_path / f"s{snap}", P[P.snapshot == snap], C[C.snapshot == snap],
                         {"L_x": 10.0})  # fmt: skip
-        prof = average(one, windows=(2.0,), methods=("artoni",))
-        grid = average(run_dir, windows=(2.0,), methods=("artoni",))["y"].to_numpy()
+        prof = average(read_run(one), windows=(2.0,), methods=("artoni",))
+        grid = average(read_run(run_dir), windows=(2.0,), methods=("artoni",))["y"].to_numpy()
         prof = prof.set_index("y").reindex(np.round(grid, 10)).fillna(0.0)
         mask = _masks(grid, 2.0)["bulk"]
         for name in ("rho", "Tc_yx", "Tcs_yy", "dTcs_xy"):
@@ -65,7 +66,9 @@ def test_linear_fields_are_the_per_snapshot_region_means(run_dir, series, tmp_pa
 
 def test_bad_region_is_refused(run_dir):
     with pytest.raises(ValueError, match="region 'none'"):
-        region_series(run_dir, lambda y, W: {"none": np.zeros(len(y), bool)}, windows=(1.0,))
+        region_series(
+            read_run(run_dir), lambda y, W: {"none": np.zeros(len(y), bool)}, windows=(1.0,)
+        )
 
 
 def test_snapshot_wall_power_against_a_loop(run_dir):

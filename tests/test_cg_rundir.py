@@ -12,7 +12,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from cg_synthetic import shear_run, write_run  # noqa: E402
 
-from granflow.cg import RunDirError, average, layering, read_run  # noqa: E402
+from granflow.cg import average, layering  # noqa: E402
+from granflow.rundir import RunDirError, read_run  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -151,19 +152,19 @@ def test_window_wider_than_cell(good, tmp_path):
     with pytest.raises(
         RunDirError, match=r"particles.parquet.*window W = 7.0.*wider than the cell"
     ):
-        average(d, windows=(1, 7))
+        average(read_run(d), windows=(1, 7))
     with pytest.raises(RunDirError, match="wider than the cell"):
-        layering(d, window=7.0)
+        layering(read_run(d), window=7.0)
     with pytest.raises(RunDirError, match="dy"):
-        average(d, windows=(1,), dy=0.0)
+        average(read_run(d), windows=(1,), dy=0.0)
 
 
 def test_unknown_method_and_kernel(good, tmp_path):
     d = _write(tmp_path, *good)
     with pytest.raises(ValueError, match="unknown method 'glasser'"):
-        average(d, methods=("glasser",))
+        average(read_run(d), methods=("glasser",))
     with pytest.raises(ValueError, match="unknown kernel 'box'"):
-        average(d, kernel="box")
+        average(read_run(d), kernel="box")
 
 
 def test_branch_vector_with_the_wrong_sign(good, tmp_path):

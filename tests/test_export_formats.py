@@ -201,7 +201,9 @@ def test_bad_export_input(run_dir, tmp_path, capsys):
         export(run_dir, "pdb", tmp_path / "o")
     pd.read_parquet(run_dir / schema.CONTACTS).drop(columns="lx").to_parquet(
         run_dir / schema.CONTACTS)  # fmt: skip
-    with pytest.raises(ExportError, match=r"contacts.parquet: column\(s\) \['lx'\] missing"):
+    with pytest.raises(
+        ExportError, match=r"contacts.parquet: column 'lx' missing \(expected dtype float64"
+    ):
         export(run_dir, "vtk", tmp_path / "o")
 
 

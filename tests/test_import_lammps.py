@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 
 from granflow import schema
-from granflow.cg.rundir import read_run
 from granflow.cli import main
 from granflow.io import lammps as L
 from granflow.io.lammps import LammpsImportError, import_lammps
+from granflow.rundir import read_run
 from tests.lammps_text import write_dump
 
 LX = 10.0

@@ -1,6 +1,8 @@
 """Coarse graining of run directories (Artoni & Richard, PRE 91, 032202, 2015).
 
-Depends only on the run-directory contract of :mod:`granflow.schema`, never on the simulator.
+Averages the arrays of a run directory that :func:`granflow.rundir.read_run` (the one reader of
+the contract of :mod:`granflow.schema`) returns; never imports the simulator. Every public
+function takes that :class:`~granflow.rundir.Run`.
 
 Public API
 ----------
@@ -8,8 +10,6 @@ Public API
     profiles of every field, per window, kernel and method, with blocking errors;
 :func:`layering`
     solid fraction on lines, slices and windows (paper Fig. 7);
-:func:`read_run`, :class:`RunDirError`
-    reading and validating a run directory;
 :func:`block_se`
     Flyvbjerg-Petersen blocking standard error.
 
@@ -19,14 +19,11 @@ See docs/cg.md for fields, units and sign conventions.
 from granflow.cg.blocking import block_se
 from granflow.cg.fields import FIELDS, average
 from granflow.cg.layering import LAYERING_FIELDS, layering
-from granflow.cg.rundir import RunDirError, read_run
 
 __all__ = [
     "FIELDS",
     "LAYERING_FIELDS",
-    "RunDirError",
     "average",
     "block_se",
     "layering",
-    "read_run",
 ]

@@ -1,9 +1,11 @@
 """``granflow average`` and ``granflow layering``: the CLI of :mod:`granflow.cg`.
 
-Both write one Parquet table atomically (:func:`granflow._io.write_parquet_atomic`) and return an
-exit code: 0 on success, 2 on a bad run directory or bad option (one line on stderr naming the
-file, column or option and what was expected; nothing is written). ``--out`` is checked before
-any work: not empty, not a directory, writable, and not a file of the input run directory.
+Both read the run directory with :func:`granflow.rundir.read_run` (the one reader of the
+contract), write one Parquet table atomically (:func:`granflow._io.write_parquet_atomic`) and
+return an exit code: 0 on success, 2 on a bad run directory or bad option (one line on stderr
+naming the file, column or option and what was expected; nothing is written). ``--out`` is
+checked before any work: not empty, not a directory, writable, and not a file of the input run
+directory.
 """
 
 import argparse
@@ -100,10 +102,11 @@ def average_main(argv=None) -> int:
     """Entry point of ``granflow average``; returns the exit code."""
     args = _average_parser().parse_args(argv)
     from granflow.cg.fields import average
+    from granflow.rundir import read_run
 
     return _write(
         "average",
-        lambda: average(args.run_dir, windows=args.window, methods=args.method,
+        lambda: average(read_run(args.run_dir), windows=args.window, methods=args.method,
                         kernel=args.kernel, dy=args.dy),
         args,
     )  # fmt: skip
@@ -113,10 +116,11 @@ def layering_main(argv=None) -> int:
     """Entry point of ``granflow layering``; returns the exit code."""
     args = _layering_parser().parse_args(argv)
     from granflow.cg.layering import layering
+    from granflow.rundir import read_run
 
     return _write(
         "layering",
-        lambda: layering(args.run_dir, dy=args.dy, slice_width=args.slice_width,
+        lambda: layering(read_run(args.run_dir), dy=args.dy, slice_width=args.slice_width,
                          window=args.window),
         args,
     )  # fmt: skip

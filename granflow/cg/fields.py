@@ -1,7 +1,7 @@
 r"""Coarse-grained profiles of every field of Artoni & Richard (2015), with blocking errors.
 
-:func:`average` reads a run directory (:mod:`granflow.cg.rundir`) and returns one row per grid
-point :math:`y_k = k\,\Delta y`, window :math:`W`, kernel and method.
+:func:`average` takes a run directory read by :func:`granflow.rundir.read_run` and returns one
+row per grid point :math:`y_k = k\,\Delta y`, window :math:`W`, kernel and method.
 
 Weights (:mod:`granflow.cg.weights`): :math:`w_p = \phi_W(y_p - y)/L_x`, :math:`w^F_{pq}` the
 exact mean of :math:`w` along the branch, :math:`w^S_{pq} = (w_p + w_q)/2`. Sums run over the
@@ -85,16 +85,22 @@ Stresses are Cauchy stresses, tension positive (a compressed contact has
 :math:`\vec l\vec f` negative-definite).
 """
 
-import math
-
 import numpy as np
 import pandas as pd
 
 from granflow import schema
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
-from granflow.cg.rundir import Run, check_grid_memory, check_window, read_run
+from granflow.cg.grid import (
+    check_distinct,
+    check_grid_memory,
+    check_methods,
+    check_run,
+    check_window,
+    grid,
+)
 from granflow.cg.weights import kernel_code
+from granflow.rundir import Run
 
 #: the field columns of :func:`average`, in output order
 FIELDS = (
@@ -152,13 +158,6 @@ def derive(a: dict, dy: float) -> dict:
         f["power_k"] = f["Tk_xy"] * g
         f["balance_k"] = f["power_k"] + ddy(a["qk_y"] + a["qc_y"], dy) - a["gamma_k"]
     return {name: f[name] for name in FIELDS}
-
-
-def grid(run: Run, dy: float) -> tuple[float, int]:
-    """Grid origin ``y0`` (a multiple of ``dy``) and size covering every disk centre."""
-    i0 = math.floor(float(run.y.min()) / dy)
-    i1 = math.ceil(float(run.y.max()) / dy)
-    return i0 * dy, int(i1 - i0) + 1
 
 
 def _fill_nearest(v: np.ndarray) -> np.ndarray:
@@ -274,21 +273,6 @@ def run_parameters(params: dict, reserved) -> dict:
     return out
 
 
-def _check_methods(methods) -> None:
-    for m in methods:
-        if m not in K.METHODS:
-            raise ValueError(f"unknown method {m!r}: expected one of {sorted(K.METHODS)}")
-    _check_distinct("method", methods)
-
-
-def _check_distinct(name, values) -> None:
-    seen = set()
-    for v in values:
-        if v in seen:
-            raise ValueError(f"{name} {v!r} given twice; expected each {name} once")
-        seen.add(v)
-
-
 def with_run_parameters(df: pd.DataFrame, params: dict) -> pd.DataFrame:
     """``df`` with the scalar run parameters (:func:`run_parameters`) as constant columns,
     added in one step (column by column, pandas warns of a fragmented frame)."""
@@ -330,7 +314,7 @@ def snapshot_wall_power(run: Run) -> pd.DataFrame:
     )
 
 
-def region_series(run_dir, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
+def region_series(run, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
                   kernel="heaviside", dy=0.1) -> pd.DataFrame:  # fmt: skip
     """Per-snapshot series of the region means of every field, for errors of region means.
 
@@ -345,9 +329,9 @@ def region_series(run_dir, masks, windows=(1, 2, 5), methods=("babic", "artoni")
     the window) counts as zero there, so ``n_points * dy * mean`` is the integral over the
     region.
     """
-    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
+    check_run(run)
     kernel_code(kernel)
-    _check_methods(methods)
+    check_methods(methods)
     dy = float(dy)
     y0, ny = grid(run, dy)
     y = np.round(y0 + np.arange(ny) * dy, 10)
@@ -372,14 +356,14 @@ def region_series(run_dir, masks, windows=(1, 2, 5), methods=("babic", "artoni")
     return pd.concat(frames, ignore_index=True)
 
 
-def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
+def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
             dy=0.1) -> pd.DataFrame:  # fmt: skip
     """Coarse-grained profiles of a run directory (see the module doc for every field).
 
     Parameters
     ----------
-    run_dir : path or :class:`~granflow.cg.rundir.Run`
-        A run directory following :mod:`granflow.schema` (validated on reading).
+    run : :class:`~granflow.rundir.Run`
+        A run directory read and validated by :func:`granflow.rundir.read_run`.
     windows : full widths W of the weighting function (units of d).
     methods : ``"babic"`` and/or ``"artoni"`` (fluctuation decomposition of pass 2).
     kernel : ``"heaviside"`` (default), ``"lucy"`` or ``"gaussian"``.
@@ -388,14 +372,14 @@ def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="hea
     Returns a DataFrame with columns ``y, window, kernel, method, n_snapshots``, the
     :data:`FIELDS`, their ``<name>_se`` and the scalar run parameters of run.json.
     """
-    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
+    check_run(run)
     kernel_code(kernel)
-    _check_methods(methods)
+    check_methods(methods)
     dy = float(dy)
     windows = [float(w) for w in windows]
     if not windows or not methods:
         raise ValueError("windows and methods: expected at least one of each")
-    _check_distinct("window", windows)
+    check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)
     check_grid_memory(run, dy, bytes_per_grid_point(len(methods)), "the averaging")

@@ -21,15 +21,16 @@ import pandas as pd
 
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
-from granflow.cg.fields import grid, with_run_parameters
-from granflow.cg.rundir import Run, check_grid_memory, check_slice_width, check_window, read_run
+from granflow.cg.fields import with_run_parameters
+from granflow.cg.grid import check_grid_memory, check_run, check_slice_width, check_window, grid
 
 LAYERING_FIELDS = ("nu_line", "nu_slice", "nu_window")
 
 
-def layering(run_dir, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
-    """Solid fraction on lines, slices and windows; one row per grid point (see module doc)."""
-    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
+def layering(run, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
+    """Solid fraction on lines, slices and windows of a :class:`~granflow.rundir.Run`; one row
+    per grid point (see module doc)."""
+    check_run(run)
     dy, slice_width, window = float(dy), float(slice_width), float(window)
     check_window(run, window, dy)
     check_slice_width(run, slice_width, dy)

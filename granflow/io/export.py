@@ -1,9 +1,10 @@
 """``granflow export``: snapshots of a run directory for OVITO, ParaView or LAMMPS tools.
 
 :func:`export` reads ``run.json``, ``particles.parquet`` and ``contacts.parquet`` of a run
-directory (the contract of :mod:`granflow.schema`; only the selected snapshots are loaded) and
-writes into ``out``, every file atomically (:mod:`granflow._io`), floats with 17 significant
-digits (they read back bit for bit):
+directory (the contract of :mod:`granflow.schema`) through :mod:`granflow.rundir`, the one
+reader (run.json and the tables' columns checked with its messages; only the selected snapshots
+are loaded), and writes into ``out``, every file atomically (:mod:`granflow._io`), floats with 17
+significant digits (they read back bit for bit):
 
 ``extxyz``
     ``particles.extxyz``: one frame per snapshot, ``Properties=pos:R:3:velo:R:3:radius:R:1:
@@ -40,18 +41,23 @@ file, column or option.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 
 from granflow import schema
 from granflow._io import OutputPathError, atomic_path, check_output_dir, staged_dir
 from granflow.config import ConfigError, check_time_step
 from granflow.io.dump import InteropError
+from granflow.rundir import (
+    RunDirError,
+    parquet_columns,
+    read_params,
+    read_snapshots,
+    snapshot_labels,
+)
 
 FORMATS = ("extxyz", "lammps", "vtk")
 #: columns of the extxyz export's contacts.dump (OVITO maps the first two to its bond topology)
@@ -98,42 +104,19 @@ def select(labels: np.ndarray, spec) -> np.ndarray:
 
 
 def _read(run_dir: Path, spec):
+    """run.json and the rows of the picked snapshots, read by :mod:`granflow.rundir`."""
     if not run_dir.is_dir():
         raise ExportError(f"{run_dir}: not a directory (expected a run directory)")
-    fj = run_dir / schema.RUN_JSON
     try:
-        params = json.loads(fj.read_text())
-    except (OSError, ValueError) as exc:
-        raise ExportError(f"{fj}: not readable as JSON ({exc})") from None
-    L_x = params.get("L_x") if isinstance(params, dict) else None
-    if not isinstance(L_x, int | float) or isinstance(L_x, bool) or not L_x > 0:
-        raise ExportError(f"{fj}: key 'L_x' = {L_x!r}, expected a positive number")
-    tables = {}
-    for name, columns, required in (
-        (schema.PARTICLES, schema.PARTICLE_COLUMNS, tuple(schema.PARTICLE_COLUMNS)),
-        (schema.CONTACTS, schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED),
-    ):
-        f = run_dir / name
-        try:
-            present = pq.read_schema(f).names
-        except Exception as exc:  # pyarrow raises several types
-            raise ExportError(f"{f}: not readable as Parquet ({exc})") from None
-        missing = [c for c in required if c not in present]
-        if missing:
-            raise ExportError(f"{f}: column(s) {missing} missing (expected {list(required)})")
-        tables[name] = (f, [c for c in columns if c in present])
-    fp, pcols = tables[schema.PARTICLES]
-    labels = np.unique(pq.read_table(fp, columns=["snapshot"]).column(0).to_numpy())
-    if len(labels) == 0:
-        raise ExportError(f"{fp}: no rows (expected at least one snapshot)")
-    picked = select(labels, spec)
-    filt = [("snapshot", "in", [int(s) for s in picked])]
-    P = pd.read_parquet(fp, columns=pcols, filters=filt)
-    fc, ccols = tables[schema.CONTACTS]
-    C = pd.read_parquet(fc, columns=ccols, filters=filt)
-    P = P.sort_values(["snapshot", "id"], kind="stable", ignore_index=True)
-    C = C.sort_values(["snapshot"], kind="stable", ignore_index=True)
-    return params, float(L_x), picked, P, C
+        params = read_params(run_dir)
+        for name in (schema.PARTICLES, schema.CONTACTS):
+            parquet_columns(run_dir, name)  # both tables' columns before any row is read
+        picked = select(snapshot_labels(run_dir), spec)
+        P = read_snapshots(run_dir, schema.PARTICLES, picked)
+        C = read_snapshots(run_dir, schema.CONTACTS, picked)
+    except RunDirError as exc:
+        raise ExportError(str(exc)) from None
+    return params, float(params["L_x"]), picked, P, C
 
 
 def _groups(P, C, picked):

@@ -13,7 +13,7 @@ import pandas as pd
 
 from granflow._io import write_parquet_atomic
 from granflow.cg.fields import region_series, snapshot_wall_power
-from granflow.cg.rundir import read_run
+from granflow.rundir import read_run
 from granflow.schema import KIND_TOP_WALL, PARTICLES, RUN_JSON, TIMESERIES
 from granflow.study import figures
 from granflow.study.dissipation import dissipation_checks, region_masks, wall_summary

@@ -1,9 +1,17 @@
-"""Read and validate a run directory (the contract of :mod:`granflow.schema`).
+r"""The one reader of a run directory (the contract of :mod:`granflow.schema`).
 
-:func:`read_run` returns a :class:`Run`: contiguous NumPy arrays sorted by snapshot (particles by
-``(snapshot, id)``), CSR offsets per snapshot, and contacts resolved to particle rows. Every
-violation of the contract raises :class:`RunDirError` whose message names the file, the column
-and what was expected:
+Every reader of run directories goes through this module: the averaging (:mod:`granflow.cg`
+is given a :class:`Run` by its CLI and by :mod:`granflow.study`), the export
+(:mod:`granflow.io.export`, the selected snapshots only) and the tests of the importer. It
+imports nothing of granflow but the contract.
+
+:func:`read_params` reads and checks ``run.json``; :func:`parquet_columns` checks that a table
+holds the required columns of the schema without loading it; :func:`snapshot_labels` and
+:func:`read_snapshots` read the rows of some snapshots (unvalidated, for the export of part of a
+large run). :func:`read_run` reads the whole run and returns a :class:`Run`: contiguous NumPy
+arrays sorted by snapshot (particles by ``(snapshot, id)``), CSR offsets per snapshot, and
+contacts resolved to particle rows. Every violation of the contract raises :class:`RunDirError`
+whose message names the file, the column and what was expected:
 
 * ``run.json`` missing, not a JSON object, or without a positive number ``L_x``;
 * ``particles.parquet`` / ``contacts.parquet`` missing or unreadable;
@@ -40,25 +48,17 @@ and what was expected:
   disks that have not moved); a contact between disks
   farther apart than (1 + :data:`CONTACT_TOL`) (r_p + r_q) (a contact is a touching pair).
 
-:func:`check_window` and :func:`check_slice_width` hold the size rules shared by ``average``
-and ``layering`` (each message names the option and the bound): the grid spacing ``dy`` must be
-positive, at most the cell height (the extent in y of the disk centres, walls included, in the
-snapshot where it is smallest) and at least :data:`DY_MIN_FRACTION` of the mean flowing-disk
-diameter; a window or slice width must be positive, at most the cell height and at least ``dy``;
-:func:`check_grid_memory` refuses a grid whose arrays (estimated from the number of snapshots
-and grid points) exceed the available memory (:mod:`granflow._memory`).
 """
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from granflow import schema
-from granflow._memory import check_memory
 
 
 class RunDirError(ValueError):
@@ -101,8 +101,10 @@ class Run:
         return float(np.min(hi - lo))
 
 
-def _read_params(path: Path) -> dict:
-    f = path / schema.RUN_JSON
+def read_params(run_dir) -> dict:
+    """``run.json`` of ``run_dir`` as a dict, checked: a JSON object with a positive finite
+    ``L_x``."""
+    f = Path(run_dir) / schema.RUN_JSON
     if not f.is_file():
         raise RunDirError(f"{f}: file missing (expected a JSON object with at least 'L_x')")
     try:
@@ -122,20 +124,77 @@ def _read_params(path: Path) -> dict:
     return params
 
 
-def _read_table(path: Path, name: str, columns: dict, required) -> pd.DataFrame:
+#: table -> (its columns and dtypes, the columns required)
+_TABLES = {
+    schema.PARTICLES: (schema.PARTICLE_COLUMNS, tuple(schema.PARTICLE_COLUMNS)),
+    schema.CONTACTS: (schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED),
+}
+
+
+def _table_file(path: Path, name: str) -> Path:
     f = path / name
     if not f.is_file():
         raise RunDirError(f"{f}: file missing")
+    return f
+
+
+def _missing(f: Path, col: str, dtype: str, present) -> RunDirError:
+    return RunDirError(
+        f"{f}: column {col!r} missing (expected dtype {dtype}; columns present: {list(present)})"
+    )
+
+
+def parquet_columns(run_dir, name: str) -> list[str]:
+    """The schema's columns (in its order) that table ``name`` of ``run_dir`` holds, read from
+    the Parquet footer only (no row is loaded); a missing file, an unreadable footer or a
+    missing required column raise :class:`RunDirError` as in :func:`read_run`."""
+    f = _table_file(Path(run_dir), name)
+    try:
+        present = pq.read_schema(f).names
+    except Exception as exc:  # pyarrow raises several types
+        raise RunDirError(f"{f}: not readable as Parquet ({exc})") from None
+    columns, required = _TABLES[name]
+    for col in required:
+        if col not in present:
+            raise _missing(f, col, columns[col], present)
+    return [c for c in columns if c in present]
+
+
+def _no_rows(f: Path) -> RunDirError:
+    return RunDirError(f"{f}: no rows (expected at least one snapshot)")
+
+
+def snapshot_labels(run_dir) -> np.ndarray:
+    """The snapshot labels of ``particles.parquet``, ascending (only its column ``snapshot`` is
+    read); a table without rows raises :class:`RunDirError`."""
+    f = Path(run_dir) / schema.PARTICLES
+    labels = np.unique(pq.read_table(f, columns=["snapshot"]).column(0).to_numpy())
+    if len(labels) == 0:
+        raise _no_rows(f)
+    return labels
+
+
+def read_snapshots(run_dir, name: str, labels) -> pd.DataFrame:
+    """The rows of table ``name`` of ``run_dir`` in the snapshots ``labels``, with the schema's
+    columns that it holds (:func:`parquet_columns`), sorted by snapshot (``particles`` by
+    snapshot, id). The rows are not validated: :func:`read_run` validates a whole run."""
+    f = Path(run_dir) / name
+    rows = pd.read_parquet(f, columns=parquet_columns(run_dir, name),
+                           filters=[("snapshot", "in", [int(s) for s in labels])])  # fmt: skip
+    keys = ["snapshot", "id"] if name == schema.PARTICLES else ["snapshot"]
+    return rows.sort_values(keys, kind="stable", ignore_index=True)
+
+
+def _read_table(path: Path, name: str) -> pd.DataFrame:
+    f = _table_file(path, name)
     try:
         df = pd.read_parquet(f, engine="pyarrow")
     except Exception as exc:  # pyarrow raises several types
         raise RunDirError(f"{f}: not readable as Parquet ({exc})") from None
+    columns, required = _TABLES[name]
     for col in required:
         if col not in df.columns:
-            raise RunDirError(
-                f"{f}: column {col!r} missing (expected dtype {columns[col]}; "
-                f"columns present: {list(df.columns)})"
-            )
+            raise _missing(f, col, columns[col], df.columns)
         if str(df[col].dtype) != columns[col]:
             raise RunDirError(
                 f"{f}: column {col!r} has dtype {df[col].dtype}, expected {columns[col]}"
@@ -393,13 +452,13 @@ def read_run(run_dir) -> Run:
     path = Path(run_dir)
     if not path.is_dir():
         raise RunDirError(f"{path}: not a directory (expected a run directory)")
-    params = _read_params(path)
+    params = read_params(path)
     fp = path / schema.PARTICLES
     fc = path / schema.CONTACTS
-    P = _read_table(path, schema.PARTICLES, schema.PARTICLE_COLUMNS, schema.PARTICLE_COLUMNS)
-    C = _read_table(path, schema.CONTACTS, schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED)
+    P = _read_table(path, schema.PARTICLES)
+    C = _read_table(path, schema.CONTACTS)
     if len(P) == 0:
-        raise RunDirError(f"{fp}: no rows (expected at least one snapshot)")
+        raise _no_rows(fp)
     _check_finite(P, fp, schema.PARTICLE_COLUMNS)
     _check_finite(C, fc, schema.CONTACT_REQUIRED)
 
@@ -498,72 +557,4 @@ def read_run(run_dir) -> Run:
         lx=arr(C, "lx"),
         ly=arr(C, "ly"),
         x=arr(P, "x"),
-    )
-
-
-#: finest accepted grid spacing dy, as a fraction of the mean diameter of the flowing disks
-DY_MIN_FRACTION = 1e-3
-
-
-def _check_dy(run: Run, dy: float) -> float:
-    """dy positive, at most the cell height, at least DY_MIN_FRACTION of the mean diameter;
-    returns the cell height."""
-    fp = run.path / schema.PARTICLES
-    if not (np.isfinite(dy) and dy > 0):
-        raise RunDirError(f"grid spacing dy = {dy!r} (--dy): expected a positive number")
-    H = run.cell_height()
-    if dy > H:
-        raise RunDirError(
-            f"{fp}: grid spacing dy = {dy:g} (--dy) is larger than the cell (column 'y': disk "
-            f"centres span {H:.6g} in the narrowest snapshot); expected dy <= {H:.6g}"
-        )
-    d = 2.0 * float(np.mean(run.radius[run.kind == schema.KIND_FLOWING]))
-    if dy < DY_MIN_FRACTION * d:
-        raise RunDirError(
-            f"{fp}: grid spacing dy = {dy:g} (--dy) is finer than {DY_MIN_FRACTION:g} of the "
-            f"mean flowing-disk diameter {d:.6g} (column 'radius'); expected dy >= "
-            f"{DY_MIN_FRACTION * d:.6g} (a finer grid resolves nothing more, it only costs "
-            "memory and time)"
-        )
-    return H
-
-
-def _check_length(run: Run, value: float, dy: float, what: str, option: str) -> None:
-    """A window or slice width: positive, at most the cell height, at least dy."""
-    if not (np.isfinite(value) and value > 0):
-        raise RunDirError(f"{what} = {value!r} ({option}): expected a positive number")
-    H = _check_dy(run, dy)
-    fp = run.path / schema.PARTICLES
-    if value > H:
-        raise RunDirError(
-            f"{fp}: {what} = {value} ({option}) is wider than the cell (column 'y': disk "
-            f"centres span {H:.6g} in the narrowest snapshot); expected {what.split()[-1]} <= "
-            f"{H:.6g}"
-        )
-    if value < dy:
-        raise RunDirError(
-            f"{what} = {value:g} ({option}) is narrower than the grid spacing dy = {dy:g} "
-            f"(--dy); expected {what.split()[-1]} >= dy (the grid would step over it)"
-        )
-
-
-def check_window(run: Run, W: float, dy: float) -> None:
-    """Refuse a window or grid spacing that breaks the size rules of the module doc."""
-    _check_length(run, W, dy, "window W", "--window")
-
-
-def check_slice_width(run: Run, b: float, dy: float) -> None:
-    """The same rules for the slab width of :func:`granflow.cg.layering`."""
-    _check_length(run, b, dy, "slice width b", "--slice-width")
-
-
-def check_grid_memory(run: Run, dy: float, bytes_per_point: float, what: str) -> None:
-    """Refuse a grid whose arrays would not fit in memory (``bytes_per_point`` per snapshot and
-    grid point, the grid spanning the disk centres with spacing ``dy``)."""
-    ny = math.ceil((float(run.y.max()) - float(run.y.min())) / dy) + 2
-    need = run.n_snapshots * ny * bytes_per_point
-    check_memory(
-        need,
-        f"{what} on a grid of {ny} points (dy = {dy:g}) x {run.n_snapshots} snapshots",
-        {f"{bytes_per_point:g} bytes per grid point and snapshot": need},
     )
