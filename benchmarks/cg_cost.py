@@ -55,8 +55,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     run = read_run(run_dir)
     t_read = time.perf_counter() - t0
-    n_part = int(run.poff[-1])
-    n_cont = int(run.coff[-1])
+    n_part = int(run.arrays.poff[-1])
+    n_cont = int(run.arrays.coff[-1])
     S = run.n_snapshots
     print(f"run: {S} snapshots, {n_part / S:.0f} disks and {n_cont / S:.0f} contacts per snapshot")
     print(f"read + validate: {t_read:.2f} s")

@@ -173,9 +173,10 @@ def run_lammps(lmp, run_dir: Path, work: Path, args) -> tuple[Path, dict]:
 
 def bulk_series(run_dir: Path, margin: float) -> pd.DataFrame:
     """Per-snapshot bulk nu, gdot, P, T_xy of a run directory (see the module doc)."""
-    r = read_run(run_dir)
+    run = read_run(run_dir)
+    r = run.arrays
     rows = []
-    for s in range(r.n_snapshots):
+    for s in range(run.n_snapshots):
         a, b = r.poff[s], r.poff[s + 1]
         kind, y = r.kind[a:b], r.y[a:b]
         ybot = y[kind == schema.KIND_BOTTOM_WALL].mean()
@@ -184,7 +185,7 @@ def bulk_series(run_dir: Path, margin: float) -> pd.DataFrame:
         h = hi - lo
         if not h > 0:
             raise SystemExit(f"{run_dir}: the cell (H = {ytop - ybot:.3g}) has no bulk")
-        area = r.L_x * h
+        area = run.L_x * h
         sel = (kind == schema.KIND_FLOWING) & (y >= lo) & (y < hi)
         m, ys = r.mass[a:b][sel], y[sel]
         vx, vy = r.vx[a:b][sel], r.vy[a:b][sel]
@@ -208,7 +209,7 @@ def bulk_series(run_dir: Path, margin: float) -> pd.DataFrame:
         tc_yx = np.sum(frac * ly * fx) / area
         tc_yy = np.sum(frac * ly * fy) / area
         T_xy = 0.5 * (tc_xy + tc_yx) + tk_xy
-        rows.append({"t": r.t[s], "nu": nu, "gdot": gdot, "T_xy": T_xy, "P": -(tc_yy + tk_yy)})
+        rows.append({"t": run.t[s], "nu": nu, "gdot": gdot, "T_xy": T_xy, "P": -(tc_yy + tk_yy)})
     return pd.DataFrame(rows)
 
 

@@ -8,10 +8,14 @@ imports nothing of granflow but the contract.
 :func:`read_params` reads and checks ``run.json``; :func:`parquet_columns` checks that a table
 holds the required columns of the schema without loading it; :func:`snapshot_labels` and
 :func:`read_snapshots` read the rows of some snapshots (unvalidated, for the export of part of a
-large run). :func:`read_run` reads the whole run and returns a :class:`Run`: contiguous NumPy
-arrays sorted by snapshot (particles by ``(snapshot, id)``), CSR offsets per snapshot, and
-contacts resolved to particle rows. Every violation of the contract raises :class:`RunDirError`
-whose message names the file, the column and what was expected:
+large run). :func:`read_run` reads the whole run and returns a :class:`Run`: ``params`` (run.json),
+``L_x``, the snapshot labels (ascending) and times ``t``, and ``arrays``, a :class:`RunArrays` of
+contiguous NumPy arrays of all snapshots concatenated, in CSR form: the particles of snapshot
+``s`` (index into ``snapshots``) are the rows ``poff[s] <= i < poff[s+1]``, sorted by id, with
+``kind`` (int64), ``x, y, vx, vy, radius, mass`` (float64); its contacts are the rows
+``coff[s] <= c < coff[s+1]``, ``cp[c]``, ``cq[c]`` the particle rows of ``p`` and ``q`` (int64),
+``fx, fy, lx, ly`` (float64). Every violation of the contract raises :class:`RunDirError` whose
+message names the file, the column and what was expected:
 
 * ``run.json`` missing, not a JSON object, or without a positive number ``L_x``;
 * ``particles.parquet`` / ``contacts.parquet`` missing or unreadable;
@@ -51,7 +55,8 @@ whose message names the file, the column and what was expected:
 """
 
 import json
-from dataclasses import dataclass, field
+from collections import namedtuple
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,30 +70,22 @@ class RunDirError(ValueError):
     """A run directory that violates the contract of :mod:`granflow.schema`."""
 
 
+#: the arrays of a run, every snapshot concatenated (the input of the kernels of
+#: :mod:`granflow.cg`, which numba takes as one argument): see the module doc
+RunArrays = namedtuple("RunArrays", "poff kind x y vx vy radius mass coff cp cq fx fy lx ly")
+
+
 @dataclass
 class Run:
-    """A validated run directory as contiguous arrays (particles sorted by snapshot, id)."""
+    """A validated run directory: its parameters, snapshot labels and times, and
+    :class:`RunArrays` (see the module doc)."""
 
     path: Path
     params: dict
     L_x: float
     snapshots: np.ndarray  # (S,) snapshot labels, ascending
     t: np.ndarray  # (S,) time of each snapshot
-    poff: np.ndarray  # (S+1,) particle row offsets
-    kind: np.ndarray
-    y: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
-    radius: np.ndarray
-    mass: np.ndarray
-    coff: np.ndarray  # (S+1,) contact row offsets
-    cp: np.ndarray  # particle row of p
-    cq: np.ndarray  # particle row of q
-    fx: np.ndarray
-    fy: np.ndarray
-    lx: np.ndarray
-    ly: np.ndarray
-    x: np.ndarray = field(default=None)
+    arrays: RunArrays
 
     @property
     def n_snapshots(self) -> int:
@@ -96,8 +93,9 @@ class Run:
 
     def cell_height(self) -> float:
         """Smallest, over snapshots, extent in y of the disk centres (walls included)."""
-        lo = np.minimum.reduceat(self.y, self.poff[:-1])
-        hi = np.maximum.reduceat(self.y, self.poff[:-1])
+        a = self.arrays
+        lo = np.minimum.reduceat(a.y, a.poff[:-1])
+        hi = np.maximum.reduceat(a.y, a.poff[:-1])
         return float(np.min(hi - lo))
 
 
@@ -533,28 +531,25 @@ def read_run(run_dir) -> Run:
     cstart = np.searchsorted(csnap, snapshots, side="left")
     coff = np.append(cstart, len(C)).astype(np.int64)
 
-    def arr(df, col):
-        return np.ascontiguousarray(df[col].to_numpy(dtype=np.float64))
+    def arr(df, col, dtype=np.float64):
+        return np.ascontiguousarray(df[col].to_numpy(dtype=dtype))
 
-    return Run(
-        path=path,
-        params=params,
-        L_x=float(params["L_x"]),
-        snapshots=snapshots,
-        t=t,
+    arrays = RunArrays(
         poff=poff,
-        kind=np.ascontiguousarray(P["kind"].to_numpy(dtype=np.int64)),
+        kind=arr(P, "kind", np.int64),
+        x=arr(P, "x"),
         y=arr(P, "y"),
         vx=arr(P, "vx"),
         vy=arr(P, "vy"),
         radius=arr(P, "radius"),
         mass=arr(P, "mass"),
         coff=coff,
-        cp=rows["p"],
-        cq=rows["q"],
+        cp=np.ascontiguousarray(rows["p"]),
+        cq=np.ascontiguousarray(rows["q"]),
         fx=arr(C, "fx"),
         fy=arr(C, "fy"),
         lx=arr(C, "lx"),
         ly=arr(C, "ly"),
-        x=arr(P, "x"),
     )
+    return Run(path=path, params=params, L_x=float(params["L_x"]), snapshots=snapshots, t=t,
+               arrays=arrays)  # fmt: skip

@@ -32,7 +32,7 @@ def _write(tmp_path, P, C, params):
 def test_good_run_reads(good, tmp_path):
     run = read_run(_write(tmp_path, *good))
     assert run.n_snapshots == 3 and run.L_x == 6.0
-    assert len(run.cp) == len(good[1])
+    assert len(run.arrays.cp) == len(good[1])
 
 
 def _raises(path, *fragments):

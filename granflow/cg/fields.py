@@ -179,12 +179,10 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     y0, ny = grid(run, dy)
     S = run.n_snapshots
     inv_lx = 1.0 / run.L_x
-    nbuf = K.buffer_size(run.ly, float(W), dy)
+    nbuf = K.buffer_size(run.arrays.ly, float(W), dy)
     outp = K.zeros(S, ny, len(K.P1))
     outc = K.zeros(S, ny, len(K.C1))
-    K._pass1(run.poff, run.kind, run.y, run.vx, run.vy, run.radius, run.mass,
-             run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
-             y0, dy, float(W), code, inv_lx, nbuf, outp, outc)  # fmt: skip
+    K._pass1(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, outp, outc)
     base = {n: outp[:, :, j] for j, n in enumerate(K.P1)}
     base.update({n: outc[:, :, j] for j, n in enumerate(K.C1)})
     m0 = base["m0"].mean(axis=0)
@@ -196,10 +194,7 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
         mcode = K.METHODS[method]
         out2 = K.zeros(S, ny, len(K.P2))
         outc2 = K.zeros(S, ny, len(K.C2))
-        K._pass2(run.poff, run.kind, run.y, run.vx, run.vy, run.mass,
-                 run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
-                 y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2,
-                 outc2)  # fmt: skip
+        K._pass2(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2, outc2)
         d = dict(base)
         d.update({n: out2[:, :, j] for j, n in enumerate(K.P2)})
         d.update({n: outc2[:, :, j] for j, n in enumerate(K.C2)})
@@ -297,13 +292,14 @@ def snapshot_wall_power(run: Run) -> pd.DataFrame:
     the dissipation per unit length; its time mean is the total dissipation rate in a steady
     state, elastic storage averaging out)."""
     S = run.n_snapshots
-    snap = np.repeat(np.arange(S), np.diff(run.coff))
-    p, q = run.cp, run.cq
-    power = -(run.fx * (run.vx[p] - run.vx[q]) + run.fy * (run.vy[p] - run.vy[q]))
+    a = run.arrays
+    snap = np.repeat(np.arange(S), np.diff(a.coff))
+    p, q = a.cp, a.cq
+    power = -(a.fx * (a.vx[p] - a.vx[q]) + a.fy * (a.vy[p] - a.vy[q]))
     top = schema.KIND_TOP_WALL
-    on_q = (run.kind[q] == top) & (run.kind[p] != top)  # force on q by p is -f
-    on_p = (run.kind[p] == top) & (run.kind[q] != top)
-    fx_top = np.where(on_q, -run.fx, 0.0) + np.where(on_p, run.fx, 0.0)
+    on_q = (a.kind[q] == top) & (a.kind[p] != top)  # force on q by p is -f
+    on_p = (a.kind[p] == top) & (a.kind[q] != top)
+    fx_top = np.where(on_q, -a.fx, 0.0) + np.where(on_p, a.fx, 0.0)
     return pd.DataFrame(
         {
             "snapshot": run.snapshots,

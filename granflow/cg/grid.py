@@ -38,8 +38,9 @@ def check_run(run) -> None:
 
 def grid(run: Run, dy: float) -> tuple[float, int]:
     """Grid origin ``y0`` (a multiple of ``dy``) and size covering every disk centre."""
-    i0 = math.floor(float(run.y.min()) / dy)
-    i1 = math.ceil(float(run.y.max()) / dy)
+    y = run.arrays.y
+    i0 = math.floor(float(y.min()) / dy)
+    i1 = math.ceil(float(y.max()) / dy)
     return i0 * dy, int(i1 - i0) + 1
 
 
@@ -76,7 +77,8 @@ def _check_dy(run: Run, dy: float) -> float:
             f"{fp}: grid spacing dy = {dy:g} (--dy) is larger than the cell (column 'y': disk "
             f"centres span {H:.6g} in the narrowest snapshot); expected dy <= {H:.6g}"
         )
-    d = 2.0 * float(np.mean(run.radius[run.kind == schema.KIND_FLOWING]))
+    a = run.arrays
+    d = 2.0 * float(np.mean(a.radius[a.kind == schema.KIND_FLOWING]))
     if dy < DY_MIN_FRACTION * d:
         raise RunDirError(
             f"{fp}: grid spacing dy = {dy:g} (--dy) is finer than {DY_MIN_FRACTION:g} of the "
@@ -119,7 +121,8 @@ def check_slice_width(run: Run, b: float, dy: float) -> None:
 def check_grid_memory(run: Run, dy: float, bytes_per_point: float, what: str) -> None:
     """Refuse a grid whose arrays would not fit in memory (``bytes_per_point`` per snapshot and
     grid point, the grid spanning the disk centres with spacing ``dy``)."""
-    ny = math.ceil((float(run.y.max()) - float(run.y.min())) / dy) + 2
+    y = run.arrays.y
+    ny = math.ceil((float(y.max()) - float(y.min())) / dy) + 2
     need = run.n_snapshots * ny * bytes_per_point
     check_memory(
         need,

@@ -1,8 +1,10 @@
 r"""Private numba kernels of the coarse graining (see :mod:`granflow.cg.fields` for the physics).
 
-Every kernel takes contiguous arrays of all snapshots concatenated (CSR offsets ``poff``/``coff``),
-loops in parallel over snapshots and writes per-snapshot sums into a preallocated output
-``out[s, k, j]`` (snapshot ``s``, grid point :math:`y_k = y_0 + k\,\Delta y`, quantity ``j``).
+Every kernel takes the arrays of a run as one :class:`granflow.rundir.RunArrays` (contiguous
+arrays of all snapshots concatenated, CSR offsets ``poff``/``coff``; a new per-disk or
+per-contact quantity is a new field of it, not a new argument), loops in parallel over
+snapshots and writes per-snapshot sums into a preallocated output ``out[s, k, j]`` (snapshot
+``s``, grid point :math:`y_k = y_0 + k\,\Delta y`, quantity ``j``).
 Each disk or contact visits only the grid points inside its support
 (:math:`|y_k - y_p| \le W/2`, or the branch's y-range widened by :math:`W/2`), so the cost is
 linear in (particles + contacts) x snapshots x (W / dy).
@@ -87,16 +89,18 @@ def _branch_support(ya, yb, y0, dy, ny, W, code, inv_lx, kb, wfb, wsb):
     return n
 
 
-def buffer_size(run_ly, W: float, dy: float) -> int:
+def buffer_size(ly, W: float, dy: float) -> int:
     """Length of the per-snapshot support buffers: the widest branch's support plus margin."""
-    longest = float(abs(run_ly).max()) if len(run_ly) else 0.0
+    longest = float(abs(ly).max()) if len(ly) else 0.0
     return int(math.ceil((W + longest) / dy)) + 6
 
 
 @pjit
-def _pass1(poff, kind, y, vx, vy, radius, mass, coff, cp, cq, fx, fy, lx, ly,
-           y0, dy, W, code, inv_lx, nbuf, outp, outc):  # fmt: skip
+def _pass1(arrays, y0, dy, W, code, inv_lx, nbuf, outp, outc):
     """Pass 1: mass, area, momentum, first/second moments; contact stresses with w^F and w^S."""
+    a = arrays
+    poff, kind, y, vx, vy, radius, mass = a.poff, a.kind, a.y, a.vx, a.vy, a.radius, a.mass
+    coff, cp, cq, fx, fy, lx, ly = a.coff, a.cp, a.cq, a.fx, a.fy, a.lx, a.ly
     S = poff.shape[0] - 1
     ny = outp.shape[1]
     for s in prange(S):
@@ -132,12 +136,14 @@ def _pass1(poff, kind, y, vx, vy, radius, mass, coff, cp, cq, fx, fy, lx, ly,
 
 
 @pjit
-def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
-           y0, dy, W, code, inv_lx, nbuf, vbx, vby, method, outp, outc):  # fmt: skip
+def _pass2(arrays, y0, dy, W, code, inv_lx, nbuf, vbx, vby, method, outp, outc):
     """Pass 2: fluctuation sums against the pass-1 profile (vbx, vby on the grid).
 
     method 0 (babic): v~ = v - vbar(y_k); method 1 (artoni): v~ = v - vbar(y_p) (interpolated).
     """
+    a = arrays
+    poff, kind, y, vx, vy, mass = a.poff, a.kind, a.y, a.vx, a.vy, a.mass
+    coff, cp, cq, fx, fy, lx, ly = a.coff, a.cp, a.cq, a.fx, a.fy, a.lx, a.ly
     S = poff.shape[0] - 1
     ny = outp.shape[1]
     for s in prange(S):
@@ -186,8 +192,9 @@ def _pass2(poff, kind, y, vx, vy, mass, coff, cp, cq, fx, fy, lx, ly,
 
 
 @pjit
-def _layering(poff, kind, y, radius, y0, dy, ny, half, out):
+def _layering(arrays, y0, dy, ny, half, out):
     """Per snapshot: chord-length sum on lines (col 0), disk-slab area of width 2*half (col 1)."""
+    poff, kind, y, radius = arrays.poff, arrays.kind, arrays.y, arrays.radius
     S = poff.shape[0] - 1
     for s in prange(S):
         for i in range(poff[s], poff[s + 1]):

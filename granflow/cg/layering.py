@@ -39,15 +39,15 @@ def layering(run, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
     y0, ny = grid(run, dy)
     S = run.n_snapshots
     out = K.zeros(S, ny, 2)
-    K._layering(run.poff, run.kind, run.y, run.radius, y0, dy, ny, 0.5 * slice_width, out)
+    K._layering(run.arrays, y0, dy, ny, 0.5 * slice_width, out)
     outp = K.zeros(S, ny, len(K.P1))
     empty_i = np.zeros(0, dtype=np.int64)
     empty_f = np.zeros(0, dtype=np.float64)
-    coff = np.zeros(S + 1, dtype=np.int64)
-    K._pass1(run.poff, run.kind, run.y, run.vx, run.vy, run.radius, run.mass,
-             coff, empty_i, empty_i, empty_f, empty_f, empty_f, empty_f,
-             y0, dy, window, 0, 1.0 / run.L_x, K.buffer_size(empty_f, window, dy), outp,
-             K.zeros(S, ny, len(K.C1)))  # fmt: skip
+    disks_only = run.arrays._replace(coff=np.zeros(S + 1, dtype=np.int64), cp=empty_i,
+                                     cq=empty_i, fx=empty_f, fy=empty_f, lx=empty_f,
+                                     ly=empty_f)  # fmt: skip
+    K._pass1(disks_only, y0, dy, window, 0, 1.0 / run.L_x, K.buffer_size(empty_f, window, dy),
+             outp, K.zeros(S, ny, len(K.C1)))  # fmt: skip
     series = {
         "nu_line": out[:, :, 0] / run.L_x,
         "nu_slice": out[:, :, 1] / (run.L_x * slice_width),

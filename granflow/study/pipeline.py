@@ -69,7 +69,7 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
                  & (prof["method"] == prof["method"].iloc[0])]  # fmt: skip
     dy = float(np.median(np.diff(np.sort(first["y"].to_numpy()))))
     run = read_run(run_dir)
-    y_top = float(run.y[run.kind == KIND_TOP_WALL].mean())
+    y_top = float(run.arrays.y[run.arrays.kind == KIND_TOP_WALL].mean())
     masks = region_masks(Regions.from_config(analysis), y_top)
     windows, methods = sorted(prof["window"].unique()), list(prof["method"].unique())
     series = region_series(run, masks, windows, methods, kernel=kernels[0], dy=dy)
