@@ -8,8 +8,11 @@ imports nothing of granflow but the contract.
 :func:`read_params` reads and checks ``run.json``; :func:`parquet_columns` checks that a table
 holds the required columns of the schema without loading it; :func:`snapshot_labels` and
 :func:`read_snapshots` read the rows of some snapshots (unvalidated, for the export of part of a
-large run). :func:`read_run` reads the whole run and returns a :class:`Run`: ``params`` (run.json),
-``L_x``, the snapshot labels (ascending) and times ``t``, and ``arrays``, a :class:`RunArrays` of
+large run); :func:`run_parameters` and :func:`with_run_parameters` flatten run.json into the
+scalar columns that every table of a run carries.
+
+:func:`read_run` reads the whole run and returns a :class:`Run`: ``params`` (run.json), ``L_x``,
+the snapshot labels (ascending) and times ``t``, and ``arrays``, a :class:`RunArrays` of
 contiguous NumPy arrays of all snapshots concatenated, in CSR form: the particles of snapshot
 ``s`` (index into ``snapshots``) are the rows ``poff[s] <= i < poff[s+1]``, sorted by id, with
 ``kind`` (int64), ``x, y, vx, vy, radius, mass`` (float64); its contacts are the rows
@@ -553,3 +556,57 @@ def read_run(run_dir) -> Run:
     )
     return Run(path=path, params=params, L_x=float(params["L_x"]), snapshots=snapshots, t=t,
                arrays=arrays)  # fmt: skip
+
+
+def _scalar(v) -> bool:
+    return v is None or isinstance(v, bool | int | float | str)
+
+
+def run_parameters(params: dict, reserved) -> dict:
+    """Scalar entries of run.json as columns, so that tables of many runs concatenate.
+
+    Top-level scalars keep their name; the scalars of a nested ``parameters`` (or ``params``)
+    object keep theirs too unless taken (``V_top``, ``P0``, ... of granflow's simulator); other
+    nested scalars are named by their dotted path (``steady_state.t``); lists are left out. A
+    ``parameters`` entry equal to the top-level one of the same name is not repeated. A
+    name already used by the table gets the prefix ``run_``.
+    """
+    out = {}
+
+    def put(name, v):
+        if name in reserved:
+            name = f"run_{name}"
+        out.setdefault(name, v)
+
+    def walk(prefix, d):
+        for k, v in d.items():
+            if _scalar(v):
+                put(f"{prefix}{k}", v)
+            elif isinstance(v, dict):
+                walk(f"{prefix}{k}.", v)
+
+    for k, v in params.items():
+        if _scalar(v):
+            put(k, v)
+    for k, v in params.items():
+        if not isinstance(v, dict):
+            continue
+        if k in ("parameters", "params"):
+            for kk, vv in v.items():
+                if _scalar(vv) and not (kk in out and out[kk] == vv):
+                    put(kk if kk not in out and kk not in reserved else f"{k}.{kk}", vv)
+                elif isinstance(vv, dict):
+                    walk(f"{k}.{kk}.", vv)
+        else:
+            walk(f"{k}.", v)
+    return out
+
+
+def with_run_parameters(df: pd.DataFrame, params: dict) -> pd.DataFrame:
+    """``df`` with the scalar run parameters (:func:`run_parameters`) as constant columns,
+    added in one step (column by column, pandas warns of a fragmented frame)."""
+    cols = run_parameters(params, set(df.columns))
+    if not cols:
+        return df
+    extra = pd.DataFrame({k: [v] * len(df) for k, v in cols.items()}, index=df.index)
+    return pd.concat([df, extra], axis=1)

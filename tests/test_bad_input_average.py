@@ -1,7 +1,7 @@
 """`granflow average` and `granflow layering` refuse bad input with exit code 2 and one line
 naming the file, column or option and what was expected, before any work; the input run
 directory and an existing output stay byte-identical. The run-directory checks sit in the
-reader (granflow.cg.read_run), so every reader of a run directory gets them."""
+reader (granflow.rundir.read_run), so every reader of a run directory gets them."""
 
 import json
 import sys

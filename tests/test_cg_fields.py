@@ -155,7 +155,7 @@ def test_output_table_columns(shear_profiles):
 
 
 def test_run_parameters_flatten_the_simulator_metadata():
-    from granflow.cg.fields import run_parameters
+    from granflow.rundir import run_parameters
 
     params = {"N": 3, "L_x": 60.0, "seed": 1, "snapshot_times": [0.5, 1.0],
               "parameters": {"V_top": 10.0, "N": 3, "y": 2.0},

@@ -88,7 +88,6 @@ Stresses are Cauchy stresses, tension positive (a compressed contact has
 import numpy as np
 import pandas as pd
 
-from granflow import schema
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
 from granflow.cg.grid import (
@@ -100,7 +99,7 @@ from granflow.cg.grid import (
     grid,
 )
 from granflow.cg.weights import kernel_code
-from granflow.rundir import Run
+from granflow.rundir import Run, with_run_parameters
 
 #: the field columns of :func:`average`, in output order
 FIELDS = (
@@ -224,132 +223,11 @@ def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:
     return values, se, level
 
 
-def _scalar(v) -> bool:
-    return v is None or isinstance(v, bool | int | float | str)
-
-
-def run_parameters(params: dict, reserved) -> dict:
-    """Scalar entries of run.json as columns, so that tables of many runs concatenate.
-
-    Top-level scalars keep their name; the scalars of a nested ``parameters`` (or ``params``)
-    object keep theirs too unless taken (``V_top``, ``P0``, ... of granflow's simulator); other
-    nested scalars are named by their dotted path (``steady_state.t``); lists are left out. A
-    ``parameters`` entry equal to the top-level one of the same name is not repeated. A
-    name already used by the table gets the prefix ``run_``.
-    """
-    out = {}
-
-    def put(name, v):
-        if name in reserved:
-            name = f"run_{name}"
-        out.setdefault(name, v)
-
-    def walk(prefix, d):
-        for k, v in d.items():
-            if _scalar(v):
-                put(f"{prefix}{k}", v)
-            elif isinstance(v, dict):
-                walk(f"{prefix}{k}.", v)
-
-    for k, v in params.items():
-        if _scalar(v):
-            put(k, v)
-    for k, v in params.items():
-        if not isinstance(v, dict):
-            continue
-        if k in ("parameters", "params"):
-            for kk, vv in v.items():
-                if _scalar(vv) and not (kk in out and out[kk] == vv):
-                    put(kk if kk not in out and kk not in reserved else f"{k}.{kk}", vv)
-                elif isinstance(vv, dict):
-                    walk(f"{k}.{kk}.", vv)
-        else:
-            walk(f"{k}.", v)
-    return out
-
-
-def with_run_parameters(df: pd.DataFrame, params: dict) -> pd.DataFrame:
-    """``df`` with the scalar run parameters (:func:`run_parameters`) as constant columns,
-    added in one step (column by column, pandas warns of a fragmented frame)."""
-    cols = run_parameters(params, set(df.columns))
-    if not cols:
-        return df
-    extra = pd.DataFrame({k: [v] * len(df) for k, v in cols.items()}, index=df.index)
-    return pd.concat([df, extra], axis=1)
-
-
 def bytes_per_grid_point(n_methods: int) -> int:
     """Memory of :func:`average` per grid point and snapshot, for one window: the kernels' sums
     (14 + 8 per method, float64) and the complex-step error propagation of one method (~100
     complex arrays); measured 910-950 B with 2 methods (S = 64, ny = 4001 and 8001)."""
     return 8 * (len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))) + 800
-
-
-def snapshot_wall_power(run: Run) -> pd.DataFrame:
-    """Per snapshot: ``F_top_x``, the x force of the flowing disks on the top-wall disks
-    (``kind`` 2), and ``contact_power``, the power of all contact forces on the relative
-    motion, ``-sum_c f_pq . (v_p - v_q)`` over every contact of the snapshot (divide by L_x for
-    the dissipation per unit length; its time mean is the total dissipation rate in a steady
-    state, elastic storage averaging out)."""
-    S = run.n_snapshots
-    a = run.arrays
-    snap = np.repeat(np.arange(S), np.diff(a.coff))
-    p, q = a.cp, a.cq
-    power = -(a.fx * (a.vx[p] - a.vx[q]) + a.fy * (a.vy[p] - a.vy[q]))
-    top = schema.KIND_TOP_WALL
-    on_q = (a.kind[q] == top) & (a.kind[p] != top)  # force on q by p is -f
-    on_p = (a.kind[p] == top) & (a.kind[q] != top)
-    fx_top = np.where(on_q, -a.fx, 0.0) + np.where(on_p, a.fx, 0.0)
-    return pd.DataFrame(
-        {
-            "snapshot": run.snapshots,
-            "t": run.t,
-            "F_top_x": np.bincount(snap, weights=fx_top, minlength=S),
-            "contact_power": np.bincount(snap, weights=power, minlength=S),
-        }
-    )
-
-
-def region_series(run, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
-                  kernel="heaviside", dy=0.1) -> pd.DataFrame:  # fmt: skip
-    """Per-snapshot series of the region means of every field, for errors of region means.
-
-    ``masks(y, W)`` returns ``{region: boolean array over the grid y}`` for a window ``W``.
-    For every window, method, region and snapshot ``s`` the column of field ``F`` holds
-    ``mean_R F + mean_R F'_s``: the region mean of the time-averaged profile plus the region
-    mean of its linearised series (module doc). Its time mean is exactly the region mean of the
-    profile that :func:`average` returns, and the blocking error of the column
-    (:func:`granflow.cg.blocking.block_se`) is the standard error of that region mean, with the
-    correlations between grid points and between snapshots included. ``n_points`` is the number
-    of grid points of the region; a field undefined at a point (NaN: no flowing disk ever in
-    the window) counts as zero there, so ``n_points * dy * mean`` is the integral over the
-    region.
-    """
-    check_run(run)
-    kernel_code(kernel)
-    check_methods(methods)
-    dy = float(dy)
-    y0, ny = grid(run, dy)
-    y = np.round(y0 + np.arange(ny) * dy, 10)
-    frames = []
-    for W in [float(w) for w in windows]:
-        check_window(run, W, dy)
-        regions = masks(y, W)
-        for method, series in sums(run, W, kernel, dy, methods).items():
-            values, lin = linearised(series, dy)
-            for region, mask in regions.items():
-                mask = np.asarray(mask, dtype=bool)
-                if mask.shape != y.shape or not mask.any():
-                    raise ValueError(f"region {region!r}: no grid point (window W = {W})")
-                cols = {"window": W, "kernel": kernel, "method": method, "region": region,
-                        "n_points": int(mask.sum()), "snapshot": run.snapshots,
-                        "t": run.t}  # fmt: skip
-                for name in FIELDS:
-                    v = np.where(np.isfinite(values[name]), values[name], 0.0)[mask]
-                    d = np.nan_to_num(lin[name][:, mask], nan=0.0, posinf=0.0, neginf=0.0)
-                    cols[name] = v.mean() + d.mean(axis=1)
-                frames.append(pd.DataFrame(cols))
-    return pd.concat(frames, ignore_index=True)
 
 
 def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",

@@ -21,8 +21,8 @@ import pandas as pd
 
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
-from granflow.cg.fields import with_run_parameters
 from granflow.cg.grid import check_grid_memory, check_run, check_slice_width, check_window, grid
+from granflow.rundir import with_run_parameters
 
 LAYERING_FIELDS = ("nu_line", "nu_slice", "nu_window")
 

@@ -1,8 +1,9 @@
 r"""The study's checks (paper sections III, IV): one row per run (or seed ensemble) and check.
 
-Inputs: the per-snapshot region-mean series of every run (:func:`granflow.cg.fields.region_series`
-over the regions of :func:`region_masks`), the study profile table (pointwise quantities) and a
-summary of each run's wall timeseries (:func:`wall_summary`). Equation numbers are the printed
+Inputs: the per-snapshot region-mean series of every run
+(:func:`granflow.study.series.region_series` over the regions of :func:`region_masks`), the
+study profile table (pointwise quantities) and a summary of each run's wall timeseries
+(:func:`wall_summary`). Equation numbers are the printed
 numbers of Artoni & Richard, PRE 91, 032202 (2015), LaTeX labels in brackets.
 :math:`\langle\cdot\rangle_R` is a mean over region :math:`R` (``bulk``, ``bottom``, ``top``:
 :mod:`granflow.study.regions`; the zones and the interior leave out ``edge + W/2`` next to the
@@ -184,7 +185,7 @@ SERIES_REGIONS = ("bulk", "bottom", "top", "interior", "all")
 
 
 def region_masks(regions: Regions, y_top: float):
-    """The ``masks(y, W)`` of :func:`granflow.cg.fields.region_series` for a run of height
+    """The ``masks(y, W)`` of :func:`granflow.study.series.region_series` for a run of height
     ``y_top``: bulk, near-wall zones and interior (``edge + W/2`` from the walls), all."""
     regions.check_has_bulk(y_top)
 
@@ -435,7 +436,7 @@ def run_checks(series: pd.DataFrame, profiles: pd.DataFrame, walls: dict,
                regions: Regions | None = None) -> pd.DataFrame:  # fmt: skip
     """The ``stat = run`` rows: every check of every run, window and method.
 
-    ``series``: concatenated :func:`~granflow.cg.fields.region_series` of the runs with the
+    ``series``: concatenated :func:`~granflow.study.series.region_series` of the runs with the
     columns ``V_top, seed, y_top, L_x, P0, dy, F_top_x, contact_power``; ``profiles``: the
     study profile table (its ``run`` rows are used); ``walls``: ``{(V_top, seed):
     wall_summary(...)}``.

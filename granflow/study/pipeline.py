@@ -12,7 +12,6 @@ import numpy as np
 import pandas as pd
 
 from granflow._io import write_parquet_atomic
-from granflow.cg.fields import region_series, snapshot_wall_power
 from granflow.rundir import read_run
 from granflow.schema import KIND_TOP_WALL, PARTICLES, RUN_JSON, TIMESERIES
 from granflow.study import figures
@@ -21,6 +20,7 @@ from granflow.study.layering import layering_table
 from granflow.study.profiles import profile_table, top_wall_height
 from granflow.study.regions import Regions, require_columns
 from granflow.study.scale_dependence import scale_dependence
+from granflow.study.series import region_series, snapshot_wall_power
 
 log = logging.getLogger("granflow.study")
 
@@ -59,7 +59,7 @@ def build_scale_dependence(profiles_path, out, analysis: dict) -> pd.DataFrame:
 def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
     """series/V{V}_seed{s}.parquet: per-snapshot region means of every field of one run, for
     the windows, methods, kernel and grid spacing of its profile table, with the per-snapshot
-    top-wall force and contact power (:func:`granflow.cg.fields.snapshot_wall_power`)."""
+    top-wall force and contact power (:func:`granflow.study.series.snapshot_wall_power`)."""
     prof = pd.read_parquet(profile_path)
     require_columns(prof, ["y", "window", "method", "kernel", "V_top", "seed"], str(profile_path))
     kernels = prof["kernel"].unique()

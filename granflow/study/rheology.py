@@ -16,7 +16,7 @@ Definitions (units: mean diameter :math:`d = 1`, mass of a disk of diameter :mat
   :math:`\theta = \rho_s T_g / P`.
 
 **Per run** (``stat = run``): the bulk region means (farther than ``bulk_margin`` from both
-walls) of the per-snapshot series of :func:`granflow.cg.fields.region_series`, each quantity
+walls) of the per-snapshot series of :func:`granflow.study.series.region_series`, each quantity
 a function of those means, its error the blocking error of its linearised per-snapshot
 series (:func:`granflow.study.stats.combine`); the wall pressure ``P_wall`` and friction
 ``mu_wall`` from the production timeseries (blocking); ``H_drift``, the relative change of

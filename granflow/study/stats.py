@@ -4,8 +4,9 @@ r"""Errors of the study's region-mean checks and the three-state rule that reads
 :math:`\bar A_j` (e.g. :math:`(\langle P^k\rangle - \langle\gamma^k\rangle)/\langle P^k\rangle`
 over the bulk). Its error is never built from the point errors of the profiles:
 
-* one run: the per-snapshot series of every region mean (:func:`granflow.cg.fields.region_series`)
-  is combined into the per-snapshot series of :math:`g`, linearised about the time means,
+* one run: the per-snapshot series of every region mean
+  (:func:`granflow.study.series.region_series`) is combined into the per-snapshot series of
+  :math:`g`, linearised about the time means,
   :math:`g_s = g(\bar A) + \sum_j \partial_j g\,(A_{j,s} - \bar A_j)` (exactly, by a complex
   step, :func:`combine`), and :math:`g_s` is blocked over snapshots (Flyvbjerg-Petersen,
   :func:`granflow.cg.blocking.block_se`): the snapshots of one run are correlated, blocks longer

@@ -1,4 +1,4 @@
-"""Per-snapshot region series (granflow.cg.fields.region_series) and the per-snapshot wall
+"""Per-snapshot region series (granflow.study.series.region_series) and the per-snapshot wall
 force and contact power, against one-snapshot averagings and a plain loop over contacts."""
 
 import sys
@@ -13,8 +13,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from cg_synthetic import shear_run, write_run  # noqa: E402
 
 from granflow.cg import FIELDS, average  # noqa: E402
-from granflow.cg.fields import region_series, snapshot_wall_power  # noqa: E402
 from granflow.rundir import read_run  # noqa: E402
+from granflow.study.series import region_series, snapshot_wall_power  # noqa: E402
 
 H = 12.0
 
