@@ -14,7 +14,8 @@ A run directory holds
 ``timeseries.parquet``
     Scalar diagnostics every K steps, columns :data:`TIMESERIES_COLUMNS` (simulator output only).
 
-This module is pure data: the simulator imports it to write, :mod:`granflow.cg` to validate.
+This module is pure data: the simulator imports it to write, :mod:`granflow.rundir` (the one
+reader) to read and validate.
 """
 
 KIND_FLOWING = 0
