@@ -167,7 +167,9 @@ def _no_rows(f: Path) -> RunDirError:
 
 def snapshot_labels(run_dir) -> np.ndarray:
     """The snapshot labels of ``particles.parquet``, ascending (only its column ``snapshot`` is
-    read); a table without rows raises :class:`RunDirError`."""
+    read); a table without rows raises :class:`RunDirError`, as does a file that
+    :func:`parquet_columns` refuses."""
+    parquet_columns(run_dir, schema.PARTICLES)
     f = Path(run_dir) / schema.PARTICLES
     labels = np.unique(pq.read_table(f, columns=["snapshot"]).column(0).to_numpy())
     if len(labels) == 0:

@@ -13,6 +13,7 @@ import pytest
 from granflow import schema
 from granflow.cli import main
 from granflow.io import ExportError, export, import_lammps
+from granflow.rundir import RunDirError, read_run
 from tests.lammps_text import read_dump
 
 LX = 8.0
@@ -205,6 +206,28 @@ def test_bad_export_input(run_dir, tmp_path, capsys):
         ExportError, match=r"contacts.parquet: column 'lx' missing \(expected dtype float64"
     ):
         export(run_dir, "vtk", tmp_path / "o")
+
+
+@pytest.mark.parametrize(
+    "spoil",
+    [
+        lambda d: (d / schema.RUN_JSON).unlink(),
+        lambda d: (d / schema.RUN_JSON).write_text(json.dumps({"L_x": float("inf")})),
+        lambda d: (d / schema.CONTACTS).unlink(),
+        lambda d: pd.read_parquet(d / schema.PARTICLES).drop(columns="omega").to_parquet(
+            d / schema.PARTICLES),
+    ],
+    ids=["no-run.json", "L_x-inf", "no-contacts", "no-omega"],
+)  # fmt: skip
+def test_export_refuses_with_the_message_of_the_one_reader(run_dir, tmp_path, spoil):
+    """run.json and the tables' columns are checked by granflow.rundir for both commands."""
+    spoil(run_dir)
+    with pytest.raises(RunDirError) as want:
+        read_run(run_dir)
+    with pytest.raises(ExportError) as got:
+        export(run_dir, "vtk", tmp_path / "o")
+    assert str(got.value) == str(want.value)
+    assert not (tmp_path / "o").exists()
 
 
 def test_export_help(capsys):
