@@ -1,15 +1,17 @@
 r"""The one reader of a run directory (the contract of :mod:`granflow.schema`).
 
 Every reader of run directories goes through this module: the averaging (:mod:`granflow.cg`
-is given a :class:`Run` by its CLI and by :mod:`granflow.study`), the export
-(:mod:`granflow.io.export`, the selected snapshots only) and the tests of the importer. It
-imports nothing of granflow but the contract.
+is given a :class:`Run` by its CLI and by :mod:`granflow.study`), the study's own reading of
+run.json, the timeseries and some columns, the export (:mod:`granflow.io.export`, the selected
+snapshots only) and the tests of the importer. It imports nothing of granflow but the contract.
 
 :func:`read_params` reads and checks ``run.json``; :func:`parquet_columns` checks that a table
-holds the required columns of the schema without loading it; :func:`snapshot_labels` and
-:func:`read_snapshots` read the rows of some snapshots (unvalidated, for the export of part of a
-large run); :func:`run_parameters` and :func:`with_run_parameters` flatten run.json into the
-scalar columns that every table of a run carries.
+holds the required columns of the schema without loading it; :func:`read_columns`,
+:func:`snapshot_labels` and :func:`read_snapshots` read some columns or snapshots (unvalidated:
+the export of part of a large run, the study's wall height and snapshot figure);
+:func:`read_timeseries` reads the simulator's timeseries for the study; :func:`run_parameters`
+and :func:`with_run_parameters` flatten run.json into the scalar columns that every table of a
+run carries.
 
 :func:`read_run` reads the whole run and returns a :class:`Run`: ``params`` (run.json), ``L_x``,
 the snapshot labels (ascending) and times ``t``, and ``arrays``, a :class:`RunArrays` of
@@ -145,20 +147,51 @@ def _missing(f: Path, col: str, dtype: str, present) -> RunDirError:
     )
 
 
+def _not_readable(f: Path, exc: Exception) -> RunDirError:
+    return RunDirError(f"{f}: not readable as Parquet ({exc})")
+
+
+def _footer(f: Path) -> list[str]:
+    """The column names of the Parquet file ``f`` (its footer only)."""
+    try:
+        return pq.read_schema(f).names
+    except Exception as exc:  # pyarrow raises several types
+        raise _not_readable(f, exc) from None
+
+
+def _read_parquet(f: Path, **kw) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(f, engine="pyarrow", **kw)
+    except Exception as exc:  # pyarrow raises several types
+        raise _not_readable(f, exc) from None
+
+
 def parquet_columns(run_dir, name: str) -> list[str]:
     """The schema's columns (in its order) that table ``name`` of ``run_dir`` holds, read from
     the Parquet footer only (no row is loaded); a missing file, an unreadable footer or a
     missing required column raise :class:`RunDirError` as in :func:`read_run`."""
     f = _table_file(Path(run_dir), name)
-    try:
-        present = pq.read_schema(f).names
-    except Exception as exc:  # pyarrow raises several types
-        raise RunDirError(f"{f}: not readable as Parquet ({exc})") from None
+    present = _footer(f)
     columns, required = _TABLES[name]
     for col in required:
         if col not in present:
             raise _missing(f, col, columns[col], present)
     return [c for c in columns if c in present]
+
+
+def read_columns(run_dir, name: str, columns=None, labels=None) -> pd.DataFrame:
+    """The ``columns`` (None: all) of table ``name`` of ``run_dir`` in the snapshots ``labels``
+    (None: all), rows in file order, not validated (:func:`read_run` validates a whole run); a
+    missing file, an unreadable footer or a missing column raise :class:`RunDirError`."""
+    f = _table_file(Path(run_dir), name)
+    if columns is not None:
+        present = _footer(f)
+        for col in columns:
+            if col not in present:
+                raise _missing(f, col, _TABLES[name][0][col], present)
+        columns = list(columns)
+    filters = None if labels is None else [("snapshot", "in", [int(s) for s in labels])]
+    return _read_parquet(f, columns=columns, filters=filters)
 
 
 def _no_rows(f: Path) -> RunDirError:
@@ -167,33 +200,32 @@ def _no_rows(f: Path) -> RunDirError:
 
 def snapshot_labels(run_dir) -> np.ndarray:
     """The snapshot labels of ``particles.parquet``, ascending (only its column ``snapshot`` is
-    read); a table without rows raises :class:`RunDirError`, as does a file that
-    :func:`parquet_columns` refuses."""
-    parquet_columns(run_dir, schema.PARTICLES)
-    f = Path(run_dir) / schema.PARTICLES
-    labels = np.unique(pq.read_table(f, columns=["snapshot"]).column(0).to_numpy())
+    read); a table without rows raises :class:`RunDirError`."""
+    labels = np.unique(read_columns(run_dir, schema.PARTICLES, ["snapshot"])["snapshot"])
     if len(labels) == 0:
-        raise _no_rows(f)
+        raise _no_rows(Path(run_dir) / schema.PARTICLES)
     return labels
 
 
 def read_snapshots(run_dir, name: str, labels) -> pd.DataFrame:
     """The rows of table ``name`` of ``run_dir`` in the snapshots ``labels``, with the schema's
     columns that it holds (:func:`parquet_columns`), sorted by snapshot (``particles`` by
-    snapshot, id). The rows are not validated: :func:`read_run` validates a whole run."""
-    f = Path(run_dir) / name
-    rows = pd.read_parquet(f, columns=parquet_columns(run_dir, name),
-                           filters=[("snapshot", "in", [int(s) for s in labels])])  # fmt: skip
+    snapshot, id); not validated."""
+    rows = read_columns(run_dir, name, parquet_columns(run_dir, name), labels)
     keys = ["snapshot", "id"] if name == schema.PARTICLES else ["snapshot"]
     return rows.sort_values(keys, kind="stable", ignore_index=True)
 
 
+def read_timeseries(run_dir) -> pd.DataFrame:
+    """``timeseries.parquet`` of ``run_dir`` (the simulator's production diagnostics, columns
+    :data:`granflow.schema.TIMESERIES_COLUMNS`) as it is; a missing or unreadable file raises
+    :class:`RunDirError`."""
+    return _read_parquet(_table_file(Path(run_dir), schema.TIMESERIES))
+
+
 def _read_table(path: Path, name: str) -> pd.DataFrame:
     f = _table_file(path, name)
-    try:
-        df = pd.read_parquet(f, engine="pyarrow")
-    except Exception as exc:  # pyarrow raises several types
-        raise RunDirError(f"{f}: not readable as Parquet ({exc})") from None
+    df = _read_parquet(f)
     columns, required = _TABLES[name]
     for col in required:
         if col not in df.columns:

@@ -4,7 +4,6 @@ Each function is what one rule script in ``workflow/scripts/`` does; every table
 written atomically (:mod:`granflow._io`).
 """
 
-import json
 import logging
 from pathlib import Path
 
@@ -12,8 +11,14 @@ import numpy as np
 import pandas as pd
 
 from granflow._io import write_parquet_atomic
-from granflow.rundir import read_run
-from granflow.schema import KIND_TOP_WALL, PARTICLES, RUN_JSON, TIMESERIES
+from granflow.rundir import (
+    read_columns,
+    read_params,
+    read_run,
+    read_timeseries,
+    snapshot_labels,
+)
+from granflow.schema import KIND_TOP_WALL, PARTICLES
 from granflow.study import figures
 from granflow.study.dissipation import dissipation_checks, region_masks, wall_summary
 from granflow.study.layering import layering_table
@@ -83,11 +88,11 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
 
 
 def _wall(run_dir) -> tuple[tuple, dict]:
-    params = json.loads((Path(run_dir) / RUN_JSON).read_text())
+    params = read_params(run_dir)
     par = params.get("parameters", {})
     v_top = float(par.get("V_top", params.get("V_top")))
     seed = int(params.get("seed", par.get("seed")))
-    ts = pd.read_parquet(Path(run_dir) / TIMESERIES)
+    ts = read_timeseries(run_dir)
     return (v_top, seed), wall_summary(ts, float(params["L_x"]), v_top)
 
 
@@ -122,7 +127,7 @@ def build_rheology(
     regions = Regions.from_config(analysis)
     runs, local = [], []
     for s_path, p_path, run in zip(series_paths, profile_paths, run_dirs, strict=True):
-        ts = pd.read_parquet(Path(run) / TIMESERIES)
+        ts = read_timeseries(run)
         row = run_rheology(pd.read_parquet(s_path), ts, window, method)
         runs.append(row)
         local.append(local_points(pd.read_parquet(p_path), row["y_top"], regions, window,
@@ -143,10 +148,7 @@ def build_rheology_fits(table_path, out, rheology_cfg: dict) -> pd.DataFrame:
 
 
 def _last_snapshot(run_dir) -> pd.DataFrame:
-    path = Path(run_dir) / PARTICLES
-    snaps = pd.read_parquet(path, columns=["snapshot"])["snapshot"]
-    last = int(snaps.max())
-    return pd.read_parquet(path, filters=[("snapshot", "==", last)])
+    return read_columns(run_dir, PARTICLES, labels=snapshot_labels(run_dir)[-1:])
 
 
 def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> None:
@@ -154,7 +156,7 @@ def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> 
     window = float(analysis["figure_window"])
     if name == "fig1_snapshot":
         run = Path(inputs["run_dir"])
-        L_x = float(json.loads((run / RUN_JSON).read_text())["L_x"])
+        L_x = float(read_params(run)["L_x"])
         fig = figures.fig_snapshot(_last_snapshot(run), L_x, v_top)
     elif name == "fig3_energy_scale":
         prof, scale = pd.read_parquet(inputs["profiles"]), pd.read_parquet(inputs["scale"])

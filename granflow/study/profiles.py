@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 
+from granflow.rundir import read_columns
 from granflow.schema import KIND_TOP_WALL, PARTICLES
 from granflow.study.regions import FIELDS, require_columns
 
@@ -32,10 +32,8 @@ Y_DECIMALS = 6  # y grids of different seeds are matched after rounding to 1e-6 
 
 def top_wall_height(run_dir) -> float:
     """Mean y of the top-wall disk centres over all snapshots of a run directory."""
-    table = pq.read_table(
-        Path(run_dir) / PARTICLES, columns=["kind", "y"], filters=[("kind", "==", KIND_TOP_WALL)]
-    )
-    y = table.column("y").to_numpy()
+    P = read_columns(run_dir, PARTICLES, ["kind", "y"])
+    y = P["y"].to_numpy()[P["kind"].to_numpy() == KIND_TOP_WALL]
     if y.size == 0:
         raise ValueError(f"{Path(run_dir) / PARTICLES}: no top-wall disks (kind {KIND_TOP_WALL})")
     return float(y.mean())
