@@ -60,7 +60,7 @@ sys.path.insert(0, str(REPO))
 
 from granflow import schema  # noqa: E402
 from granflow.cli import main as granflow  # noqa: E402
-from granflow.rundir import read_run  # noqa: E402
+from granflow.rundir import read_columns, read_params, read_run  # noqa: E402
 
 
 def ensure_lammps(bench_dir: Path) -> dict:
@@ -85,8 +85,8 @@ def ensure_lammps(bench_dir: Path) -> dict:
 
 def write_data(run_dir: Path, path: Path, which: int = -1) -> dict:
     """LAMMPS data file of snapshot ``which`` (position; -1: the last) of ``run_dir``."""
-    params = json.loads((run_dir / schema.RUN_JSON).read_text())
-    P = pd.read_parquet(run_dir / schema.PARTICLES)
+    params = read_params(run_dir)
+    P = read_columns(run_dir, schema.PARTICLES)
     label = np.unique(P.snapshot.to_numpy())[which]
     last = P[P.snapshot == label].sort_values("id")
     L_x = float(params["L_x"])
@@ -151,7 +151,7 @@ def run_lammps(lmp, run_dir: Path, work: Path, args) -> tuple[Path, dict]:
                        "--kind", "3=top", "--log", str(work / "log.lammps")])  # fmt: skip
         if rc != 0:
             raise SystemExit(f"granflow import lammps failed on {work}")
-    nprod = json.loads((out / schema.RUN_JSON).read_text())["timesteps"][-1]  # as run
+    nprod = read_params(out)["timesteps"][-1]  # as run
     m = re.search(r"SETTLE START nsettle=(\d+)", (work / "log.lammps").read_text())
     nsettle = int(m.group(1)) if m else nsettle
     fs = work / "seconds.txt"
@@ -298,7 +298,7 @@ def main(argv=None) -> int:
     print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}  LAMMPS {lmp['lmp']}")
     jobs = []
     for run_dir in args.runs:
-        params = json.loads((run_dir / schema.RUN_JSON).read_text())
+        params = read_params(run_dir)
         V = params["parameters"]["V_top"]
         jobs.append((run_dir, params, V, args.work / f"V{V:g}"))
         print(f"V_top = {V:g}: granflow {run_dir}", flush=True)

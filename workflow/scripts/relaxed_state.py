@@ -6,22 +6,21 @@ The state file (granflow.dem.setup.write_states) carries its provenance: the run
 configuration, commit, the snapshot times and the run's production drift test.
 """
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from granflow import schema
 from granflow.dem.setup import write_states
+from granflow.rundir import read_columns, read_params
 
 
 def main(argv):
     run, out, *times = argv
     run = Path(run)
-    meta = json.loads((run / schema.RUN_JSON).read_text())
-    parts = pd.read_parquet(run / schema.PARTICLES)
+    meta = read_params(run)
+    parts = read_columns(run, schema.PARTICLES)
     snap_t = parts.groupby("snapshot")["t"].first()
     # times are counted from the start of the production
     t0 = meta["production"]["t_start"]
