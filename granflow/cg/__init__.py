@@ -1,8 +1,8 @@
 """Coarse graining of run directories (Artoni & Richard, PRE 91, 032202, 2015).
 
 Averages the arrays of a run directory that :func:`granflow.rundir.read_run` (the one reader of
-the contract of :mod:`granflow.schema`) returns; never imports the simulator. Every public
-function takes that :class:`~granflow.rundir.Run`.
+the contract of :mod:`granflow.schema`) returns: :func:`average` and :func:`layering` take that
+:class:`~granflow.rundir.Run`, never a path; never imports the simulator.
 
 Public API
 ----------
