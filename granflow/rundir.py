@@ -105,9 +105,12 @@ class Run:
 
 
 def read_params(run_dir) -> dict:
-    """``run.json`` of ``run_dir`` as a dict, checked: a JSON object with a positive finite
-    ``L_x``."""
-    f = Path(run_dir) / schema.RUN_JSON
+    """``run.json`` of the directory ``run_dir`` as a dict, checked: a JSON object with a
+    positive finite ``L_x``."""
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise RunDirError(f"{path}: not a directory (expected a run directory)")
+    f = path / schema.RUN_JSON
     if not f.is_file():
         raise RunDirError(f"{f}: file missing (expected a JSON object with at least 'L_x')")
     try:
@@ -485,8 +488,6 @@ def _check_duplicate_contacts(C, rows, n_rows, fc) -> None:
 def read_run(run_dir) -> Run:
     """Read ``run_dir`` and validate it against :mod:`granflow.schema`; see the module doc."""
     path = Path(run_dir)
-    if not path.is_dir():
-        raise RunDirError(f"{path}: not a directory (expected a run directory)")
     params = read_params(path)
     fp = path / schema.PARTICLES
     fc = path / schema.CONTACTS

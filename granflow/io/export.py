@@ -105,8 +105,6 @@ def select(labels: np.ndarray, spec) -> np.ndarray:
 
 def _read(run_dir: Path, spec):
     """run.json and the rows of the picked snapshots, read by :mod:`granflow.rundir`."""
-    if not run_dir.is_dir():
-        raise ExportError(f"{run_dir}: not a directory (expected a run directory)")
     try:
         params = read_params(run_dir)
         for name in (schema.PARTICLES, schema.CONTACTS):
