@@ -1,7 +1,7 @@
 r"""Coarse-grained profiles of every field of Artoni & Richard (2015), with blocking errors.
 
-:func:`average` reads a run directory (:mod:`granflow.cg.rundir`) and returns one row per grid
-point :math:`y_k = k\,\Delta y`, window :math:`W`, kernel and method.
+:func:`average` takes a run directory read by :func:`granflow.rundir.read_run` and returns one
+row per grid point :math:`y_k = k\,\Delta y`, window :math:`W`, kernel and method.
 
 Weights (:mod:`granflow.cg.weights`): :math:`w_p = \phi_W(y_p - y)/L_x`, :math:`w^F_{pq}` the
 exact mean of :math:`w` along the branch, :math:`w^S_{pq} = (w_p + w_q)/2`. Sums run over the
@@ -85,16 +85,21 @@ Stresses are Cauchy stresses, tension positive (a compressed contact has
 :math:`\vec l\vec f` negative-definite).
 """
 
-import math
-
 import numpy as np
 import pandas as pd
 
-from granflow import schema
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
-from granflow.cg.rundir import Run, check_grid_memory, check_window, read_run
+from granflow.cg.grid import (
+    check_distinct,
+    check_grid_memory,
+    check_methods,
+    check_run,
+    check_window,
+    grid,
+)
 from granflow.cg.weights import kernel_code
+from granflow.rundir import Run, with_run_parameters
 
 #: the field columns of :func:`average`, in output order
 FIELDS = (
@@ -154,13 +159,6 @@ def derive(a: dict, dy: float) -> dict:
     return {name: f[name] for name in FIELDS}
 
 
-def grid(run: Run, dy: float) -> tuple[float, int]:
-    """Grid origin ``y0`` (a multiple of ``dy``) and size covering every disk centre."""
-    i0 = math.floor(float(run.y.min()) / dy)
-    i1 = math.ceil(float(run.y.max()) / dy)
-    return i0 * dy, int(i1 - i0) + 1
-
-
 def _fill_nearest(v: np.ndarray) -> np.ndarray:
     ok = np.isfinite(v)
     if ok.all() or not ok.any():
@@ -180,12 +178,10 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     y0, ny = grid(run, dy)
     S = run.n_snapshots
     inv_lx = 1.0 / run.L_x
-    nbuf = K.buffer_size(run.ly, float(W), dy)
+    nbuf = K.buffer_size(run.arrays.ly, float(W), dy)
     outp = K.zeros(S, ny, len(K.P1))
     outc = K.zeros(S, ny, len(K.C1))
-    K._pass1(run.poff, run.kind, run.y, run.vx, run.vy, run.radius, run.mass,
-             run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
-             y0, dy, float(W), code, inv_lx, nbuf, outp, outc)  # fmt: skip
+    K._pass1(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, outp, outc)
     base = {n: outp[:, :, j] for j, n in enumerate(K.P1)}
     base.update({n: outc[:, :, j] for j, n in enumerate(K.C1)})
     m0 = base["m0"].mean(axis=0)
@@ -197,10 +193,7 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
         mcode = K.METHODS[method]
         out2 = K.zeros(S, ny, len(K.P2))
         outc2 = K.zeros(S, ny, len(K.C2))
-        K._pass2(run.poff, run.kind, run.y, run.vx, run.vy, run.mass,
-                 run.coff, run.cp, run.cq, run.fx, run.fy, run.lx, run.ly,
-                 y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2,
-                 outc2)  # fmt: skip
+        K._pass2(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2, outc2)
         d = dict(base)
         d.update({n: out2[:, :, j] for j, n in enumerate(K.P2)})
         d.update({n: outc2[:, :, j] for j, n in enumerate(K.C2)})
@@ -230,75 +223,6 @@ def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:
     return values, se, level
 
 
-def _scalar(v) -> bool:
-    return v is None or isinstance(v, bool | int | float | str)
-
-
-def run_parameters(params: dict, reserved) -> dict:
-    """Scalar entries of run.json as columns, so that tables of many runs concatenate.
-
-    Top-level scalars keep their name; the scalars of a nested ``parameters`` (or ``params``)
-    object keep theirs too unless taken (``V_top``, ``P0``, ... of granflow's simulator); other
-    nested scalars are named by their dotted path (``steady_state.t``); lists are left out. A
-    ``parameters`` entry equal to the top-level one of the same name is not repeated. A
-    name already used by the table gets the prefix ``run_``.
-    """
-    out = {}
-
-    def put(name, v):
-        if name in reserved:
-            name = f"run_{name}"
-        out.setdefault(name, v)
-
-    def walk(prefix, d):
-        for k, v in d.items():
-            if _scalar(v):
-                put(f"{prefix}{k}", v)
-            elif isinstance(v, dict):
-                walk(f"{prefix}{k}.", v)
-
-    for k, v in params.items():
-        if _scalar(v):
-            put(k, v)
-    for k, v in params.items():
-        if not isinstance(v, dict):
-            continue
-        if k in ("parameters", "params"):
-            for kk, vv in v.items():
-                if _scalar(vv) and not (kk in out and out[kk] == vv):
-                    put(kk if kk not in out and kk not in reserved else f"{k}.{kk}", vv)
-                elif isinstance(vv, dict):
-                    walk(f"{k}.{kk}.", vv)
-        else:
-            walk(f"{k}.", v)
-    return out
-
-
-def _check_methods(methods) -> None:
-    for m in methods:
-        if m not in K.METHODS:
-            raise ValueError(f"unknown method {m!r}: expected one of {sorted(K.METHODS)}")
-    _check_distinct("method", methods)
-
-
-def _check_distinct(name, values) -> None:
-    seen = set()
-    for v in values:
-        if v in seen:
-            raise ValueError(f"{name} {v!r} given twice; expected each {name} once")
-        seen.add(v)
-
-
-def with_run_parameters(df: pd.DataFrame, params: dict) -> pd.DataFrame:
-    """``df`` with the scalar run parameters (:func:`run_parameters`) as constant columns,
-    added in one step (column by column, pandas warns of a fragmented frame)."""
-    cols = run_parameters(params, set(df.columns))
-    if not cols:
-        return df
-    extra = pd.DataFrame({k: [v] * len(df) for k, v in cols.items()}, index=df.index)
-    return pd.concat([df, extra], axis=1)
-
-
 def bytes_per_grid_point(n_methods: int) -> int:
     """Memory of :func:`average` per grid point and snapshot, for one window: the kernels' sums
     (14 + 8 per method, float64) and the complex-step error propagation of one method (~100
@@ -306,80 +230,14 @@ def bytes_per_grid_point(n_methods: int) -> int:
     return 8 * (len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))) + 800
 
 
-def snapshot_wall_power(run: Run) -> pd.DataFrame:
-    """Per snapshot: ``F_top_x``, the x force of the flowing disks on the top-wall disks
-    (``kind`` 2), and ``contact_power``, the power of all contact forces on the relative
-    motion, ``-sum_c f_pq . (v_p - v_q)`` over every contact of the snapshot (divide by L_x for
-    the dissipation per unit length; its time mean is the total dissipation rate in a steady
-    state, elastic storage averaging out)."""
-    S = run.n_snapshots
-    snap = np.repeat(np.arange(S), np.diff(run.coff))
-    p, q = run.cp, run.cq
-    power = -(run.fx * (run.vx[p] - run.vx[q]) + run.fy * (run.vy[p] - run.vy[q]))
-    top = schema.KIND_TOP_WALL
-    on_q = (run.kind[q] == top) & (run.kind[p] != top)  # force on q by p is -f
-    on_p = (run.kind[p] == top) & (run.kind[q] != top)
-    fx_top = np.where(on_q, -run.fx, 0.0) + np.where(on_p, run.fx, 0.0)
-    return pd.DataFrame(
-        {
-            "snapshot": run.snapshots,
-            "t": run.t,
-            "F_top_x": np.bincount(snap, weights=fx_top, minlength=S),
-            "contact_power": np.bincount(snap, weights=power, minlength=S),
-        }
-    )
-
-
-def region_series(run_dir, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
-                  kernel="heaviside", dy=0.1) -> pd.DataFrame:  # fmt: skip
-    """Per-snapshot series of the region means of every field, for errors of region means.
-
-    ``masks(y, W)`` returns ``{region: boolean array over the grid y}`` for a window ``W``.
-    For every window, method, region and snapshot ``s`` the column of field ``F`` holds
-    ``mean_R F + mean_R F'_s``: the region mean of the time-averaged profile plus the region
-    mean of its linearised series (module doc). Its time mean is exactly the region mean of the
-    profile that :func:`average` returns, and the blocking error of the column
-    (:func:`granflow.cg.blocking.block_se`) is the standard error of that region mean, with the
-    correlations between grid points and between snapshots included. ``n_points`` is the number
-    of grid points of the region; a field undefined at a point (NaN: no flowing disk ever in
-    the window) counts as zero there, so ``n_points * dy * mean`` is the integral over the
-    region.
-    """
-    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
-    kernel_code(kernel)
-    _check_methods(methods)
-    dy = float(dy)
-    y0, ny = grid(run, dy)
-    y = np.round(y0 + np.arange(ny) * dy, 10)
-    frames = []
-    for W in [float(w) for w in windows]:
-        check_window(run, W, dy)
-        regions = masks(y, W)
-        for method, series in sums(run, W, kernel, dy, methods).items():
-            values, lin = linearised(series, dy)
-            for region, mask in regions.items():
-                mask = np.asarray(mask, dtype=bool)
-                if mask.shape != y.shape or not mask.any():
-                    raise ValueError(f"region {region!r}: no grid point (window W = {W})")
-                cols = {"window": W, "kernel": kernel, "method": method, "region": region,
-                        "n_points": int(mask.sum()), "snapshot": run.snapshots,
-                        "t": run.t}  # fmt: skip
-                for name in FIELDS:
-                    v = np.where(np.isfinite(values[name]), values[name], 0.0)[mask]
-                    d = np.nan_to_num(lin[name][:, mask], nan=0.0, posinf=0.0, neginf=0.0)
-                    cols[name] = v.mean() + d.mean(axis=1)
-                frames.append(pd.DataFrame(cols))
-    return pd.concat(frames, ignore_index=True)
-
-
-def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
+def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
             dy=0.1) -> pd.DataFrame:  # fmt: skip
     """Coarse-grained profiles of a run directory (see the module doc for every field).
 
     Parameters
     ----------
-    run_dir : path or :class:`~granflow.cg.rundir.Run`
-        A run directory following :mod:`granflow.schema` (validated on reading).
+    run : :class:`~granflow.rundir.Run`
+        A run directory read and validated by :func:`granflow.rundir.read_run`.
     windows : full widths W of the weighting function (units of d).
     methods : ``"babic"`` and/or ``"artoni"`` (fluctuation decomposition of pass 2).
     kernel : ``"heaviside"`` (default), ``"lucy"`` or ``"gaussian"``.
@@ -388,14 +246,14 @@ def average(run_dir, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="hea
     Returns a DataFrame with columns ``y, window, kernel, method, n_snapshots``, the
     :data:`FIELDS`, their ``<name>_se`` and the scalar run parameters of run.json.
     """
-    run = run_dir if isinstance(run_dir, Run) else read_run(run_dir)
+    check_run(run)
     kernel_code(kernel)
-    _check_methods(methods)
+    check_methods(methods)
     dy = float(dy)
     windows = [float(w) for w in windows]
     if not windows or not methods:
         raise ValueError("windows and methods: expected at least one of each")
-    _check_distinct("window", windows)
+    check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)
     check_grid_memory(run, dy, bytes_per_grid_point(len(methods)), "the averaging")

@@ -4,7 +4,6 @@ Each function is what one rule script in ``workflow/scripts/`` does; every table
 written atomically (:mod:`granflow._io`).
 """
 
-import json
 import logging
 from pathlib import Path
 
@@ -12,9 +11,14 @@ import numpy as np
 import pandas as pd
 
 from granflow._io import write_parquet_atomic
-from granflow.cg.fields import region_series, snapshot_wall_power
-from granflow.cg.rundir import read_run
-from granflow.schema import KIND_TOP_WALL, PARTICLES, RUN_JSON, TIMESERIES
+from granflow.rundir import (
+    read_columns,
+    read_params,
+    read_run,
+    read_timeseries,
+    snapshot_labels,
+)
+from granflow.schema import KIND_TOP_WALL, PARTICLES
 from granflow.study import figures
 from granflow.study.dissipation import (
     PressureLaw,
@@ -26,6 +30,7 @@ from granflow.study.layering import layering_table
 from granflow.study.profiles import profile_table, top_wall_height
 from granflow.study.regions import Regions, require_columns
 from granflow.study.scale_dependence import scale_dependence
+from granflow.study.series import region_series, snapshot_wall_power
 
 log = logging.getLogger("granflow.study")
 
@@ -64,7 +69,7 @@ def build_scale_dependence(profiles_path, out, analysis: dict) -> pd.DataFrame:
 def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
     """series/V{V}_seed{s}.parquet: per-snapshot region means of every field of one run, for
     the windows, methods, kernel and grid spacing of its profile table, with the per-snapshot
-    top-wall force and contact power (:func:`granflow.cg.fields.snapshot_wall_power`)."""
+    top-wall force and contact power (:func:`granflow.study.series.snapshot_wall_power`)."""
     prof = pd.read_parquet(profile_path)
     require_columns(prof, ["y", "window", "method", "kernel", "V_top", "seed"], str(profile_path))
     kernels = prof["kernel"].unique()
@@ -74,7 +79,7 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
                  & (prof["method"] == prof["method"].iloc[0])]  # fmt: skip
     dy = float(np.median(np.diff(np.sort(first["y"].to_numpy()))))
     run = read_run(run_dir)
-    y_top = float(run.y[run.kind == KIND_TOP_WALL].mean())
+    y_top = float(run.arrays.y[run.arrays.kind == KIND_TOP_WALL].mean())
     masks = region_masks(Regions.from_config(analysis), y_top)
     windows, methods = sorted(prof["window"].unique()), list(prof["method"].unique())
     series = region_series(run, masks, windows, methods, kernel=kernels[0], dy=dy)
@@ -88,11 +93,11 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
 
 
 def _wall(run_dir) -> tuple[tuple, dict]:
-    params = json.loads((Path(run_dir) / RUN_JSON).read_text())
+    params = read_params(run_dir)
     par = params.get("parameters", {})
     v_top = float(par.get("V_top", params.get("V_top")))
     seed = int(params.get("seed", par.get("seed")))
-    ts = pd.read_parquet(Path(run_dir) / TIMESERIES)
+    ts = read_timeseries(run_dir)
     L_x = float(params["L_x"])
     return (v_top, seed), wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
 
@@ -128,7 +133,7 @@ def build_rheology(
     regions = Regions.from_config(analysis)
     runs, local = [], []
     for s_path, p_path, run in zip(series_paths, profile_paths, run_dirs, strict=True):
-        ts = pd.read_parquet(Path(run) / TIMESERIES)
+        ts = read_timeseries(run)
         row = run_rheology(pd.read_parquet(s_path), ts, window, method)
         runs.append(row)
         local.append(local_points(pd.read_parquet(p_path), row["y_top"], regions, window,
@@ -149,10 +154,7 @@ def build_rheology_fits(table_path, out, rheology_cfg: dict) -> pd.DataFrame:
 
 
 def _last_snapshot(run_dir) -> pd.DataFrame:
-    path = Path(run_dir) / PARTICLES
-    snaps = pd.read_parquet(path, columns=["snapshot"])["snapshot"]
-    last = int(snaps.max())
-    return pd.read_parquet(path, filters=[("snapshot", "==", last)])
+    return read_columns(run_dir, PARTICLES, labels=snapshot_labels(run_dir)[-1:])
 
 
 def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> None:
@@ -160,7 +162,7 @@ def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> 
     window = float(analysis["figure_window"])
     if name == "fig1_snapshot":
         run = Path(inputs["run_dir"])
-        L_x = float(json.loads((run / RUN_JSON).read_text())["L_x"])
+        L_x = float(read_params(run)["L_x"])
         fig = figures.fig_snapshot(_last_snapshot(run), L_x, v_top)
     elif name == "fig3_energy_scale":
         prof, scale = pd.read_parquet(inputs["profiles"]), pd.read_parquet(inputs["scale"])

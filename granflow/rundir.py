@@ -1,9 +1,26 @@
-"""Read and validate a run directory (the contract of :mod:`granflow.schema`).
+r"""The one reader of a run directory (the contract of :mod:`granflow.schema`).
 
-:func:`read_run` returns a :class:`Run`: contiguous NumPy arrays sorted by snapshot (particles by
-``(snapshot, id)``), CSR offsets per snapshot, and contacts resolved to particle rows. Every
-violation of the contract raises :class:`RunDirError` whose message names the file, the column
-and what was expected:
+Every reader of run directories goes through this module: the averaging (:mod:`granflow.cg`
+is given a :class:`Run` by its CLI and by :mod:`granflow.study`), the study's own reading of
+run.json, the timeseries and some columns, the export (:mod:`granflow.io.export`, the selected
+snapshots only) and the tests of the importer. It imports nothing of granflow but the contract.
+
+:func:`read_params` reads and checks ``run.json``; :func:`parquet_columns` checks that a table
+holds the required columns of the schema without loading it; :func:`read_columns`,
+:func:`snapshot_labels` and :func:`read_snapshots` read some columns or snapshots (unvalidated:
+the export of part of a large run, the study's wall height and snapshot figure);
+:func:`read_timeseries` reads the simulator's timeseries for the study; :func:`run_parameters`
+and :func:`with_run_parameters` flatten run.json into the scalar columns that every table of a
+run carries.
+
+:func:`read_run` reads the whole run and returns a :class:`Run`: ``params`` (run.json), ``L_x``,
+the snapshot labels (ascending) and times ``t``, and ``arrays``, a :class:`RunArrays` of
+contiguous NumPy arrays of all snapshots concatenated, in CSR form: the particles of snapshot
+``s`` (index into ``snapshots``) are the rows ``poff[s] <= i < poff[s+1]``, sorted by id, with
+``kind`` (int64), ``x, y, vx, vy, radius, mass`` (float64); its contacts are the rows
+``coff[s] <= c < coff[s+1]``, ``cp[c]``, ``cq[c]`` the particle rows of ``p`` and ``q`` (int64),
+``fx, fy, lx, ly`` (float64). Every violation of the contract raises :class:`RunDirError` whose
+message names the file, the column and what was expected:
 
 * ``run.json`` missing, not a JSON object, or without a positive number ``L_x``;
 * ``particles.parquet`` / ``contacts.parquet`` missing or unreadable;
@@ -40,55 +57,40 @@ and what was expected:
   disks that have not moved); a contact between disks
   farther apart than (1 + :data:`CONTACT_TOL`) (r_p + r_q) (a contact is a touching pair).
 
-:func:`check_window` and :func:`check_slice_width` hold the size rules shared by ``average``
-and ``layering`` (each message names the option and the bound): the grid spacing ``dy`` must be
-positive, at most the cell height (the extent in y of the disk centres, walls included, in the
-snapshot where it is smallest) and at least :data:`DY_MIN_FRACTION` of the mean flowing-disk
-diameter; a window or slice width must be positive, at most the cell height and at least ``dy``;
-:func:`check_grid_memory` refuses a grid whose arrays (estimated from the number of snapshots
-and grid points) exceed the available memory (:mod:`granflow._memory`).
 """
 
 import json
-import math
-from dataclasses import dataclass, field
+from collections import namedtuple
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from granflow import schema
-from granflow._memory import check_memory
 
 
 class RunDirError(ValueError):
     """A run directory that violates the contract of :mod:`granflow.schema`."""
 
 
+#: the arrays of a run, every snapshot concatenated (the input of the kernels of
+#: :mod:`granflow.cg`, which numba takes as one argument): see the module doc
+RunArrays = namedtuple("RunArrays", "poff kind x y vx vy radius mass coff cp cq fx fy lx ly")
+
+
 @dataclass
 class Run:
-    """A validated run directory as contiguous arrays (particles sorted by snapshot, id)."""
+    """A validated run directory: its parameters, snapshot labels and times, and
+    :class:`RunArrays` (see the module doc)."""
 
     path: Path
     params: dict
     L_x: float
     snapshots: np.ndarray  # (S,) snapshot labels, ascending
     t: np.ndarray  # (S,) time of each snapshot
-    poff: np.ndarray  # (S+1,) particle row offsets
-    kind: np.ndarray
-    y: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
-    radius: np.ndarray
-    mass: np.ndarray
-    coff: np.ndarray  # (S+1,) contact row offsets
-    cp: np.ndarray  # particle row of p
-    cq: np.ndarray  # particle row of q
-    fx: np.ndarray
-    fy: np.ndarray
-    lx: np.ndarray
-    ly: np.ndarray
-    x: np.ndarray = field(default=None)
+    arrays: RunArrays
 
     @property
     def n_snapshots(self) -> int:
@@ -96,12 +98,18 @@ class Run:
 
     def cell_height(self) -> float:
         """Smallest, over snapshots, extent in y of the disk centres (walls included)."""
-        lo = np.minimum.reduceat(self.y, self.poff[:-1])
-        hi = np.maximum.reduceat(self.y, self.poff[:-1])
+        a = self.arrays
+        lo = np.minimum.reduceat(a.y, a.poff[:-1])
+        hi = np.maximum.reduceat(a.y, a.poff[:-1])
         return float(np.min(hi - lo))
 
 
-def _read_params(path: Path) -> dict:
+def read_params(run_dir) -> dict:
+    """``run.json`` of the directory ``run_dir`` as a dict, checked: a JSON object with a
+    positive finite ``L_x``."""
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise RunDirError(f"{path}: not a directory (expected a run directory)")
     f = path / schema.RUN_JSON
     if not f.is_file():
         raise RunDirError(f"{f}: file missing (expected a JSON object with at least 'L_x')")
@@ -122,20 +130,109 @@ def _read_params(path: Path) -> dict:
     return params
 
 
-def _read_table(path: Path, name: str, columns: dict, required) -> pd.DataFrame:
+#: table -> (its columns and dtypes, the columns required)
+_TABLES = {
+    schema.PARTICLES: (schema.PARTICLE_COLUMNS, tuple(schema.PARTICLE_COLUMNS)),
+    schema.CONTACTS: (schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED),
+}
+
+
+def _table_file(path: Path, name: str) -> Path:
     f = path / name
     if not f.is_file():
         raise RunDirError(f"{f}: file missing")
+    return f
+
+
+def _missing(f: Path, col: str, dtype: str, present) -> RunDirError:
+    return RunDirError(
+        f"{f}: column {col!r} missing (expected dtype {dtype}; columns present: {list(present)})"
+    )
+
+
+def _not_readable(f: Path, exc: Exception) -> RunDirError:
+    return RunDirError(f"{f}: not readable as Parquet ({exc})")
+
+
+def _footer(f: Path) -> list[str]:
+    """The column names of the Parquet file ``f`` (its footer only)."""
     try:
-        df = pd.read_parquet(f, engine="pyarrow")
+        return pq.read_schema(f).names
     except Exception as exc:  # pyarrow raises several types
-        raise RunDirError(f"{f}: not readable as Parquet ({exc})") from None
+        raise _not_readable(f, exc) from None
+
+
+def _read_parquet(f: Path, **kw) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(f, engine="pyarrow", **kw)
+    except Exception as exc:  # pyarrow raises several types
+        raise _not_readable(f, exc) from None
+
+
+def parquet_columns(run_dir, name: str) -> list[str]:
+    """The schema's columns (in its order) that table ``name`` of ``run_dir`` holds, read from
+    the Parquet footer only (no row is loaded); a missing file, an unreadable footer or a
+    missing required column raise :class:`RunDirError` as in :func:`read_run`."""
+    f = _table_file(Path(run_dir), name)
+    present = _footer(f)
+    columns, required = _TABLES[name]
+    for col in required:
+        if col not in present:
+            raise _missing(f, col, columns[col], present)
+    return [c for c in columns if c in present]
+
+
+def read_columns(run_dir, name: str, columns=None, labels=None) -> pd.DataFrame:
+    """The ``columns`` (None: all) of table ``name`` of ``run_dir`` in the snapshots ``labels``
+    (None: all), rows in file order, not validated (:func:`read_run` validates a whole run); a
+    missing file, an unreadable footer or a missing column raise :class:`RunDirError`."""
+    f = _table_file(Path(run_dir), name)
+    if columns is not None:
+        present = _footer(f)
+        for col in columns:
+            if col not in present:
+                raise _missing(f, col, _TABLES[name][0][col], present)
+        columns = list(columns)
+    filters = None if labels is None else [("snapshot", "in", [int(s) for s in labels])]
+    return _read_parquet(f, columns=columns, filters=filters)
+
+
+def _no_rows(f: Path) -> RunDirError:
+    return RunDirError(f"{f}: no rows (expected at least one snapshot)")
+
+
+def snapshot_labels(run_dir) -> np.ndarray:
+    """The snapshot labels of ``particles.parquet``, ascending (only its column ``snapshot`` is
+    read); a table without rows raises :class:`RunDirError`."""
+    labels = np.unique(read_columns(run_dir, schema.PARTICLES, ["snapshot"])["snapshot"])
+    if len(labels) == 0:
+        raise _no_rows(Path(run_dir) / schema.PARTICLES)
+    return labels
+
+
+def read_snapshots(run_dir, name: str, labels) -> pd.DataFrame:
+    """The rows of table ``name`` of ``run_dir`` in the snapshots ``labels``, with the schema's
+    columns that it holds (:func:`parquet_columns`), sorted by snapshot (``particles`` by
+    snapshot, id); not validated."""
+    rows = read_columns(run_dir, name, parquet_columns(run_dir, name), labels)
+    keys = ["snapshot", "id"] if name == schema.PARTICLES else ["snapshot"]
+    return rows.sort_values(keys, kind="stable", ignore_index=True)
+
+
+def read_timeseries(run_dir) -> pd.DataFrame:
+    """``timeseries.parquet`` of ``run_dir`` (the simulator's production diagnostics, columns
+    :data:`granflow.schema.TIMESERIES_COLUMNS`) as it is; a missing or unreadable file raises
+    :class:`RunDirError`."""
+    return _read_parquet(_table_file(Path(run_dir), schema.TIMESERIES))
+
+
+def _read_table(path: Path, name: str) -> pd.DataFrame:
+    f = _table_file(path, name)
+    df = _read_parquet(f)
+    columns, required = _TABLES[name]
     for col in required:
         if col not in df.columns:
-            raise RunDirError(
-                f"{f}: column {col!r} missing (expected dtype {columns[col]}; "
-                f"columns present: {list(df.columns)})"
-            )
+            raise _missing(f, col, columns[col], df.columns)
         if str(df[col].dtype) != columns[col]:
             raise RunDirError(
                 f"{f}: column {col!r} has dtype {df[col].dtype}, expected {columns[col]}"
@@ -391,15 +488,13 @@ def _check_duplicate_contacts(C, rows, n_rows, fc) -> None:
 def read_run(run_dir) -> Run:
     """Read ``run_dir`` and validate it against :mod:`granflow.schema`; see the module doc."""
     path = Path(run_dir)
-    if not path.is_dir():
-        raise RunDirError(f"{path}: not a directory (expected a run directory)")
-    params = _read_params(path)
+    params = read_params(path)
     fp = path / schema.PARTICLES
     fc = path / schema.CONTACTS
-    P = _read_table(path, schema.PARTICLES, schema.PARTICLE_COLUMNS, schema.PARTICLE_COLUMNS)
-    C = _read_table(path, schema.CONTACTS, schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED)
+    P = _read_table(path, schema.PARTICLES)
+    C = _read_table(path, schema.CONTACTS)
     if len(P) == 0:
-        raise RunDirError(f"{fp}: no rows (expected at least one snapshot)")
+        raise _no_rows(fp)
     _check_finite(P, fp, schema.PARTICLE_COLUMNS)
     _check_finite(C, fc, schema.CONTACT_REQUIRED)
 
@@ -474,96 +569,79 @@ def read_run(run_dir) -> Run:
     cstart = np.searchsorted(csnap, snapshots, side="left")
     coff = np.append(cstart, len(C)).astype(np.int64)
 
-    def arr(df, col):
-        return np.ascontiguousarray(df[col].to_numpy(dtype=np.float64))
+    def arr(df, col, dtype=np.float64):
+        return np.ascontiguousarray(df[col].to_numpy(dtype=dtype))
 
-    return Run(
-        path=path,
-        params=params,
-        L_x=float(params["L_x"]),
-        snapshots=snapshots,
-        t=t,
+    arrays = RunArrays(
         poff=poff,
-        kind=np.ascontiguousarray(P["kind"].to_numpy(dtype=np.int64)),
+        kind=arr(P, "kind", np.int64),
+        x=arr(P, "x"),
         y=arr(P, "y"),
         vx=arr(P, "vx"),
         vy=arr(P, "vy"),
         radius=arr(P, "radius"),
         mass=arr(P, "mass"),
         coff=coff,
-        cp=rows["p"],
-        cq=rows["q"],
+        cp=np.ascontiguousarray(rows["p"]),
+        cq=np.ascontiguousarray(rows["q"]),
         fx=arr(C, "fx"),
         fy=arr(C, "fy"),
         lx=arr(C, "lx"),
         ly=arr(C, "ly"),
-        x=arr(P, "x"),
     )
+    return Run(path=path, params=params, L_x=float(params["L_x"]), snapshots=snapshots, t=t,
+               arrays=arrays)  # fmt: skip
 
 
-#: finest accepted grid spacing dy, as a fraction of the mean diameter of the flowing disks
-DY_MIN_FRACTION = 1e-3
+def _scalar(v) -> bool:
+    return v is None or isinstance(v, bool | int | float | str)
 
 
-def _check_dy(run: Run, dy: float) -> float:
-    """dy positive, at most the cell height, at least DY_MIN_FRACTION of the mean diameter;
-    returns the cell height."""
-    fp = run.path / schema.PARTICLES
-    if not (np.isfinite(dy) and dy > 0):
-        raise RunDirError(f"grid spacing dy = {dy!r} (--dy): expected a positive number")
-    H = run.cell_height()
-    if dy > H:
-        raise RunDirError(
-            f"{fp}: grid spacing dy = {dy:g} (--dy) is larger than the cell (column 'y': disk "
-            f"centres span {H:.6g} in the narrowest snapshot); expected dy <= {H:.6g}"
-        )
-    d = 2.0 * float(np.mean(run.radius[run.kind == schema.KIND_FLOWING]))
-    if dy < DY_MIN_FRACTION * d:
-        raise RunDirError(
-            f"{fp}: grid spacing dy = {dy:g} (--dy) is finer than {DY_MIN_FRACTION:g} of the "
-            f"mean flowing-disk diameter {d:.6g} (column 'radius'); expected dy >= "
-            f"{DY_MIN_FRACTION * d:.6g} (a finer grid resolves nothing more, it only costs "
-            "memory and time)"
-        )
-    return H
+def run_parameters(params: dict, reserved) -> dict:
+    """Scalar entries of run.json as columns, so that tables of many runs concatenate.
+
+    Top-level scalars keep their name; the scalars of a nested ``parameters`` (or ``params``)
+    object keep theirs too unless taken (``V_top``, ``P0``, ... of granflow's simulator); other
+    nested scalars are named by their dotted path (``steady_state.t``); lists are left out. A
+    ``parameters`` entry equal to the top-level one of the same name is not repeated. A
+    name already used by the table gets the prefix ``run_``.
+    """
+    out = {}
+
+    def put(name, v):
+        if name in reserved:
+            name = f"run_{name}"
+        out.setdefault(name, v)
+
+    def walk(prefix, d):
+        for k, v in d.items():
+            if _scalar(v):
+                put(f"{prefix}{k}", v)
+            elif isinstance(v, dict):
+                walk(f"{prefix}{k}.", v)
+
+    for k, v in params.items():
+        if _scalar(v):
+            put(k, v)
+    for k, v in params.items():
+        if not isinstance(v, dict):
+            continue
+        if k in ("parameters", "params"):
+            for kk, vv in v.items():
+                if _scalar(vv) and not (kk in out and out[kk] == vv):
+                    put(kk if kk not in out and kk not in reserved else f"{k}.{kk}", vv)
+                elif isinstance(vv, dict):
+                    walk(f"{k}.{kk}.", vv)
+        else:
+            walk(f"{k}.", v)
+    return out
 
 
-def _check_length(run: Run, value: float, dy: float, what: str, option: str) -> None:
-    """A window or slice width: positive, at most the cell height, at least dy."""
-    if not (np.isfinite(value) and value > 0):
-        raise RunDirError(f"{what} = {value!r} ({option}): expected a positive number")
-    H = _check_dy(run, dy)
-    fp = run.path / schema.PARTICLES
-    if value > H:
-        raise RunDirError(
-            f"{fp}: {what} = {value} ({option}) is wider than the cell (column 'y': disk "
-            f"centres span {H:.6g} in the narrowest snapshot); expected {what.split()[-1]} <= "
-            f"{H:.6g}"
-        )
-    if value < dy:
-        raise RunDirError(
-            f"{what} = {value:g} ({option}) is narrower than the grid spacing dy = {dy:g} "
-            f"(--dy); expected {what.split()[-1]} >= dy (the grid would step over it)"
-        )
-
-
-def check_window(run: Run, W: float, dy: float) -> None:
-    """Refuse a window or grid spacing that breaks the size rules of the module doc."""
-    _check_length(run, W, dy, "window W", "--window")
-
-
-def check_slice_width(run: Run, b: float, dy: float) -> None:
-    """The same rules for the slab width of :func:`granflow.cg.layering`."""
-    _check_length(run, b, dy, "slice width b", "--slice-width")
-
-
-def check_grid_memory(run: Run, dy: float, bytes_per_point: float, what: str) -> None:
-    """Refuse a grid whose arrays would not fit in memory (``bytes_per_point`` per snapshot and
-    grid point, the grid spanning the disk centres with spacing ``dy``)."""
-    ny = math.ceil((float(run.y.max()) - float(run.y.min())) / dy) + 2
-    need = run.n_snapshots * ny * bytes_per_point
-    check_memory(
-        need,
-        f"{what} on a grid of {ny} points (dy = {dy:g}) x {run.n_snapshots} snapshots",
-        {f"{bytes_per_point:g} bytes per grid point and snapshot": need},
-    )
+def with_run_parameters(df: pd.DataFrame, params: dict) -> pd.DataFrame:
+    """``df`` with the scalar run parameters (:func:`run_parameters`) as constant columns,
+    added in one step (column by column, pandas warns of a fragmented frame)."""
+    cols = run_parameters(params, set(df.columns))
+    if not cols:
+        return df
+    extra = pd.DataFrame({k: [v] * len(df) for k, v in cols.items()}, index=df.index)
+    return pd.concat([df, extra], axis=1)
