@@ -85,21 +85,62 @@ def quick(tmp_path_factory):
     return run_end_to_end(QUICK, tmp_path_factory.mktemp("quick"))
 
 
-def test_quick_outputs_exist(quick):
+def test_quick_outputs_hold_every_run(quick):
+    """Each run's directory is complete and its snapshots reach every per-run table: the
+    averaged profiles (every window and method, finite in the bulk), the region series (one
+    row per snapshot, region, window and method), the layering profile; every figure file is
+    an image with content (the figures' data are checked in tests/test_study_figures.py)."""
+    import json
+
+    from matplotlib.image import imread
+
     _, res, cfg, _ = quick
+    windows, methods = cfg["average"]["windows"], cfg["average"]["methods"]
     for v in cfg["V_top"]:
         for s in cfg["seeds"]:
-            for f in ("run.json", "particles.parquet", "contacts.parquet", "timeseries.parquet"):
-                assert (res / f"runs/V{v:g}/seed{s}/{f}").is_file()
-            assert (res / f"profiles/V{v:g}_seed{s}.parquet").is_file()
-            assert (res / f"layering/V{v:g}_seed{s}.parquet").is_file()
-            assert (res / f"series/V{v:g}_seed{s}.parquet").is_file()
+            run = res / f"runs/V{v:g}/seed{s}"
+            meta = json.loads((run / "run.json").read_text())
+            assert meta["complete"] is True
+            n_snap = meta["production"]["n_snapshots"]
+            snaps = pd.read_parquet(run / "particles.parquet", columns=["snapshot"])
+            assert snaps["snapshot"].nunique() == n_snap > 0
+            prof = pd.read_parquet(res / f"profiles/V{v:g}_seed{s}.parquet")
+            pairs = set(zip(prof["window"].astype(float), prof["method"], strict=True))
+            assert pairs == {(float(w), m) for w in windows for m in methods}
+            assert (prof["n_snapshots"] == n_snap).all()
+            mid = prof[(prof.y > 0.3 * prof.y.max()) & (prof.y < 0.7 * prof.y.max())]
+            assert np.isfinite(mid[["vx", "nu", "T_yx", "T_yy"]].to_numpy()).all()
+            # a solid fraction: positive, below the densest packing of disks, pi / sqrt(12)
+            assert ((mid["nu"] > 0) & (mid["nu"] < np.pi / np.sqrt(12))).all()
+            series = pd.read_parquet(res / f"series/V{v:g}_seed{s}.parquet")
+            per = series.groupby(["window", "method", "region"])["snapshot"].nunique()
+            assert (per == n_snap).all() and len(per) >= len(windows) * len(methods)
+            lay = pd.read_parquet(res / f"layering/V{v:g}_seed{s}.parquet")
+            assert len(lay) > 0 and np.isfinite(lay.select_dtypes("number").to_numpy()).any()
         for fig in ("fig1_snapshot", "fig2_velocity_density", "fig3_energy_scale", "fig4_stress",
                     "fig5_fluxes", "fig6_powers", "fig7_layering", "fig8_shear_balance",
                     "fig9_tc_tcs"):  # fmt: skip
-            for ext in ("png", "pdf"):
-                assert (res / f"figures/{fig}_V{v:g}.{ext}").stat().st_size > 1000
-    assert (res / "figures/checks_summary.png").is_file()
+            image = imread(res / f"figures/{fig}_V{v:g}.png")
+            assert image.shape[0] > 100 and image.shape[1] > 100
+            assert image[..., :3].std() > 0.01  # not a blank canvas
+            assert (res / f"figures/{fig}_V{v:g}.pdf").read_bytes().startswith(b"%PDF")
+    assert imread(res / "figures/checks_summary.png")[..., :3].std() > 0.01
+
+
+def test_report_captions_are_valid_restructuredtext():
+    """Every caption of the workflow report renders without a docutils warning (an unescaped
+    |x| is a substitution reference, a lone * an emphasis start)."""
+    import io
+    import re
+
+    import docutils.core
+
+    for caption in sorted((ROOT / "workflow" / "report").glob("*.rst")):
+        text = re.sub(r"\{\{.*?\}\}", "X", caption.read_text())  # the Jinja fields
+        warnings = io.StringIO()
+        docutils.core.publish_string(text, writer_name="html", settings_overrides={
+            "warning_stream": warnings, "report_level": 2})  # fmt: skip
+        assert warnings.getvalue() == "", f"{caption.name}: {warnings.getvalue()}"
 
 
 def test_quick_report(quick):
@@ -108,6 +149,7 @@ def test_quick_report(quick):
         "--configfile", str(QUICK), "--directory", str(work), "--report", "report.html"
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "Undefined substitution" not in proc.stderr, proc.stderr[-4000:]
     assert (work / "report.html").stat().st_size > 10_000
 
 
