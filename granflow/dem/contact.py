@@ -1,11 +1,16 @@
 r"""The contact law: normal spring-dashpot, tangential spring with Coulomb truncation, torques.
 
-Contract: :func:`_contact_law` evaluates the law on blocks of pairs held in plain 1D arrays;
+Contract: this module holds the law and every rule it needs. :func:`_gamma_n` is the pair's
+normal damping (the m_eff rule: a wall disk counts as infinite mass), which the list build
+keeps per entry (:func:`granflow.dem.neighbours._fill_range` into ``EH[GAMMA_N]``);
+:func:`_contact_law` evaluates the law on blocks of pairs held in plain 1D arrays;
 :func:`_range_forces` computes every list entry of a range of rows (the force ON ``i`` BY
 ``j`` into ``PF``, the spring into ``EH``) and adds the forces that fall on the range's own
-disks to ``F`` in increasing entry index ``k``; :func:`_complete_forces` redoes the sums of
-disks that also receive entries from other ranges, and forms the torques. The state is that
-of :mod:`granflow.dem.state`.
+disks to ``F`` in increasing entry index ``k``; :func:`_disk_force_sum` is the sum of the list
+forces on one disk in that same order (used to redo the sums of a range's boundary disks and
+for the force on the wall disks, :func:`granflow.dem.wall._wall_forces`);
+:func:`_complete_forces` redoes the sums of disks that also receive entries from other ranges,
+and forms the torques. The state is that of :mod:`granflow.dem.state`.
 
 The model (docs/dem.md; Artoni & Richard, PRE 91, 032202 (2015), section IV.A), for disks
 ``i``, ``j`` with overlap ``delta = r_i + r_j - |x_j - x_i|``, ``n`` the unit vector from ``i``
@@ -33,7 +38,7 @@ import math
 import numpy as np
 
 from granflow._numba import jit
-from granflow.dem.neighbours import _min_image
+from granflow.dem.geometry import _min_image
 from granflow.dem.state import FT, FX, FY, GAMMA_N, HIST, OM, TQ, VX, VY, R, X, Y
 
 #: entries per block of the vectorised contact law (block buffers stay in L1)
@@ -47,6 +52,20 @@ def damping_coefficient_factor(e_n: float) -> float:
         return 0.0
     le = math.log(e_n)
     return -2.0 * le / math.sqrt(math.pi**2 + le * le)
+
+
+@jit(inline="always")
+def _gamma_n(i, j, nf, mass, par):
+    """gamma_n = c(e_n) sqrt(k_n m_eff) of the pair of flowing disk ``i`` and disk ``j``
+    (``c`` = ``par[0].damping``, :func:`damping_coefficient_factor`): m_eff = m_i m_j /
+    (m_i + m_j), or m_i when ``j >= nf`` is a wall disk (infinite mass)."""
+    mi = mass[i]
+    if j >= nf:
+        meff = mi
+    else:
+        mj = mass[j]
+        meff = mi * mj / (mi + mj)
+    return par[0].damping * math.sqrt(par[0].k_n * meff)
 
 
 @jit
@@ -190,30 +209,38 @@ def _range_forces(i0, i1, P, F, par, nl):
     return nbad
 
 
+@jit(inline="always")
+def _disk_force_sum(j, PF, rstart, tstart, tidx):
+    """The list forces on disk ``j`` summed in increasing entry index ``k``, the order of the
+    one-range sums of :func:`_scatter_block`: the entries where ``j`` is second (``tidx``, the
+    transpose: minus their force), then its own row. Returns (fx, fy, sum of F_t)."""
+    sx = 0.0
+    sy = 0.0
+    st = 0.0
+    for a in range(tstart[j], tstart[j + 1]):
+        k = tidx[a]
+        sx -= PF[0, k]
+        sy -= PF[1, k]
+        st += PF[2, k]
+    for k in range(rstart[j], rstart[j + 1]):
+        sx += PF[0, k]
+        sy += PF[1, k]
+        st += PF[2, k]
+    return sx, sy, st
+
+
 @jit
 def _complete_forces(i0, i1, F, P, nl, bnd, b0, b1):
     """Disks i0 <= i < i1 after their range's force pass: the disks ``bnd[b0:b1]``, which also
-    receive entries of other ranges' rows, get their sums redone from the list in increasing
-    ``k`` (the entries where they are second, then their own row: the order of the one-range
-    sums); then every torque ``r F_t``."""
+    receive entries of other ranges' rows, get their sums redone from the list
+    (:func:`_disk_force_sum`); then every torque ``r F_t``."""
     PF = nl.PF
     tstart = nl.tstart
     tidx = nl.tidx
     rstart = nl.rstart
     for b in range(b0, b1):
         j = bnd[b]
-        sx = 0.0
-        sy = 0.0
-        st = 0.0
-        for a in range(tstart[j], tstart[j + 1]):
-            k = tidx[a]
-            sx -= PF[0, k]
-            sy -= PF[1, k]
-            st += PF[2, k]
-        for k in range(rstart[j], rstart[j + 1]):
-            sx += PF[0, k]
-            sy += PF[1, k]
-            st += PF[2, k]
+        sx, sy, st = _disk_force_sum(j, PF, rstart, tstart, tidx)
         F[j, FX] = sx
         F[j, FY] = sy
         F[j, FT] = st

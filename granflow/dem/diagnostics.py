@@ -9,7 +9,7 @@ once, from the forces of the last force evaluation. Both read the structures of
 import math
 
 from granflow._numba import jit
-from granflow.dem.neighbours import _min_image
+from granflow.dem.geometry import _min_image
 from granflow.dem.state import OM, VX, VY, R, X, Y
 
 #: timeseries columns written by _sample

@@ -29,7 +29,8 @@ from collections import namedtuple
 from granflow._numba import jit
 from granflow.dem.contact import _complete_forces, _range_forces
 from granflow.dem.diagnostics import _sample
-from granflow.dem.neighbours import _min_image, _rebuild
+from granflow.dem.geometry import _min_image
+from granflow.dem.neighbours import _rebuild
 from granflow.dem.parallel.schedule import _forces_of_range, _rebuild_by_thread0, _wait_for_earlier
 from granflow.dem.parallel.sync import _barrier, _cycles, _reduce
 from granflow.dem.state import (

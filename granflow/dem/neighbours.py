@@ -15,12 +15,13 @@ of the flow: locality for the pair loop and few boundary disks between force ran
 moved more than skin/2 since the last build, so every contact is in it.
 """
 
-import math
 from collections import namedtuple
 
 import numpy as np
 
 from granflow._numba import jit
+from granflow.dem.contact import _gamma_n
+from granflow.dem.geometry import _min_image
 from granflow.dem.parallel.ranges import _set_ranges
 from granflow.dem.state import (
     ERR_EXTENT,
@@ -36,16 +37,6 @@ from granflow.dem.state import (
 #: the list build's workspace: cell items, the sort permutation (new slot -> old), row lengths
 #: and rows (``W`` per disk), the old list (row starts, partners, springs)
 BuildSpace = namedtuple("BuildSpace", "citems perm tc tmp old_start old_nbr old_hist")
-
-
-@jit(inline="always")
-def _min_image(dx, L, half):
-    """Minimum image of a separation along the periodic x axis (|dx| < L assumed)."""
-    if dx > half:
-        return dx - L
-    if dx < -half:
-        return dx + L
-    return dx
 
 
 @jit
@@ -167,12 +158,11 @@ def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
 
 @jit
 def _fill_range(i0, i1, d, par, nl, bs):
-    """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and gamma_n.
+    """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and the
+    pair's gamma_n (:func:`granflow.dem.contact._gamma_n`, kept per entry for the law).
 
     The old list is in the slots before the re-sort (``perm[new slot] = old slot``): the pair's
     old entry is in the old row of the smaller old slot."""
-    gnc = par[0].damping
-    kn = par[0].k_n
     nf = d.nf
     mass = d.mass
     W = nl.W
@@ -186,7 +176,6 @@ def _fill_range(i0, i1, d, par, nl, bs):
     nbi = nl.nbi
     EH = nl.EH
     for i in range(i0, i1):
-        mi = mass[i]
         oi = perm[i]
         r0 = rstart[i]
         for s in range(rstart[i + 1] - r0):
@@ -203,12 +192,7 @@ def _fill_range(i0, i1, d, par, nl, bs):
                     h = old_hist[ko]
                     break
             EH[HIST, k] = h
-            if j >= nf:
-                meff = mi
-            else:
-                mj = mass[j]
-                meff = mi * mj / (mi + mj)
-            EH[GAMMA_N, k] = gnc * math.sqrt(kn * meff)
+            EH[GAMMA_N, k] = _gamma_n(i, j, nf, mass, par)
 
 
 @jit

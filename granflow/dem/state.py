@@ -16,10 +16,11 @@ Neighbour list (:class:`NeighbourList`): a Verlet half list in CSR form. The ent
 row ``i`` are ``rstart[i] <= k < rstart[i+1]``, ``nbi[k] = i``, ``nbr[k] = j > i``, a disk
 whose centre is closer than ``r_i + r_j + skin`` (wall-wall pairs left out; at most ``W`` per
 row). Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
-``EH[HIST, k]`` the tangential spring, ``EH[GAMMA_N, k]`` the pair's gamma_n; after each force
-evaluation ``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential
-component. The transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose
-second disk is ``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
+``EH[HIST, k]`` the tangential spring, ``EH[GAMMA_N, k]`` the pair's gamma_n
+(:func:`granflow.dem.contact._gamma_n`, set at the list build); after each force evaluation
+``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential component. The
+transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose second disk is
+``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
 
 Force ranges (:class:`Ranges`): the disks split into one range per thread,
 ``frng[r] <= i < frng[r+1]``; ``bnd[bstart[r]:bstart[r+1]]`` are the range's *boundary disks*,

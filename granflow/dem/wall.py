@@ -22,7 +22,8 @@ the dashpots of the wall contacts sum to Gamma ~ 0.2 g_p.
 from enum import IntEnum
 
 from granflow._numba import jit
-from granflow.dem.neighbours import _min_image
+from granflow.dem.contact import _disk_force_sum
+from granflow.dem.geometry import _min_image
 from granflow.dem.state import OM, VX, VY, X, Y
 
 
@@ -49,9 +50,8 @@ _PAPER = int(WallLaw.PAPER)
 @jit
 def _wall_forces(i0, i1, nl):
     """Force by the grains ON the wall disks ``i0 <= i < i1`` (the top wall: ``it0, n``; the
-    bottom wall: ``nf, it0``): the sum over the disks of their list forces (the entries where
-    the disk is second, then its own row: the order of
-    :func:`granflow.dem.contact._complete_forces`), summed in disk order."""
+    bottom wall: ``nf, it0``): the sum over the disks, in disk order, of their list forces
+    (:func:`granflow.dem.contact._disk_force_sum`)."""
     rstart = nl.rstart
     tstart = nl.tstart
     tidx = nl.tidx
@@ -59,15 +59,7 @@ def _wall_forces(i0, i1, nl):
     sx = 0.0
     sy = 0.0
     for i in range(i0, i1):
-        fx = 0.0
-        fy = 0.0
-        for a in range(tstart[i], tstart[i + 1]):
-            k = tidx[a]
-            fx -= PF[0, k]
-            fy -= PF[1, k]
-        for k in range(rstart[i], rstart[i + 1]):
-            fx += PF[0, k]
-            fy += PF[1, k]
+        fx, fy, _ft = _disk_force_sum(i, PF, rstart, tstart, tidx)
         sx += fx
         sy += fy
     return sx, sy
