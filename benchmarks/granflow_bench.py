@@ -326,12 +326,12 @@ def cycle_rate(seconds: float = 0.2) -> float:
 
 def profile_granflow(spec: dict) -> dict:
     """Where a step's time goes: the per-phase cycle counters the step sequence fills
-    (:data:`granflow.dem.integrate.PHASES`, per thread), and the same steps without counters
+    (:data:`granflow.dem.step.PHASES`, per thread), and the same steps without counters
     for their cost (the two alternated twice from the same state)."""
     import numba
     import numpy as np
 
-    from granflow.dem.integrate import PHASES
+    from granflow.dem.step import PHASES
     from granflow.dem.system import System
 
     sim = load_simulation(spec)

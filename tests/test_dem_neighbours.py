@@ -5,8 +5,8 @@ import numpy as np
 
 from granflow.config import make_config
 from granflow.dem import state as S
-from granflow.dem.neighbours import _rebuild
 from granflow.dem.simulation import Simulation
+from granflow.dem.step import _build_list
 
 from .dem_reference import brute_force_pairs
 
@@ -79,7 +79,7 @@ def test_rebuild_resorts_disks_and_carries_every_spring_over():
     scramble_slots(s, np.random.default_rng(3))
     assert springs_by_pair(s) == before and np.array_equal(s.x, x_by_id)
     st = s.state()
-    status = _rebuild(st.d, st.par, st.nl, st.rg, s._work(1).bs)
+    status = _build_list(st.d, st.par, st.nl, st.rg, s._work(1).bs)
     assert status == S.OK
     after = springs_by_pair(s)
     kept = before.keys() & after.keys()

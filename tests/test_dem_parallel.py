@@ -3,7 +3,7 @@
 The kernels split disks and list entries into ``threads`` ranges but do the same floating-point
 operations per element, and every disk's force is summed in the same fixed order, so the
 documented tolerance is zero: the arrays must be equal, not close. Both parallel drivers are
-checked: the one-region driver (``granflow.dem.parallel.region``, the list built by thread 0
+checked: the one-region driver (``granflow.dem.step._advance_par``, the list built by thread 0
 inside the region) and its fallback to one thread when its threads cannot run at once.
 """
 
@@ -16,10 +16,9 @@ from granflow.config import make_config
 from granflow.dem import state as S
 from granflow.dem import system as system_module
 from granflow.dem.diagnostics import TS_COLUMNS
-from granflow.dem.integrate import PHASES
 from granflow.dem.parallel import ranges
-from granflow.dem.parallel.region import _advance_par
 from granflow.dem.simulation import Simulation
+from granflow.dem.step import PHASES, _advance_par
 from granflow.dem.system import System
 
 pytestmark = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")

@@ -2,11 +2,12 @@
 
 Contract: :func:`_rebuild` re-sorts the flowing disks by cell and rebuilds the half list of
 :mod:`granflow.dem.state` (every pair j > i closer than ``r_i + r_j + skin``, history carried
-over, its transpose, the force ranges, the reference positions of the skin test); it returns a
-status code. It runs as phases in order (:func:`_rebuild_begin`: cells, sort, copy of the old
-list; :func:`_rows_range`: row lengths; :func:`_rebuild_starts`; :func:`_fill_range`: the
-entries with their carried-over springs; :func:`_rebuild_end`: transpose, force ranges).
-``bs`` is the build workspace (:class:`BuildSpace`, allocated by
+over, its transpose, the reference positions of the skin test); it returns a status code. The
+force ranges of the new list are the caller's (:func:`granflow.dem.step._build_list`). It runs
+as phases in order (:func:`_rebuild_begin`: cells, sort, copy of the old list;
+:func:`_rows_range`: row lengths; :func:`_rebuild_starts`; :func:`_fill_range`: the entries
+with their carried-over springs and gamma_n; :func:`_rebuild_end`: transpose, reference
+positions). ``bs`` is the build workspace (:class:`BuildSpace`, allocated by
 :class:`granflow.dem.system.System`).
 
 The sort keeps the slots of neighbours close (cells in rows of constant y), whatever the mixing
@@ -22,7 +23,6 @@ import numpy as np
 from granflow._numba import jit
 from granflow.dem.contact import _gamma_n
 from granflow.dem.geometry import _min_image
-from granflow.dem.parallel.ranges import _set_ranges
 from granflow.dem.state import (
     ERR_EXTENT,
     ERR_ROW_OVERFLOW,
@@ -259,9 +259,9 @@ def _rebuild_starts(tc, rstart, cap):
 
 
 @jit
-def _rebuild_end(d, nl, rg):
-    """Last phase of a list build (one thread): the transpose, the force ranges and the
-    reference positions of the skin test."""
+def _rebuild_end(d, nl):
+    """Last phase of a list build (one thread): the transpose and the reference positions of
+    the skin test."""
     P = d.P
     n = P.shape[0]
     rstart = nl.rstart
@@ -281,14 +281,13 @@ def _rebuild_end(d, nl, rg):
         j = nbr[k]
         tidx[fill[j]] = k
         fill[j] += 1
-    _set_ranges(d.nf, rstart, nl.nbi, tstart, tidx, rg.frng, rg.bnd, rg.bstart)
     for i in range(n):
         nl.xref[i] = P[i, X]
         nl.yref[i] = P[i, Y]
 
 
 @jit
-def _rebuild(d, par, nl, rg, bs):
+def _rebuild(d, par, nl, bs):
     """The whole list build on one thread (the phases above in order); a status code."""
     st, cstart, ncx, ncy = _rebuild_begin(d, par, nl, bs)
     if st != OK:
@@ -302,5 +301,5 @@ def _rebuild(d, par, nl, rg, bs):
     if st != OK:
         return st
     _fill_range(0, d.P.shape[0], d, par, nl, bs)
-    _rebuild_end(d, nl, rg)
+    _rebuild_end(d, nl)
     return OK

@@ -22,6 +22,11 @@ row). Per-entry data are columns (contiguous in ``k``, so the contact law vector
 transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose second disk is
 ``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
 
+The whole state of a run (:class:`State`): the disks, the three records, the list and the
+force ranges; the buffers of one call of the step sequence (:class:`Work`): the list build's
+workspace (:class:`granflow.dem.neighbours.BuildSpace`), the synchronisation arrays of
+:mod:`granflow.dem.parallel.sync` and the step profile.
+
 Force ranges (:class:`Ranges`): the disks split into one range per thread,
 ``frng[r] <= i < frng[r+1]``; ``bnd[bstart[r]:bstart[r+1]]`` are the range's *boundary disks*,
 those with an entry in a row of an earlier range (:mod:`granflow.dem.parallel.ranges`).
@@ -38,6 +43,12 @@ import numpy as np
 Disks = namedtuple("Disks", "nf it0 P F mass ids x0top")
 NeighbourList = namedtuple("NeighbourList", "W rstart nbr nbi EH PF tstart tidx xref yref")
 Ranges = namedtuple("Ranges", "frng bnd bstart")
+#: the whole state of a run: disks, parameter / wall / counter records, list, force ranges
+State = namedtuple("State", "d par wall ctr nl rg")
+#: buffers of a call: list-build workspace, synchronisation (``sync``, reductions and
+#: force-done flags ``red``, ``out`` = (status, steps, rows) of a parallel call) and the step
+#: profile ``prof`` (cycles per thread and phase; empty: no profile)
+Work = namedtuple("Work", "bs sync red out prof")
 
 # columns of P and F, rows of EH and PF
 X, Y, VX, VY, OM, R, IM, II = range(8)

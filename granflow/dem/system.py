@@ -2,8 +2,8 @@
 
 :class:`System` owns every array the kernels work on (the structures of
 :mod:`granflow.dem.state`), validates and allocates, and calls the step sequence
-(:func:`granflow.dem.integrate._advance`) on one thread or, with several, through the
-one-region driver (:mod:`granflow.dem.parallel.region`). A :class:`System` can be built
+(:func:`granflow.dem.step._advance`) on one thread or, with several, through the
+one-region driver (:func:`granflow.dem.step._advance_par`). A :class:`System` can be built
 directly from arrays (tests do this, e.g. a periodic box without walls, a binary collision);
 :class:`granflow.dem.simulation.Simulation` builds one from a config.
 
@@ -26,11 +26,10 @@ import numpy as np
 from granflow.dem import state as S
 from granflow.dem.contact import damping_coefficient_factor
 from granflow.dem.diagnostics import TS_COLUMNS, _contacts
-from granflow.dem.integrate import PHASES, State, Work, _advance, _init_forces
 from granflow.dem.neighbours import BuildSpace
 from granflow.dem.parallel.ranges import _set_ranges
-from granflow.dem.parallel.region import _advance_par
 from granflow.dem.parallel.sync import RED_STRIDE, SYNC_SIZE
+from granflow.dem.step import PHASES, _advance, _advance_par, _init_forces
 from granflow.dem.wall import WallLaw
 
 #: most neighbours j > i of one disk within r_i + r_j + skin (more: list overflow error)
@@ -172,15 +171,15 @@ class System:
         return system
 
     # ------------------------------------------------------------------ kernel structures
-    def state(self) -> State:
+    def state(self) -> S.State:
         """The arrays as the named structures the kernels take (views, not copies)."""
         d = S.Disks(self.nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top)
         nl = S.NeighbourList(self.W, self.rstart, self.nbr, self.nbi, self.EH, self.PF,
                              self.tstart, self.tidx, self.xref, self.yref)  # fmt: skip
         rg = S.Ranges(self.frng, self.bnd, self.bstart)
-        return State(d, self.par, self.wall, self.ctr, nl, rg)
+        return S.State(d, self.par, self.wall, self.ctr, nl, rg)
 
-    def _work(self, nth: int, prof=None) -> Work:
+    def _work(self, nth: int, prof=None) -> S.Work:
         """Buffers of one call: the list-build workspace (kept) and fresh synchronisation."""
         n, cap = self.n, self.nbr.shape[0]
         bs = self._build_space
@@ -192,7 +191,7 @@ class System:
                 old_nbr=np.empty(cap, np.int32), old_hist=np.empty(cap),
             )  # fmt: skip
             self._build_space = bs
-        return Work(
+        return S.Work(
             bs,
             np.zeros(SYNC_SIZE if nth > 1 else 1, np.int64),
             np.zeros(nth * RED_STRIDE if nth > 1 else 1, np.int64),
@@ -285,7 +284,7 @@ class System:
 
     def advance(self, nsteps: int, *, law: WallLaw | int = WallLaw.PAPER, ts_every: int = 0,
                 threads: int | None = None, profile: np.ndarray | None = None):  # fmt: skip
-        """Advance ``nsteps`` steps (:func:`granflow.dem.integrate._advance`).
+        """Advance ``nsteps`` steps (:func:`granflow.dem.step._advance`).
 
         Parameters
         ----------
@@ -301,7 +300,7 @@ class System:
             the call runs on 1 thread (after ``CHECKIN_FAILURES_MAX`` such calls in a row,
             every later one). The result is the same bit for bit.
         profile : ndarray (threads, len(PHASES)) int64, optional
-            Cycles spent per thread and phase of :data:`granflow.dem.integrate.PHASES` are
+            Cycles spent per thread and phase of :data:`granflow.dem.step.PHASES` are
             added to it.
 
         Returns

@@ -1,15 +1,16 @@
-"""Which thread runs which phase of the core inside the one-region driver.
+"""Where the threads of the one-region driver meet inside the step sequence.
 
-Contract: called by every one of the ``nth`` threads of :mod:`granflow.dem.parallel.region` at
-the same point of the step sequence (:func:`granflow.dem.integrate._advance`); nothing here
-computes physics.
+Contract: called by every one of the ``nth`` threads of the one-region driver
+(:func:`granflow.dem.step._advance_par`) at the same point of the step sequence
+(:func:`granflow.dem.step._advance`), which decides which thread computes what (each thread
+its own force range's forces, thread 0 the list build); these functions only order the
+threads. Nothing here computes or imports physics.
 
-* :func:`_forces_of_range` - thread ``t`` computes the contact law of its own force range
-  (:func:`granflow.dem.contact._range_forces`) and then publishes its "forces done" flag;
+* :func:`_forces_done` - thread ``t`` publishes its "forces done" flag for ``step``;
 * :func:`_wait_for_earlier` - thread ``t`` waits until every range before its own has
   published (their rows hold the other entries on ``t``'s boundary disks);
-* :func:`_rebuild_by_thread0` - thread 0 rebuilds the neighbour list while the others wait at a
-  barrier; every thread returns the build's status.
+* :func:`_status_of_thread0` - every thread returns the status thread 0 computed (the list
+  build, while the others wait at a barrier).
 
 Measured and dropped (docs/performance.md): waiting threads taking blocks of another range's
 contact law, and the list build's rows and entries on all threads; without them a 2-thread
@@ -18,18 +19,13 @@ time with them, below the 5 % that earns code its place.
 """
 
 from granflow._numba import jit
-from granflow.dem.contact import _range_forces
-from granflow.dem.neighbours import _rebuild
 from granflow.dem.parallel.sync import R_FLAG, RED_STRIDE, S_STATUS, _barrier, _publish, _wait_for
 
 
 @jit
-def _forces_of_range(t, step, d, par, nl, rg, red):
-    """Contact forces of force range ``t`` for ``step``, then its flag; the overlaps above
-    the limit."""
-    nbad = _range_forces(rg.frng[t], rg.frng[t + 1], d.P, d.F, par, nl)
+def _forces_done(t, step, red):
+    """Force range ``t`` has finished its contact forces of ``step``."""
     _publish(red, t * RED_STRIDE + R_FLAG, step)
-    return nbad
 
 
 @jit
@@ -40,10 +36,9 @@ def _wait_for_earlier(t, step, red):
 
 
 @jit
-def _rebuild_by_thread0(t, nth, d, par, nl, rg, bs, sync):
-    """The list build (:func:`granflow.dem.neighbours._rebuild`) by thread 0 while the others
-    wait; the status, the same on every thread."""
+def _status_of_thread0(t, nth, status, sync):
+    """``status`` of thread 0, on every thread once all have arrived (a barrier)."""
     if t == 0:
-        sync[S_STATUS] = _rebuild(d, par, nl, rg, bs)
+        sync[S_STATUS] = status
     _barrier(sync, nth)
     return sync[S_STATUS]

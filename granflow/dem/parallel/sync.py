@@ -18,8 +18,8 @@ threads agree, through one compare-and-swap, on either "go" or "abort"; on abort
 touched the shared state and the caller falls back to one region per phase.
 
 :func:`_publish` / :func:`_wait_for` are a one-way signal (a thread waits for a step counter of
-another), for phases where only some threads depend on others. :func:`_reduce` sums a few
-counts over the threads at a barrier.
+another), for phases where only some threads depend on others. :func:`_sum_over_threads` sums
+a few counts over the threads at a barrier.
 """
 
 import platform
@@ -175,19 +175,19 @@ R_FLAG = 8  # word of a thread's slots holding the last step whose forces it has
 
 
 @jit
-def _reduce(sw, t, nth, phase, a, b, c):
+def _sum_over_threads(sync, red, t, nth, phase, a, b, c):
     """Sums over the ``nth`` threads of ``a``, ``b``, ``c`` (thread ``t``'s values), read after
-    a barrier; ``phase`` (the count of reductions so far) picks the slot set, so that a thread
-    that runs ahead never overwrites sums another is still reading. One thread: (a, b, c)."""
+    a barrier on ``sync``; ``red`` holds the slots (``nth * RED_STRIDE``), ``phase`` (the count
+    of reductions so far) picks the slot set, so that a thread that runs ahead never overwrites
+    sums another is still reading. One thread: (a, b, c)."""
     if nth == 1:
         return a, b, c
-    red = sw.red
     q0 = 4 * (phase & 1)
     rb = t * RED_STRIDE + q0
     red[rb] = a
     red[rb + 1] = b
     red[rb + 2] = c
-    _barrier(sw.sync, nth)
+    _barrier(sync, nth)
     sa = 0
     sb = 0
     sc = 0
