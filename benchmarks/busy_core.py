@@ -25,7 +25,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from granflow.dem import runner  # noqa: E402
-from granflow.dem import simulation as S  # noqa: E402
 
 
 def config(threads: int, scale: float) -> dict:
@@ -57,7 +56,7 @@ def one_run(threads: int, governor: bool, scale: float, workdir: Path) -> dict:
     try:
         out = Path(tempfile.mkdtemp(dir=workdir)) / "run"
         t0 = time.perf_counter()
-        S.run(config(threads, scale), out)
+        runner.run(config(threads, scale), out)
         wall = time.perf_counter() - t0
     finally:
         runner.ThreadGovernor = original

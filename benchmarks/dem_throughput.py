@@ -39,17 +39,22 @@ def prepare(sim: Simulation, settle: float, log=print) -> None:
     s.set_shear_speed(0.0)
     s.set_compression_speed(-2.0)
     area = float(np.sum(np.pi * s.radius[: s.nf] ** 2))
+    s.set_wall_law(WallLaw.PRESCRIBED)
     while area / (s.L_x * s.H) < 0.76:
-        s.advance(1000, law=WallLaw.PRESCRIBED)
+        s.advance(1000)
     log(f"compressed: t = {s.t:.2f}, H = {s.H:.2f}")
     # 2. shear with the preparation wall law (soft g_p on the mean P_w), then the paper's g_p
     s.set_shear_speed(vtop)
-    s.set_g_p(sim.config["prep_g_p"])
-    s.set_prep_law(sim.config["g_p"], sim.config["prep_filter_time"])
-    s.advance(int(round(settle / dt)), law=WallLaw.PREPARATION)
-    s.set_g_p(sim.config["g_p"])
-    s.advance(int(round(2.0 / dt)), law=WallLaw.PAPER)
-    ts = s.advance(int(round(1.0 / dt)), law=WallLaw.PAPER, ts_every=100)
+    s.set_wall_law(
+        WallLaw.PREPARATION,
+        g_p=sim.config["prep_g_p"],
+        g_fast=sim.config["g_p"],
+        tau=sim.config["prep_filter_time"],
+    )
+    s.advance(int(round(settle / dt)))
+    s.set_wall_law(WallLaw.PAPER, g_p=sim.config["g_p"])
+    s.advance(int(round(2.0 / dt)))
+    ts = s.advance(int(round(1.0 / dt)), ts_every=100)
     log(
         f"settled: t = {s.t:.2f}, H = {s.H:.2f}, <P_w> = {ts[:, 3].mean():.2f}, "
         f"contacts/disk = {ts[:, 6].mean() / s.n:.2f}"

@@ -168,7 +168,7 @@ def time_granflow(spec: dict) -> dict:
     }
 
 
-def _concurrent_serial(systems, steps: int, law: int) -> float:
+def _concurrent_serial(systems, steps: int) -> float:
     """Wall time for ``steps`` steps of each of ``systems`` at once, one Python thread each on
     the 1-thread (serial) driver; the kernels release the GIL, so they run in parallel."""
     import threading
@@ -180,7 +180,7 @@ def _concurrent_serial(systems, steps: int, law: int) -> float:
     def run(system):
         try:
             numba.set_num_threads(1)  # per calling thread: the serial driver
-            system.advance(steps, law=law)
+            system.advance(steps)
         except BaseException as exc:  # re-raised in the caller
             errors.append(exc)
 
@@ -233,7 +233,7 @@ def time_granflow_paired(spec: dict) -> dict:
         for variant in (1, 2, "2x1") if k % 2 == 0 else ("2x1", 2, 1):
             order.append(variant)
             if variant == "2x1":
-                took[variant] = _concurrent_serial(twins, chunk, sim.law)
+                took[variant] = _concurrent_serial(twins, chunk)
             else:
                 numba.set_num_threads(variant)
                 t0 = time.perf_counter()
@@ -276,7 +276,7 @@ def memory_run(spec: dict) -> dict:
     set by the system size and the snapshot count, not by the duration.
     """
     from granflow.config import DEFAULTS
-    from granflow.dem.simulation import run
+    from granflow.dem.runner import run
 
     nsnap = int(round(DEFAULTS["t_production"] / DEFAULTS["snapshot_interval"]))
     interval = 0.002 if spec["quick"] else 0.01
@@ -349,7 +349,7 @@ def profile_granflow(spec: dict) -> dict:
             prof = np.zeros((nth, len(PHASES)), np.int64)
             s = System.from_state_dict(state)
             t0 = time.perf_counter()
-            s.advance(steps, law=sim.law, profile=prof if variant == "profiled" else None)
+            s.advance(steps, profile=prof if variant == "profiled" else None)
             seconds[variant].append(time.perf_counter() - t0)
             if variant == "profiled":
                 counted.append((prof / hz / steps).tolist())

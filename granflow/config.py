@@ -13,7 +13,7 @@ lattice, production length against the snapshot interval). Every problem raises
 :class:`ConfigError` naming the parameter and its allowed range, before any work is done.
 
 The preparation and steady-state parameters (``prep_*``, ``steady_*``) are described in
-``docs/dem.md`` and :mod:`granflow.dem.simulation`: a compression stage (wall speed
+``docs/dem.md`` and :mod:`granflow.dem.runner`: a compression stage (wall speed
 ``prep_compress_speed``) until H stops decreasing, a relaxation stage with the softened
 ``prep_g_p`` until kinetic energy and H are time-invariant and <P_w> = P0 within ``prep_tol_P``,
 then the paper's ``g_p`` until the time-invariance test passes again, then production.

@@ -26,7 +26,6 @@ from granflow import schema  # noqa: E402
 from granflow._io import DirectoryLock  # noqa: E402
 from granflow.cli import main  # noqa: E402
 from granflow.dem import runner as R  # noqa: E402
-from granflow.dem import simulation as S  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -218,7 +217,7 @@ def test_a_full_disk_while_simulate_writes_leaves_no_output(tmp_path, capsys, mo
 
 def test_a_completed_run_leaves_no_checkpoint_nor_lock(tmp_path):
     out = tmp_path / "run"
-    S.run(dict(TINY, checkpoint_interval_s=1e-9), out)
+    R.run(dict(TINY, checkpoint_interval_s=1e-9), out)
     assert not (out / "checkpoint").exists()
     assert not (out / DirectoryLock.NAME).exists()
 

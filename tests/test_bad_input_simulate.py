@@ -19,7 +19,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bad_input import assert_one_line_error, digest  # noqa: E402
 
 from granflow import schema  # noqa: E402
+from granflow.dem import runner as R  # noqa: E402
 from granflow.dem import simulation as S  # noqa: E402
+from granflow.dem.checkpoint import CHECKPOINT_DIR  # noqa: E402
 from granflow.dem.cli import main  # noqa: E402
 
 TINY = dict(
@@ -78,19 +80,19 @@ def interrupted(tmp_path_factory):
     """A run directory holding a checkpoint (the run killed right after one)."""
     out = tmp_path_factory.mktemp("ck") / "run"
     cfg = dict(TINY, checkpoint_interval_s=1e-9)
-    original = S._Runner.checkpoint
+    original = R._Runner.checkpoint
 
     def killing_checkpoint(self):
         original(self)
         if self.phase == "production" and self.snap_done >= 2:
             raise KeyboardInterrupt
 
-    S._Runner.checkpoint = killing_checkpoint
+    R._Runner.checkpoint = killing_checkpoint
     try:
         with pytest.raises(KeyboardInterrupt):
-            S.run(cfg, out)
+            R.run(cfg, out)
     finally:
-        S._Runner.checkpoint = original
+        R._Runner.checkpoint = original
     return out, cfg
 
 
@@ -155,7 +157,7 @@ def test_damaged_checkpoint_is_refused_naming_the_file(interrupted, tmp_path, ca
                                                        fragments):  # fmt: skip
     src, cfg = interrupted
     out = _copy(src, tmp_path / "run")
-    damage(out / S.CHECKPOINT_DIR)
+    damage(out / CHECKPOINT_DIR)
     before = digest(out)
     rc = main(["--out", str(out), "--set", *[f"{k}={v}" for k, v in cfg.items()]])
     err = capsys.readouterr().err
@@ -229,7 +231,7 @@ def test_sigint_ends_with_one_line_and_a_checkpoint_the_same_command_resumes(tmp
     sets = [f"{k}={v}" for k, v in dict(long, checkpoint_interval_s=0.2).items()]
     cmd = [sys.executable, "-m", "granflow.cli", "simulate", "--out", str(out), "--set", *sets]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    meta = out / S.CHECKPOINT_DIR / "meta.json"
+    meta = out / CHECKPOINT_DIR / "meta.json"
     deadline = time.monotonic() + 240
     while not meta.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -247,7 +249,7 @@ def test_sigint_ends_with_one_line_and_a_checkpoint_the_same_command_resumes(tmp
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     ref = tmp_path / "ref"
-    S.run(long, ref)
+    R.run(long, ref)
     for name in (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES):
         import pandas as pd
 
@@ -468,9 +470,9 @@ def test_a_blow_up_says_the_truth_about_the_checkpoint(tmp_path, capsys, monkeyp
     rc, err = simulate(capsys, out, *extra)
     assert rc == 3
     if checkpoint:
-        assert_one_line_error(err, "DEM blow-up at step", str(out / S.CHECKPOINT_DIR),
+        assert_one_line_error(err, "DEM blow-up at step", str(out / CHECKPOINT_DIR),
                               "is intact", "repeats the blow-up")  # fmt: skip
-        assert (out / S.CHECKPOINT_DIR / "meta.json").exists()
+        assert (out / CHECKPOINT_DIR / "meta.json").exists()
     else:
         assert_one_line_error(err, "DEM blow-up at step", "no checkpoint had been written")
         assert "intact" not in err

@@ -9,7 +9,7 @@ import pytest
 
 from granflow import schema
 from granflow.config import ConfigError, make_config
-from granflow.dem import simulation as S
+from granflow.dem import runner
 from granflow.dem.setup import state_from_file, write_states
 from granflow.schema import KIND_FLOWING, KIND_TOP_WALL
 
@@ -24,7 +24,7 @@ TINY = dict(
 def states(tmp_path_factory):
     """A run and a state file of its snapshots 0 and 2."""
     root = tmp_path_factory.mktemp("states")
-    run = S.run(TINY, root / "run")
+    run = runner.run(TINY, root / "run")
     parts = pd.read_parquet(run / schema.PARTICLES)
     path = root / "states.parquet"
     write_states(parts, [0, 2], path, L_x=12.0, provenance={"run": str(run)})
@@ -51,7 +51,7 @@ def test_the_seed_picks_a_snapshot_and_the_flowing_disks_keep_their_state(states
 
 def test_a_run_from_a_state_skips_the_preparation_and_records_its_source(states, tmp_path):
     _run, _parts, path = states
-    out = S.run({**TINY, "init_state": str(path)}, tmp_path / "branch")
+    out = runner.run({**TINY, "init_state": str(path)}, tmp_path / "branch")
     meta = json.loads((out / schema.RUN_JSON).read_text())
     assert "compress" not in meta["preparation"] and "prep" not in meta["preparation"]
     assert meta["preparation"]["steady"]["t_start"] == 0.0

@@ -107,7 +107,7 @@ def test_threads_that_cannot_meet_leave_the_state_untouched(dense_state):
     ts = np.zeros((1, len(TS_COLUMNS)))
     set_threads(1)
     try:
-        _advance_par(2, 10, 0, 0, s.state(), w, ts)
+        _advance_par(2, 10, 0, s.state(), w, ts)
     finally:
         set_threads(numba.config.NUMBA_NUM_THREADS)
     assert w.out[0] == S.NOT_RUN

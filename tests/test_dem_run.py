@@ -8,10 +8,12 @@ import pandas as pd
 import pytest
 
 from granflow import schema
+from granflow.config import ConfigError
 from granflow.dem import runner
-from granflow.dem import simulation as S
 from granflow.dem import state as DS
+from granflow.dem.checkpoint import CHECKPOINT_DIR
 from granflow.dem.cli import main
+from granflow.dem.protocol import PREP_TIMESERIES
 from granflow.dem.system import BlowUpError
 
 TINY = dict(
@@ -24,14 +26,14 @@ TINY = dict(
 def tables(out):
     return {
         name: pd.read_parquet(out / name)
-        for name in (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, S.PREP_TIMESERIES)
+        for name in (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, PREP_TIMESERIES)
     }
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("ref") / "run"
-    S.run(TINY, out)
+    runner.run(TINY, out)
     return out
 
 
@@ -72,15 +74,15 @@ def test_run_directory_follows_schema(reference):
     assert (c.q >= TINY["N"]).any()  # contacts with wall disks are included
     ts = t[schema.TIMESERIES]
     assert ts.step.is_monotonic_increasing and (ts.t >= meta["production"]["t_start"]).all()
-    assert not (reference / S.CHECKPOINT_DIR).exists()
+    assert not (reference / CHECKPOINT_DIR).exists()
 
 
 def test_complete_run_directory_is_not_rerun(reference):
     before = (reference / schema.RUN_JSON).stat().st_mtime_ns
-    S.run(TINY, reference)
+    runner.run(TINY, reference)
     assert (reference / schema.RUN_JSON).stat().st_mtime_ns == before
-    with pytest.raises(S.ConfigError, match="another configuration"):
-        S.run(dict(TINY, seed=4), reference)
+    with pytest.raises(ConfigError, match="another configuration"):
+        runner.run(dict(TINY, seed=4), reference)
 
 
 def assert_same_run(a, b):
@@ -96,7 +98,7 @@ def assert_same_run(a, b):
 def test_checkpoint_restart_is_bit_identical(reference, tmp_path, monkeypatch):
     out = tmp_path / "run"
     cfg = dict(TINY, checkpoint_interval_s=1e-9)  # checkpoint after every chunk
-    original = S._Runner.checkpoint
+    original = runner._Runner.checkpoint
     calls = {"n": 0}
 
     def killing_checkpoint(self):
@@ -105,20 +107,55 @@ def test_checkpoint_restart_is_bit_identical(reference, tmp_path, monkeypatch):
         if self.phase == "production" and self.snap_done >= 2:
             raise KeyboardInterrupt  # as if killed right after this checkpoint
 
-    monkeypatch.setattr(S._Runner, "checkpoint", killing_checkpoint)
+    monkeypatch.setattr(runner._Runner, "checkpoint", killing_checkpoint)
     with pytest.raises(KeyboardInterrupt):
-        S.run(cfg, out)
-    assert (out / S.CHECKPOINT_DIR / "meta.json").exists()
+        runner.run(cfg, out)
+    assert (out / CHECKPOINT_DIR / "meta.json").exists()
     assert not (out / schema.RUN_JSON).exists()
-    monkeypatch.setattr(S._Runner, "checkpoint", original)
-    S.run(cfg, out)  # the same command again: resumes
+    monkeypatch.setattr(runner._Runner, "checkpoint", original)
+    runner.run(cfg, out)  # the same command again: resumes
     assert_same_run(reference, out)
+
+
+#: TINY with the preparation's law also in production: every stage has its own wall law
+FILTERED = dict(TINY, production_wall="filtered", production_g_p=20.0)
+
+
+@pytest.fixture(scope="module")
+def filtered(tmp_path_factory):
+    out = tmp_path_factory.mktemp("filtered") / "run"
+    runner.run(FILTERED, out)
+    return out
+
+
+@pytest.mark.parametrize("stage", ["compress", "prep", "steady", "production"])
+def test_a_checkpoint_of_any_stage_resumes_bit_identically(filtered, tmp_path, monkeypatch,
+                                                           stage):  # fmt: skip
+    """Killed right after the first checkpoint of a stage, the run resumes to the uninterrupted
+    one bit for bit: the stage's wall law and its parameters are saved with the arrays (the
+    parameter record), the stage and its bookkeeping in the protocol state."""
+    out = tmp_path / "run"
+    original = runner._Runner.checkpoint
+
+    def killing_checkpoint(self):
+        original(self)
+        if self.phase == stage:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner._Runner, "checkpoint", killing_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run(dict(FILTERED, checkpoint_interval_s=1e-9), out)
+    meta = json.loads((out / CHECKPOINT_DIR / "meta.json").read_text())
+    assert meta["protocol"]["phase"] == stage
+    monkeypatch.setattr(runner._Runner, "checkpoint", original)
+    runner.run(dict(FILTERED, checkpoint_interval_s=1e-9), out)
+    assert_same_run(filtered, out)
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
 def test_two_threads_give_the_same_run(reference, tmp_path):
     out = tmp_path / "run2"
-    S.run(dict(TINY, threads=2), out)
+    runner.run(dict(TINY, threads=2), out)
     assert_same_run(reference, out)
 
 
@@ -128,7 +165,7 @@ def test_blow_up_stops_with_step_and_keeps_checkpoint(reference, tmp_path, monke
     the undisturbed run bit for bit."""
     out = tmp_path / "boom"
     cfg = dict(TINY, checkpoint_interval_s=1e-9)
-    original = S._Runner.checkpoint
+    original = runner._Runner.checkpoint
     taken = []
 
     def throwing_checkpoint(self):
@@ -137,17 +174,17 @@ def test_blow_up_stops_with_step_and_keeps_checkpoint(reference, tmp_path, monke
         if len(taken) == 3:
             self.sim.system.set_velocity(0, 1e4, 0.0)
 
-    monkeypatch.setattr(S._Runner, "checkpoint", throwing_checkpoint)
+    monkeypatch.setattr(runner._Runner, "checkpoint", throwing_checkpoint)
     with pytest.raises(BlowUpError, match=r"step \d+") as exc:
-        S.run(cfg, out)
+        runner.run(cfg, out)
     assert len(taken) == 3 and taken[2] < exc.value.step <= taken[2] + 5
     assert not (out / schema.RUN_JSON).exists()
-    meta = json.loads((out / S.CHECKPOINT_DIR / "meta.json").read_text())
-    with np.load(out / S.CHECKPOINT_DIR / meta["state"]) as z:
+    meta = json.loads((out / CHECKPOINT_DIR / "meta.json").read_text())
+    with np.load(out / CHECKPOINT_DIR / meta["state"]) as z:
         assert int(z["ctr"]["step"][0]) == taken[2]
         assert np.isfinite(z["P"]).all() and np.abs(z["P"][:, DS.VX]).max() < 100
-    monkeypatch.setattr(S._Runner, "checkpoint", original)
-    S.run(cfg, out)  # resumes from the checkpoint before the throw
+    monkeypatch.setattr(runner._Runner, "checkpoint", original)
+    runner.run(cfg, out)  # resumes from the checkpoint before the throw
     assert_same_run(reference, out)
     bad = dict(TINY, init_velocity=60.0)
     sets = [f"{k}={v}" for k, v in bad.items()]
@@ -171,11 +208,11 @@ def test_small_sheared_system_wall_settles_to_P0(tmp_path):
         snapshot_interval=0.5, steady_tol_H=0.005, progress=False,
         steady_tol_power=0.5,  # 150 disks cannot resolve a drift at 1 % of the wall power
     )  # fmt: skip
-    out = S.run(cfg, tmp_path / "p0")
+    out = runner.run(cfg, tmp_path / "p0")
     meta = json.loads((out / schema.RUN_JSON).read_text())
     prep = meta["preparation"]["prep"]
     assert prep["criterion_met"]
-    ts = pd.read_parquet(out / S.PREP_TIMESERIES)
+    ts = pd.read_parquet(out / PREP_TIMESERIES)
     last = ts[(ts.t > prep["t_end"] - 4.0) & (ts.t <= prep["t_end"])]
     assert last.P_w.mean() == pytest.approx(1.0, abs=0.1)
     assert last.H.std() / last.H.mean() < 0.01
@@ -198,7 +235,7 @@ def test_switching_thread_counts_chunk_by_chunk_gives_the_same_run(reference, tm
 
     monkeypatch.setattr(runner, "ThreadGovernor", Alternating)
     out = tmp_path / "alternating"
-    S.run(dict(TINY, threads=2), out)
+    runner.run(dict(TINY, threads=2), out)
     assert_same_run(reference, out)
     assert used[:4] == [1, 2, 1, 2] and len(used) > 4
     meta = json.loads((out / schema.RUN_JSON).read_text())
@@ -220,7 +257,7 @@ def test_filtered_production_wall_holds_P0_over_the_production(tmp_path):
         production_wall="filtered", production_g_p=20.0,
         steady_tol_power=0.5,  # 150 disks cannot resolve a drift at 1 % of the wall power
     )  # fmt: skip
-    out = S.run(cfg, tmp_path / "filtered")
+    out = runner.run(cfg, tmp_path / "filtered")
     meta = json.loads((out / schema.RUN_JSON).read_text())
     for stage in ("steady", "production"):
         rec = meta["preparation"][stage]
@@ -238,8 +275,8 @@ def test_a_steady_stage_under_the_preparation_law_continues_its_window(tmp_path)
     base = dict(TINY, production_wall="filtered", prep_g_p=20.0, steady_min_time=0.05,
                 steady_block=0.05, steady_nblocks=4, steady_max_time=0.3,
                 steady_tol_power=10.0, steady_tol_ke=10.0, steady_tol_P=1e9)  # fmt: skip
-    same = S.run({**base, "production_g_p": 20.0}, tmp_path / "same")
-    other = S.run({**base, "production_g_p": 30.0}, tmp_path / "other")
+    same = runner.run({**base, "production_g_p": 20.0}, tmp_path / "same")
+    other = runner.run({**base, "production_g_p": 30.0}, tmp_path / "other")
     stage = {}
     for name, out in (("same", same), ("other", other)):
         rec = json.loads((out / schema.RUN_JSON).read_text())["preparation"]["steady"]

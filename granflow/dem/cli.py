@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from granflow._io import OutputPathError
     from granflow._memory import MemoryEstimateError
-    from granflow.dem.simulation import Interrupted, run
+    from granflow.dem.runner import Interrupted, run
     from granflow.dem.system import BlowUpError
 
     try:

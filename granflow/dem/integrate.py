@@ -81,9 +81,9 @@ def _finish_range(i0, i1, b0, b1, drift, d, par, wall, nl, rg):
 
 
 @jit
-def _move_wall(d, par, wall, nl, law):
-    """Move the top wall over one step by ``law`` from the grains' force on it (and add both
-    walls' forces to the timeseries sums)."""
+def _move_wall(d, par, wall, nl):
+    """Move the top wall over one step by its law (``par[0].wall_law``) from the grains' force
+    on it (and add both walls' forces to the timeseries sums)."""
     sx, sy = _wall_forces(d.it0, d.P.shape[0], nl)
     bx, _by = _wall_forces(d.nf, d.it0, nl)
-    _wall_update(sx, sy, bx, wall, par, law)
+    _wall_update(sx, sy, bx, wall, par)

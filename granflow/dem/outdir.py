@@ -1,6 +1,6 @@
 """What ``granflow simulate --out DIR`` finds in ``DIR`` before it writes there.
 
-:func:`existing_run` is called by :func:`granflow.dem.simulation.run` before any work and again
+:func:`existing_run` is called by :func:`granflow.dem.runner.run` before any work and again
 once the directory is locked (:class:`granflow._io.DirectoryLock`): it returns True when
 ``DIR`` holds the complete run of the same configuration (nothing to do), False when the run
 may start or resume there (``DIR`` missing, empty, or holding only what a run of granflow
@@ -18,9 +18,9 @@ from pathlib import Path
 from granflow import schema
 from granflow._io import DirectoryLock, OutputPathError
 from granflow.config import ConfigError
+from granflow.dem.checkpoint import CHECKPOINT_DIR, CheckpointError
 from granflow.dem.protocol import PREP_TIMESERIES, _result_config
 
-CHECKPOINT_DIR = "checkpoint"  # granflow.dem.checkpoint.CHECKPOINT_DIR (not imported: a cycle)
 #: the entries a run of granflow writes into its directory
 RUN_ENTRIES = (schema.RUN_JSON, schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES,
                PREP_TIMESERIES, CHECKPOINT_DIR, DirectoryLock.NAME)  # fmt: skip
@@ -34,8 +34,6 @@ def _is_run_entry(p: Path) -> bool:
 
 
 def _damaged(rj: Path, problem: str) -> ConfigError:
-    from granflow.dem.checkpoint import CheckpointError
-
     return CheckpointError(
         f"{rj}: {problem}; expected the run.json of a complete run: use another --out, or "
         "remove the damaged run.json"

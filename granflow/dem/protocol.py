@@ -3,7 +3,7 @@ stationarity tests, the timeseries table, the Parquet concatenation, the identit
 and of the result.
 
 Contract: pure functions of their arguments (no DEM state), used by
-:mod:`granflow.dem.runner`, :mod:`granflow.dem.checkpoint` and :mod:`granflow.dem.simulation`.
+:mod:`granflow.dem.runner` and :mod:`granflow.dem.outdir`.
 """
 
 from __future__ import annotations

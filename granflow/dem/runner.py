@@ -1,7 +1,10 @@
 """The protocol of a run: preparation, steady state, production, the run directory.
 
-:func:`run` is ``granflow.dem.simulation.run``; :class:`_Runner` is the protocol as a
-resumable state machine (its checkpoints: :mod:`granflow.dem.checkpoint`).
+:func:`run` runs the whole protocol into a run directory; :class:`_Runner` is the protocol as a
+resumable state machine over :class:`granflow.dem.simulation.Simulation`, its stages one table
+(:data:`PHASES`), its checkpoints plain arrays and protocol state saved and loaded by
+:mod:`granflow.dem.checkpoint`. The chain of the driver: :mod:`granflow.dem.cli` ->
+:mod:`granflow.dem.runner` -> {:mod:`granflow.dem.simulation`, :mod:`granflow.dem.checkpoint`}.
 
 Protocol (times in sqrt(m/P0); every choice is recorded in ``run.json``)
 ------------------------------------------------------------------------
@@ -48,16 +51,23 @@ fraction by percents over a long production) is above ``steady_tol_P`` P0. With 
 a pressure off P0 by 0.2 P0 moves H by only 4e-4 d per time unit, but that drift is resolved.
 
 Checkpoints: every ``checkpoint_interval_s`` wall seconds (at a chunk boundary) the complete
-state goes to ``OUT/checkpoint/`` (state + timeseries in ``state.npz``, snapshots since the last
-checkpoint in numbered Parquet chunks, then ``meta.json`` last, all atomic). Running the same
+state goes to ``OUT/checkpoint/`` (:func:`granflow.dem.checkpoint.save`: the simulation's
+arrays, wall law included, and the timeseries in ``state_<step>.npz``, snapshots since the last
+checkpoint in numbered Parquet chunks, then ``meta.json`` last with the protocol state: stage,
+its first step, snapshots taken, the run.json record; all atomic). Running the same
 command again resumes from it; since the kernels are split-invariant and deterministic, the
 result is bit-identical to an uninterrupted run. The checkpoint is removed once the run
 directory is complete (``run.json`` is written last). SIGINT (Ctrl-C) or SIGTERM stops the run
 at the end of the current chunk of steps after writing a checkpoint of that moment
 (:class:`Interrupted`); a second signal stops at once, leaving the previous checkpoint.
 
-Before any work :func:`run` refuses an ``out_dir`` that is empty, a file or not writable
-(:class:`granflow._io.OutputPathError`), a damaged ``run.json`` or checkpoint
+Before any work :func:`run` refuses an ``out_dir`` that is empty, a file or not writable, or a
+directory of files that are not a run of granflow (:class:`granflow._io.OutputPathError`), a
+damaged ``run.json`` or checkpoint (:class:`granflow.dem.checkpoint.CheckpointError`, naming
+the file) and a run whose memory estimate (:func:`granflow.config.run_memory_estimate`)
+exceeds the available memory (:class:`granflow._memory.MemoryEstimateError`). While it runs,
+``out_dir`` is locked (:class:`granflow._io.DirectoryLock`): a second ``run`` into it fails at
+once (:class:`granflow._io.OutputInUseError`).
 """
 
 from __future__ import annotations
@@ -68,17 +78,31 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
+import numpy as np
 
 from granflow import schema
-from granflow._io import staged_files, write_json_atomic, write_parquet_atomic
+from granflow._io import (
+    DirectoryLock,
+    check_output_dir,
+    staged_files,
+    write_json_atomic,
+    write_parquet_atomic,
+)
+from granflow._memory import check_memory
 from granflow._numba import set_threads
-from granflow.dem.checkpoint import CHECKPOINT_DIR, Checkpointing
+from granflow.config import make_config, run_memory_estimate
+from granflow.dem import checkpoint
+from granflow.dem.checkpoint import CHECKPOINT_DIR
+from granflow.dem.diagnostics import TS_COLUMNS
+from granflow.dem.outdir import existing_run
 from granflow.dem.parallel.governor import ThreadGovernor
 from granflow.dem.protocol import (
     PREP_TIMESERIES,
     _concat_parquet,
+    _result_config,
     _steps,
     compression_test,
     is_stationary,
@@ -89,6 +113,64 @@ from granflow.dem.protocol import (
 )
 from granflow.dem.simulation import Simulation
 from granflow.dem.wall import WallLaw
+
+
+def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
+    """Run the whole protocol (module docstring) and write the run directory.
+
+    Parameters
+    ----------
+    config : dict or None
+        Parameters (validated by :func:`granflow.config.make_config` before any work).
+    out_dir : str or Path
+        Run directory. If it holds a checkpoint of the same configuration the run resumes; if
+        it holds a complete run of the same configuration nothing is done.
+    progress : bool, optional
+        Progress bar on stderr (default: the ``progress`` parameter).
+
+    Returns
+    -------
+    Path
+        The run directory.
+
+    Raises
+    ------
+    granflow.config.ConfigError
+        Bad parameters, or a run directory that belongs to another configuration
+        (:class:`granflow.dem.checkpoint.CheckpointError`: a damaged run.json or checkpoint,
+        naming the file).
+    granflow._io.OutputPathError, granflow._memory.MemoryEstimateError
+        ``out_dir`` empty, a file or not writable, a directory of other files, or locked by
+        another run (:class:`granflow._io.OutputInUseError`); the run would not fit in memory.
+    granflow.dem.system.BlowUpError
+        The integration blew up; the message names the step. A checkpoint written before it
+        is kept.
+    Interrupted
+        SIGINT or SIGTERM; a checkpoint of that moment was written.
+    """
+    cfg = make_config(config)
+    out = check_output_dir(out_dir)
+    if existing_run(out, cfg):
+        return out
+    parts = run_memory_estimate(cfg)
+    check_memory(sum(parts.values()), f"the run (N = {cfg['N']})", parts)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with DirectoryLock(out):
+            if existing_run(out, cfg):  # completed by another process meanwhile
+                return out
+            runner = _Runner(cfg, out)
+            if not runner.resume():
+                runner.fresh()
+            runner.loop(cfg["progress"] if progress is None else progress)
+            return runner.finish()
+    finally:
+        if created:  # a failure before anything was kept leaves no empty directory
+            try:
+                out.rmdir()
+            except OSError:
+                pass
 
 
 class Interrupted(Exception):
@@ -134,24 +216,81 @@ class _StopRequest:
         return False
 
 
-class _Runner(Checkpointing):
-    """The protocol of :func:`run` as a resumable state machine."""
+# ---------------------------------------------------------------------------- the stages
+def _g_compress(cfg: dict) -> float:
+    """The unloaded wall comes down at ``prep_compress_speed``."""
+    return cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
+
+
+def _g_prep(cfg: dict) -> float:
+    return cfg["prep_g_p"]
+
+
+def _g_production(cfg: dict) -> float | None:
+    """``production_wall``: 'filtered' is the preparation law with ``production_g_p``."""
+    return cfg["production_g_p"] if cfg["production_wall"] == "filtered" else None
+
+
+class _Phase(NamedTuple):
+    """One stage of the protocol (module docstring)."""
+
+    #: config key of the interval between its decision points
+    every: str
+    #: config key of its longest duration (None: ``t_production`` in whole snapshot intervals)
+    longest: str | None
+    #: g_p of the running mean under the preparation (split) law, from the config; None: the
+    #: paper's law
+    g_soft: object
+    #: the :class:`_Runner` method deciding at a decision point: None to go on, else what the
+    #: stage's run.json record adds on leaving it
+    decide: str
+    #: the stage after it
+    next: str
+
+
+#: the protocol's stages in order, and all that differs between them
+PHASES = {
+    "compress": _Phase("steady_block", "prep_max_time", _g_compress, "_compressed", "prep"),
+    "prep": _Phase("steady_block", "prep_max_time", _g_prep, "_stationary", "steady"),
+    "steady": _Phase("steady_block", "steady_max_time", _g_production, "_stationary", "production"),
+    "production": _Phase("snapshot_interval", None, _g_production, "_snapshot", "done"),
+}
+#: the run.json record of each wall law of a stage
+_WALL_RECORD = {
+    WallLaw.PAPER: "dH/dt = (P_w - P0) L_x / g_p",
+    WallLaw.PREPARATION: "dH/dt = (Pbar - P0) L_x / g_p + (P_w - Pbar) L_x / g_p(paper), Pbar "
+    "= running mean of P_w over prep_filter_time",
+}
+#: the arrays of a checkpoint besides the simulation's
+_TS_ARRAYS = ("ts_prep", "ts_prod")
+
+
+def _stack(rows) -> np.ndarray:
+    if not rows:
+        return np.zeros((0, len(TS_COLUMNS)))
+    return np.concatenate(rows, axis=0)
+
+
+class _Runner:
+    """The protocol of :func:`run` as a resumable state machine (stages: :data:`PHASES`).
+
+    Its state: the simulation ``sim``, the stage ``phase`` and its first step ``phase_start``,
+    the timeseries rows ``ts_prep`` / ``ts_prod``, the snapshots taken ``snap_done`` (those
+    since the last checkpoint in ``pending``, the earlier ones in the checkpoint's ``chunks``)
+    and ``info``, the record run.json is made of."""
 
     def __init__(self, cfg: dict, out_dir: Path):
         self.cfg = cfg
         self.out = out_dir
         self.ckdir = out_dir / CHECKPOINT_DIR
-        dt = cfg["dt"]
-        self.dt = dt
-        self.ts_every = _steps(cfg["timeseries_interval"], dt)
-        self.block_steps = _steps(cfg["steady_block"], dt)
-        self.snap_steps = _steps(cfg["snapshot_interval"], dt)
+        self.dt = cfg["dt"]
+        self.ts_every = _steps(cfg["timeseries_interval"], self.dt)
+        self.snap_steps = _steps(cfg["snapshot_interval"], self.dt)
         self.nsnap = max(1, int(round(cfg["t_production"] / cfg["snapshot_interval"])))
 
     # ---------------------------------------------------------------- fresh / resume
     def fresh(self):
         self.sim = Simulation(self.cfg)
-        self.phase = "compress"
         self.phase_start = 0
         self.ts_prep: list = []
         self.ts_prod: list = []
@@ -169,38 +308,65 @@ class _Runner(Checkpointing):
         # also lets seeds branched from one state part ways
         self._enter("steady" if self.cfg["init_state"] else "compress")
 
+    def _protocol_state(self) -> dict:
+        """What a checkpoint holds of the protocol besides the arrays (JSON)."""
+        return {"phase": self.phase, "phase_start": self.phase_start,
+                "snap_done": self.snap_done, "info": self.info}  # fmt: skip
+
+    def checkpoint(self):
+        """Save the complete state (:func:`granflow.dem.checkpoint.save`)."""
+        ts_prep, ts_prod = _stack(self.ts_prep), _stack(self.ts_prod)
+        self.ts_prep = [ts_prep] if len(ts_prep) else []
+        self.ts_prod = [ts_prod] if len(ts_prod) else []
+        arrays = {**self.sim.checkpoint_arrays(), "ts_prep": ts_prep, "ts_prod": ts_prod}
+        self.chunks = checkpoint.save(
+            self.ckdir, _result_config(self.cfg), arrays, self._protocol_state(),
+            step=self.sim.step, chunks=self.chunks, snapshots=self.pending,
+        )  # fmt: skip
+        self.pending = []
+
+    def resume(self) -> bool:
+        """Continue from the checkpoint in the run directory, if there is one."""
+        ck = checkpoint.load(self.ckdir, _result_config(self.cfg), arrays=_TS_ARRAYS)
+        if ck is None:
+            return False
+        arrays = dict(ck.arrays)
+        ts = [arrays.pop(name) for name in _TS_ARRAYS]
+        try:
+            self.sim = Simulation.from_checkpoint(self.cfg, arrays)
+        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            what = f"not a state this granflow can continue ({exc})"
+            raise checkpoint.damaged(self.ckdir, ck.state_path, what) from None
+        p = ck.protocol
+        try:
+            self.phase, self.phase_start = p["phase"], int(p["phase_start"])
+            self.snap_done, self.info = int(p["snap_done"]), p["info"]
+            PHASES[self.phase]
+        except (KeyError, TypeError, ValueError) as exc:
+            what = f"protocol state not one of this granflow ({exc!r})"
+            raise checkpoint.damaged(self.ckdir, self.ckdir / checkpoint.META, what) from None
+        self.ts_prep, self.ts_prod = ([a] if len(a) else [] for a in ts)
+        self.chunks = ck.chunks
+        self.pending = []
+        return True
+
+    # ---------------------------------------------------------------- stages
     def _enter(self, phase):
+        """Start stage ``phase``: its wall law on the simulation, its run.json record."""
         cfg = self.cfg
         sys_ = self.sim.system
         self.phase = phase
         self.phase_start = sys_.step
-        self.info["phases"][phase] = {"t_start": sys_.t, "H_start": sys_.H}
-        # the g_p of the running mean under the preparation (split) law; None: the paper's law
-        if phase == "compress":
-            g_soft = cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
-        elif phase == "prep":
-            g_soft = cfg["prep_g_p"]
-        elif cfg["production_wall"] == "filtered":
-            g_soft = cfg["production_g_p"]
-        else:
-            g_soft = None
+        rec = self.info["phases"][phase] = {"t_start": sys_.t, "H_start": sys_.H}
+        g_soft = PHASES[phase].g_soft(cfg)
         if g_soft is None:
-            self.sim.law = WallLaw.PAPER
-            sys_.set_g_p(cfg["g_p"])
-            self.info["phases"][phase].update(
-                g_p=cfg["g_p"], wall_law="dH/dt = (P_w - P0) L_x / g_p"
-            )
+            sys_.set_wall_law(WallLaw.PAPER, g_p=cfg["g_p"])
+            rec.update(g_p=cfg["g_p"], wall_law=_WALL_RECORD[WallLaw.PAPER])
         else:
-            self.sim.law = WallLaw.PREPARATION
-            sys_.set_g_p(g_soft)
-            sys_.set_prep_law(cfg["g_p"], cfg["prep_filter_time"])
-            law = (
-                "dH/dt = (Pbar - P0) L_x / g_p + (P_w - Pbar) L_x / g_p(paper), Pbar = running "
-                "mean of P_w over prep_filter_time"
-            )
-            self.info["phases"][phase].update(
-                g_p=g_soft, filter_time=cfg["prep_filter_time"], wall_law=law
-            )
+            sys_.set_wall_law(WallLaw.PREPARATION, g_p=g_soft, g_fast=cfg["g_p"],
+                              tau=cfg["prep_filter_time"])  # fmt: skip
+            rec.update(g_p=g_soft, filter_time=cfg["prep_filter_time"],
+                       wall_law=_WALL_RECORD[WallLaw.PREPARATION])  # fmt: skip
 
     def _continues_prep(self) -> bool:
         """Whether the current stage is a steady stage under the preparation's wall law."""
@@ -214,99 +380,101 @@ class _Runner(Checkpointing):
         sys_ = self.sim.system
         self.info["phases"][phase].update({"t_end": sys_.t, "H_end": sys_.H, **extra})
 
-    def _max_steps(self):
-        cfg = self.cfg
-        return {
-            "compress": _steps(cfg["prep_max_time"], self.dt),
-            "prep": _steps(cfg["prep_max_time"], self.dt),
-            "steady": _steps(cfg["steady_max_time"], self.dt),
-            "production": self.nsnap * self.snap_steps,
-        }[self.phase]
+    def _every(self) -> int:
+        """Steps between the decision points of the current stage."""
+        return _steps(self.cfg[PHASES[self.phase].every], self.dt)
+
+    def _max_steps(self) -> int:
+        """Longest duration of the current stage, in steps."""
+        longest = PHASES[self.phase].longest
+        if longest is None:
+            return self.nsnap * self.snap_steps
+        return _steps(self.cfg[longest], self.dt)
 
     def _next_stop(self):
-        """Step of the next decision point of the current phase."""
+        """Step of the next decision point of the current stage."""
         rel = self.sim.step - self.phase_start
-        every = {
-            "compress": self.block_steps,
-            "prep": self.block_steps,
-            "steady": self.block_steps,
-            "production": self.snap_steps,
-        }[self.phase]
+        every = self._every()
         nxt = (rel // every + 1) * every
         return self.phase_start + min(nxt, max(self._max_steps(), every))
 
     def _decide(self):
-        """Called at a decision point: take snapshots, move to the next phase."""
+        """Called at a decision point: the stage's decision (:data:`PHASES`), and on leaving it
+        the next stage."""
+        rel = self.sim.step - self.phase_start
+        ts = _stack(self.ts_prep)
+        self.ts_prep = [ts] if len(ts) else []
+        spec = PHASES[self.phase]
+        extra = getattr(self, spec.decide)(ts, rel)
+        if extra is None:
+            return
+        self._leave(self.phase, **extra)
+        if spec.next == "done":
+            self.phase = "done"
+        else:
+            self._enter(spec.next)
+
+    def _compressed(self, ts, rel):
+        """``compress``: H has stopped decreasing (or the stage's longest duration)."""
+        cfg = self.cfg
+        stat = compression_test(ts, self.sim.t, cfg["steady_block"])
+        ok = stat is not None and stat["H_drop"] <= cfg["steady_tol_H"]
+        if ok or rel >= self._max_steps():
+            return {"criterion_met": bool(ok), "test": stat}
+        return None
+
+    def _stationary(self, ts, rel):
+        """``prep`` and ``steady``: the stationarity test (and for ``prep`` the mean P_w)."""
         cfg = self.cfg
         sys_ = self.sim.system
-        rel = sys_.step - self.phase_start
-        ts = self._stack(self.ts_prep)
-        self.ts_prep = [ts] if len(ts) else []
-        if self.phase == "compress":
-            stat = compression_test(ts, sys_.t, cfg["steady_block"])
-            ok = stat is not None and stat["H_drop"] <= cfg["steady_tol_H"]
-            if ok or rel >= self._max_steps():
-                self._leave("compress", criterion_met=bool(ok), test=stat)
-                self._enter("prep")
-        elif self.phase in ("prep", "steady"):
-            min_t = cfg["prep_time"] if self.phase == "prep" else cfg["steady_min_time"]
-            window = cfg["steady_block"] * cfg["steady_nblocks"]
-            stat = None
-            ok = False
-            # the steady stage judges an H drift by the offset it implies under the paper's
-            # wall also when production_wall = 'filtered': the soft law would accept a
-            # compaction that changes the solid fraction by percents over a long production
-            g = self.info["phases"][self.phase]["g_p"] if self.phase == "prep" else cfg["g_p"]
-            L_over_g = cfg["L_x"] / g
-            # the window lies inside the stage, except where the steady stage moves the wall
-            # by the preparation's own law (production_wall = 'filtered' with the
-            # preparation's g): then the two are one dynamics and the window reaches back
-            if self._continues_prep():
-                window = 0.0
-            if rel * self.dt >= max(min_t, window) - 1e-9:
-                stat = stationarity_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"],
-                                         L_over_g=L_over_g, P0=cfg["P0"], V_top=cfg["V_top"],
-                                         L_x=cfg["L_x"])  # fmt: skip
-            if stat is not None:
-                ok = is_stationary(stat, cfg)
-                stat["stationary"] = ok
-                if self.phase == "prep":
-                    off = abs(stat["P_w"] - 1.0)
-                    ok = ok and off <= max(cfg["prep_tol_P"], 2.0 * stat["P_w_se"])
-            if ok or rel >= self._max_steps():
-                self._leave(self.phase, criterion_met=bool(ok), test=stat)
-                if self.phase == "steady":
-                    self.info["steady_state"] = {
-                        "reached": bool(ok),
-                        "t": sys_.t,
-                        "step": sys_.step,
-                        "H": sys_.H,
-                        "test": stat,
-                    }
-                    if not ok:
-                        print(
-                            f"granflow simulate: warning: steady-state test not passed after "
-                            f"steady_max_time = {cfg['steady_max_time']:g}; production starts",
-                            file=sys.stderr,
-                        )
-                    self._enter("production")
-                else:
-                    if not ok:
-                        print(
-                            "granflow simulate: warning: preparation did not meet its criterion"
-                            f" within prep_max_time = {cfg['prep_max_time']:g}",
-                            file=sys.stderr,
-                        )
-                    self._enter("steady")
-        elif self.phase == "production":
-            if rel > 0 and rel % self.snap_steps == 0:
-                k = self.snap_done
-                self.pending.append((self.sim.particles_frame(k), self.sim.contacts_frame(k)))
-                self.info["snapshot_times"].append(sys_.t)
-                self.snap_done += 1
-            if self.snap_done >= self.nsnap:
-                self._leave("production")
-                self.phase = "done"
+        prep = self.phase == "prep"
+        min_t = cfg["prep_time"] if prep else cfg["steady_min_time"]
+        window = cfg["steady_block"] * cfg["steady_nblocks"]
+        stat = None
+        ok = False
+        # the steady stage judges an H drift by the offset it implies under the paper's
+        # wall also when production_wall = 'filtered': the soft law would accept a
+        # compaction that changes the solid fraction by percents over a long production
+        g = self.info["phases"][self.phase]["g_p"] if prep else cfg["g_p"]
+        L_over_g = cfg["L_x"] / g
+        # the window lies inside the stage, except where the steady stage moves the wall
+        # by the preparation's own law (production_wall = 'filtered' with the
+        # preparation's g): then the two are one dynamics and the window reaches back
+        if self._continues_prep():
+            window = 0.0
+        if rel * self.dt >= max(min_t, window) - 1e-9:
+            stat = stationarity_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"],
+                                     L_over_g=L_over_g, P0=cfg["P0"], V_top=cfg["V_top"],
+                                     L_x=cfg["L_x"])  # fmt: skip
+        if stat is not None:
+            ok = is_stationary(stat, cfg)
+            stat["stationary"] = ok
+            if prep:
+                off = abs(stat["P_w"] - 1.0)
+                ok = ok and off <= max(cfg["prep_tol_P"], 2.0 * stat["P_w_se"])
+        if not (ok or rel >= self._max_steps()):
+            return None
+        if prep:
+            if not ok:
+                print("granflow simulate: warning: preparation did not meet its criterion within "
+                      f"prep_max_time = {cfg['prep_max_time']:g}", file=sys.stderr)  # fmt: skip
+        else:
+            self.info["steady_state"] = {"reached": bool(ok), "t": sys_.t, "step": sys_.step,
+                                         "H": sys_.H, "test": stat}  # fmt: skip
+            if not ok:
+                print(f"granflow simulate: warning: steady-state test not passed after "
+                      f"steady_max_time = {cfg['steady_max_time']:g}; production starts",
+                      file=sys.stderr)  # fmt: skip
+        return {"criterion_met": bool(ok), "test": stat}
+
+    def _snapshot(self, ts, rel):
+        """``production``: a snapshot every ``snapshot_interval``, until all are taken."""
+        if rel > 0 and rel % self.snap_steps == 0:
+            k = self.snap_done
+            self.pending.append((self.sim.particles_frame(k), self.sim.contacts_frame(k)))
+            self.info["snapshot_times"].append(self.sim.t)
+            self.snap_done += 1
+        return {} if self.snap_done >= self.nsnap else None
 
     # ---------------------------------------------------------------- main loop
     def loop(self, progress: bool):
@@ -403,7 +571,7 @@ class _Runner(Checkpointing):
         out = self.out
         parts = [self.ckdir / p for p, _ in self.chunks] + [p for p, _ in self.pending]
         conts = [self.ckdir / c for _, c in self.chunks] + [c for _, c in self.pending]
-        ts_prod = self._stack(self.ts_prod)
+        ts_prod = _stack(self.ts_prod)
         drift = production_drift(ts_prod, self.cfg)
         self.info["production_drift"] = drift
         if drift is not None and not drift["stationary"]:
@@ -422,7 +590,7 @@ class _Runner(Checkpointing):
             _concat_parquet(parts, tmp[out / schema.PARTICLES])
             _concat_parquet(conts, tmp[out / schema.CONTACTS])
             write_parquet_atomic(timeseries_frame(ts_prod), tmp[out / schema.TIMESERIES])
-            write_parquet_atomic(timeseries_frame(self._stack(self.ts_prep)),
+            write_parquet_atomic(timeseries_frame(_stack(self.ts_prep)),
                                  tmp[out / PREP_TIMESERIES])  # fmt: skip
             meta = run_metadata(self.cfg, self.sim.system, self.info, self.snap_done,
                                 self.ts_every * self.dt)  # fmt: skip

@@ -31,9 +31,9 @@ Force ranges (:class:`Ranges`): the disks split into one range per thread,
 ``frng[r] <= i < frng[r+1]``; ``bnd[bstart[r]:bstart[r+1]]`` are the range's *boundary disks*,
 those with an entry in a row of an earlier range (:mod:`granflow.dem.parallel.ranges`).
 
-Records (one-element structured arrays, fields by name): :data:`PARAMS` (model parameters),
-:data:`WALL` (the top wall's state), :data:`COUNTERS` (steps, list builds, the step of an
-error).
+Records (one-element structured arrays, fields by name): :data:`PARAMS` (model parameters,
+and the top wall's law with its parameters: the one place it is held), :data:`WALL` (the top
+wall's state), :data:`COUNTERS` (steps, list builds, the step of an error).
 """
 
 from collections import namedtuple
@@ -67,6 +67,7 @@ PARAMS = np.dtype([
     ("g_p", f8),
     ("L_over_g_fast", f8),  # WallLaw.PREPARATION: L_x / g_p of the fluctuations (the paper's)
     ("filter", f8),  # WallLaw.PREPARATION: dt / tau of the running mean of P_w
+    ("wall_law", np.int64),  # how the top wall moves: a granflow.dem.wall.WallLaw
 ])  # fmt: skip
 WALL = np.dtype([
     ("H", f8), ("shift", f8),  # height and x shift of the top wall
@@ -108,10 +109,16 @@ def record(dtype, values: dict | None = None) -> np.ndarray:
     return rec
 
 
-def from_vector(dtype, vec) -> np.ndarray:
-    """A record from the plain vector of an older checkpoint (fields in the same order)."""
-    vec = np.asarray(vec)
+def as_record(dtype, arr) -> np.ndarray:
+    """A record of ``dtype`` from a saved one of an older layout: a structured array (the
+    fields ``dtype`` shares with it; the others 0) or a plain vector (fields in order)."""
+    arr = np.asarray(arr)
     rec = np.zeros(1, dtype)
-    for k, name in enumerate(dtype.names[: vec.shape[0]]):
-        rec[name] = vec[k]
+    if arr.dtype.names is None:
+        for k, name in enumerate(dtype.names[: arr.shape[0]]):
+            rec[name] = arr[k]
+    else:
+        for name in dtype.names:
+            if name in arr.dtype.names:
+                rec[name] = arr[name]
     return rec

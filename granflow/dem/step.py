@@ -88,14 +88,14 @@ def _build_list(d, par, nl, rg, bs):
 
 
 @jit
-def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
-    """The step sequence for thread ``t`` of ``nth`` (module docstring): up to ``nsteps`` steps
-    with wall law ``law`` (:class:`granflow.dem.wall.WallLaw`); returns (status, steps done,
-    rows written to ``ts``). On an error ``ctr.error_step`` holds the step at which it was
-    detected. Thread ``nth - 1`` moves the top wall (its range holds the wall disks), thread
-    0 writes the counters and the timeseries. Every decision (rebuild, blow-up, end) comes
-    from sums over the threads (:func:`granflow.dem.parallel.sync._sum_over_threads`), so all
-    threads take the same path."""
+def _advance(t, nth, nsteps, ts_every, s, w, ts):
+    """The step sequence for thread ``t`` of ``nth`` (module docstring): up to ``nsteps`` steps with
+    the wall law of the parameter record (:class:`granflow.dem.wall.WallLaw`); returns (status,
+    steps done, rows written to ``ts``). On an error ``ctr.error_step`` holds the step at which it
+    was detected. Thread ``nth - 1`` moves the top wall (its range holds the wall disks), thread 0
+    writes the counters and the timeseries. Every decision (rebuild, blow-up, end) comes from sums
+    over the threads (:func:`granflow.dem.parallel.sync._sum_over_threads`), so all threads take the
+    same path."""
     d = s.d
     par = s.par
     wall = s.wall
@@ -122,7 +122,7 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
         step = step0 + done + 1
         if need_kd:  # 1. wall, first half kick and drift
             if t == mover:
-                _move_wall(d, par, wall, nl, law)
+                _move_wall(d, par, wall, nl)
             nmove, nnan = _move_range(frng[t], frng[t + 1], False, True, d, par, wall, nl)
             if nth > 1:
                 nmove, nnan, _c = _sum_over_threads(w.sync, w.red, t, nth, phase, nmove, nnan, 0)
@@ -169,7 +169,7 @@ def _advance(t, nth, nsteps, law, ts_every, s, w, ts):
             a += a2
             b += b2
         if drift and t == mover:
-            _move_wall(d, par, wall, nl, law)
+            _move_wall(d, par, wall, nl)
         if i1 > nf:  # the last range: the wall disks
             a2, b2 = _finish_range(nf, i1, bf, b1, drift, d, par, wall, nl, rg)
             a += a2
@@ -214,7 +214,7 @@ def _init_forces(s, w):
 
 
 @pjit
-def _advance_par(nth, nsteps, law, ts_every, s, w, ts):
+def _advance_par(nth, nsteps, ts_every, s, w, ts):
     """:func:`_advance` for threads ``t = 0 .. nth-1`` of one ``prange(nth)`` (one numba thread
     each, one force range each: ``rg.frng`` holds ``nth`` ranges), writing ``w.out = (status,
     steps done, rows)``; it computes nothing itself. Needs ``numba.get_num_threads() == nth``,
@@ -240,7 +240,7 @@ def _advance_par(nth, nsteps, law, ts_every, s, w, ts):
             )  # fmt: skip
             bs = BuildSpace(citems, perm, tc, tmp, old_start, old_nbr, old_hist)
             wk = Work(bs, sync, red, out, prof)
-            status, done, rows = _advance(t, nth, nsteps, law, ts_every, st, wk, ts)
+            status, done, rows = _advance(t, nth, nsteps, ts_every, st, wk, ts)
             if t == 0:
                 out[0] = status
                 out[1] = done

@@ -76,8 +76,9 @@ class System:
 
     def __init__(self, state: dict):
         """A system from its arrays, as :meth:`state_dict` returns them (copied, not
-        recomputed; :meth:`from_disks` builds them from disks). Also reads the plain parameter,
-        wall and counter vectors of earlier granflow versions (the same fields in order)."""
+        recomputed; :meth:`from_disks` builds them from disks). Also reads the parameter, wall
+        and counter records of earlier granflow versions (plain vectors with the same fields in
+        order, or records with fewer fields: the others 0, e.g. the paper's wall law)."""
         missing = [name for name in (*_ARRAYS, "meta") if name not in state]
         if missing:
             raise ValueError(
@@ -86,8 +87,8 @@ class System:
             )
         for name in _ARRAYS:
             arr = np.ascontiguousarray(state[name]).copy()
-            if name in _RECORDS and arr.dtype.names is None:
-                arr = S.from_vector(_RECORDS[name], arr)
+            if name in _RECORDS and arr.dtype != _RECORDS[name]:
+                arr = S.as_record(_RECORDS[name], arr)
             setattr(self, name, arr)
         nf, nb, W = (int(v) for v in state["meta"])
         self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.P.shape[0], W
@@ -249,6 +250,25 @@ class System:
         """A field of the parameter record (:data:`granflow.dem.state.PARAMS`)."""
         return float(self.par[name][0])
 
+    @property
+    def wall_law(self) -> WallLaw:
+        """How the top wall moves (the parameter record's ``wall_law``)."""
+        return WallLaw(int(self.par["wall_law"][0]))
+
+    def set_wall_law(self, law: WallLaw | int, *, g_p: float | None = None,
+                     g_fast: float | None = None, tau: float | None = None) -> None:  # fmt: skip
+        """How the top wall moves from the next step on (:class:`granflow.dem.wall.WallLaw`),
+        with, where given, its g_p (:meth:`set_g_p`) and, for :attr:`WallLaw.PREPARATION`, the
+        g_p of the fluctuations and the averaging time of P_w (:meth:`set_prep_law`). The law
+        and its parameters are held in the parameter record, saved with the state."""
+        self.par["wall_law"] = int(WallLaw(int(law)))
+        if g_p is not None:
+            self.set_g_p(g_p)
+        if (g_fast is None) != (tau is None):
+            raise ValueError("g_fast and tau are set together")
+        if g_fast is not None:
+            self.set_prep_law(g_fast, tau)
+
     def set_g_p(self, g_p: float) -> None:
         """Set the wall damping g_p (``inf``: wall height fixed)."""
         self.par["L_over_g_p"] = 0.0 if math.isinf(g_p) else self.L_x / float(g_p)
@@ -282,16 +302,15 @@ class System:
                 f"DEM blow-up at step {step}: {S.error_message(status, self.par[0])}", step
             )
 
-    def advance(self, nsteps: int, *, law: WallLaw | int = WallLaw.PAPER, ts_every: int = 0,
-                threads: int | None = None, profile: np.ndarray | None = None):  # fmt: skip
-        """Advance ``nsteps`` steps (:func:`granflow.dem.step._advance`).
+    def advance(self, nsteps: int, *, ts_every: int = 0, threads: int | None = None,
+                profile: np.ndarray | None = None):  # fmt: skip
+        """Advance ``nsteps`` steps (:func:`granflow.dem.step._advance`) with the wall law set
+        (:meth:`set_wall_law`; the paper's unless set).
 
         Parameters
         ----------
         nsteps : int
             Steps to take.
-        law : WallLaw
-            How the top wall moves (:class:`granflow.dem.wall.WallLaw`).
         ts_every : int
             Record a timeseries row at every step that is a multiple of it (0: never).
         threads : int, optional
@@ -331,13 +350,13 @@ class System:
                 numba.set_num_threads(nth)
             self._set_force_ranges(nth)
             w = self._work(nth, profile)
-            _advance_par(nth, nsteps, int(law), ts_every, self.state(), w, ts)
+            _advance_par(nth, nsteps, ts_every, self.state(), w, ts)
             status, rows = int(w.out[0]), int(w.out[2])
             # NOT_RUN: the threads did not all start in time (nothing changed): 1 thread now
             self.checkin_failures = self.checkin_failures + 1 if status == S.NOT_RUN else 0
         if status == S.NOT_RUN:
             self._set_force_ranges(1)
-            status, _done, rows = _advance(0, 1, nsteps, int(law), ts_every, self.state(),
+            status, _done, rows = _advance(0, 1, nsteps, ts_every, self.state(),
                                            self._work(1, profile), ts)  # fmt: skip
         self._check(status)
         return ts[:rows]

@@ -5,8 +5,8 @@ Contract: :func:`_wall_forces` sums the list forces on a range of wall disks;
 record, adds them and the bottom wall's shear force to the record's sums (every step: the
 timeseries rows hold their means over the steps since the last row, so a wall force that is
 non-zero only during collisions is averaged over every step, not sampled at the rows), and
-moves the wall over one step by one of the :class:`WallLaw` laws (passed to kernels as
-``int(law)``);
+moves the wall over one step by one of the :class:`WallLaw` laws (the ``wall_law`` field of the
+:data:`granflow.dem.state.PARAMS` record, beside the law's parameters);
 :func:`_place_top_wall` puts the top-wall disks of a range where the wall is. The bottom wall
 never moves.
 
@@ -66,10 +66,10 @@ def _wall_forces(i0, i1, nl):
 
 
 @jit
-def _wall_update(fxw, fyw, fxb, wall, par, law):
+def _wall_update(fxw, fyw, fxb, wall, par):
     """Record P_w = fyw / L_x and the shear force fxw (top wall), add them and the bottom
     wall's shear force fxb to the sums of the timeseries row, then move the top wall over one
-    step by the law ``law`` (:class:`WallLaw`)."""
+    step by the record's law ``par[0].wall_law`` (:class:`WallLaw`)."""
     p = par[0]
     w = wall[0]
     L = p.L_x
@@ -81,6 +81,7 @@ def _wall_update(fxw, fyw, fxb, wall, par, law):
     w.F_top_sum = w.F_top_sum + fxw
     w.F_bottom_sum = w.F_bottom_sum + fxb
     w.n_sum = w.n_sum + 1.0
+    law = p.wall_law
     if law == _PAPER:
         vh = (pw - p.P0) * p.L_over_g_p
     elif law == _PRESCRIBED:
