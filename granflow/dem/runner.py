@@ -236,6 +236,8 @@ class _Phase(NamedTuple):
 
     #: config key of the interval between its decision points
     every: str
+    #: config key of its shortest duration (None: none)
+    shortest: str | None
     #: config key of its longest duration (None: ``t_production`` in whole snapshot intervals)
     longest: str | None
     #: g_p of the running mean under the preparation (split) law, from the config; None: the
@@ -246,15 +248,24 @@ class _Phase(NamedTuple):
     decide: str
     #: the stage after it
     next: str
+    #: where its timeseries rows go: the attribute of :class:`_Runner` (``ts_prep`` is the
+    #: preparation's table, ``ts_prod`` the production's)
+    timeseries: str = "ts_prep"
 
 
 #: the protocol's stages in order, and all that differs between them
 PHASES = {
-    "compress": _Phase("steady_block", "prep_max_time", _g_compress, "_compressed", "prep"),
-    "prep": _Phase("steady_block", "prep_max_time", _g_prep, "_stationary", "steady"),
-    "steady": _Phase("steady_block", "steady_max_time", _g_production, "_stationary", "production"),
-    "production": _Phase("snapshot_interval", None, _g_production, "_snapshot", "done"),
-}
+    "compress": _Phase(every="steady_block", shortest=None, longest="prep_max_time",
+                       g_soft=_g_compress, decide="_compressed", next="prep"),
+    "prep": _Phase(every="steady_block", shortest="prep_time", longest="prep_max_time",
+                   g_soft=_g_prep, decide="_prepared", next="steady"),
+    "steady": _Phase(every="steady_block", shortest="steady_min_time",
+                     longest="steady_max_time", g_soft=_g_production, decide="_steady",
+                     next="production"),
+    "production": _Phase(every="snapshot_interval", shortest=None, longest=None,
+                         g_soft=_g_production, decide="_snapshot", next="done",
+                         timeseries="ts_prod"),
+}  # fmt: skip
 #: the run.json record of each wall law of a stage
 _WALL_RECORD = {
     WallLaw.PAPER: "dH/dt = (P_w - P0) L_x / g_p",
@@ -423,48 +434,58 @@ class _Runner:
             return {"criterion_met": bool(ok), "test": stat}
         return None
 
-    def _stationary(self, ts, rel):
-        """``prep`` and ``steady``: the stationarity test (and for ``prep`` the mean P_w)."""
+    def _window_test(self, ts, rel, g):
+        """The stationarity test of the current stage's last window, the H drift judged by the
+        pressure offset it implies under ``g``, its verdict in ``stationary``; None before the
+        stage's shortest duration and one window (or without enough rows)."""
         cfg = self.cfg
-        sys_ = self.sim.system
-        prep = self.phase == "prep"
-        min_t = cfg["prep_time"] if prep else cfg["steady_min_time"]
         window = cfg["steady_block"] * cfg["steady_nblocks"]
-        stat = None
-        ok = False
-        # the steady stage judges an H drift by the offset it implies under the paper's
-        # wall also when production_wall = 'filtered': the soft law would accept a
-        # compaction that changes the solid fraction by percents over a long production
-        g = self.info["phases"][self.phase]["g_p"] if prep else cfg["g_p"]
-        L_over_g = cfg["L_x"] / g
         # the window lies inside the stage, except where the steady stage moves the wall
         # by the preparation's own law (production_wall = 'filtered' with the
         # preparation's g): then the two are one dynamics and the window reaches back
         if self._continues_prep():
             window = 0.0
-        if rel * self.dt >= max(min_t, window) - 1e-9:
-            stat = stationarity_test(ts, sys_.t, cfg["steady_block"], cfg["steady_nblocks"],
-                                     L_over_g=L_over_g, P0=cfg["P0"], V_top=cfg["V_top"],
-                                     L_x=cfg["L_x"])  # fmt: skip
+        if rel * self.dt < max(cfg[PHASES[self.phase].shortest], window) - 1e-9:
+            return None
+        stat = stationarity_test(ts, self.sim.t, cfg["steady_block"], cfg["steady_nblocks"],
+                                 L_over_g=cfg["L_x"] / g, P0=cfg["P0"], V_top=cfg["V_top"],
+                                 L_x=cfg["L_x"])  # fmt: skip
         if stat is not None:
-            ok = is_stationary(stat, cfg)
-            stat["stationary"] = ok
-            if prep:
-                off = abs(stat["P_w"] - 1.0)
-                ok = ok and off <= max(cfg["prep_tol_P"], 2.0 * stat["P_w_se"])
+            stat["stationary"] = is_stationary(stat, cfg)
+        return stat
+
+    def _prepared(self, ts, rel):
+        """``prep``: stationary under the stage's own wall, and ``<P_w>`` = P0 within
+        ``prep_tol_P`` or twice the error of the window's mean."""
+        cfg = self.cfg
+        stat = self._window_test(ts, rel, self.info["phases"]["prep"]["g_p"])
+        ok = False
+        if stat is not None:
+            off = abs(stat["P_w"] - 1.0)
+            ok = stat["stationary"] and off <= max(cfg["prep_tol_P"], 2.0 * stat["P_w_se"])
         if not (ok or rel >= self._max_steps()):
             return None
-        if prep:
-            if not ok:
-                print("granflow simulate: warning: preparation did not meet its criterion within "
-                      f"prep_max_time = {cfg['prep_max_time']:g}", file=sys.stderr)  # fmt: skip
-        else:
-            self.info["steady_state"] = {"reached": bool(ok), "t": sys_.t, "step": sys_.step,
-                                         "H": sys_.H, "test": stat}  # fmt: skip
-            if not ok:
-                print(f"granflow simulate: warning: steady-state test not passed after "
-                      f"steady_max_time = {cfg['steady_max_time']:g}; production starts",
-                      file=sys.stderr)  # fmt: skip
+        if not ok:
+            print("granflow simulate: warning: preparation did not meet its criterion within "
+                  f"prep_max_time = {cfg['prep_max_time']:g}", file=sys.stderr)  # fmt: skip
+        return {"criterion_met": bool(ok), "test": stat}
+
+    def _steady(self, ts, rel):
+        """``steady``: stationary, the H drift judged under the paper's wall also when
+        production_wall = 'filtered' (the soft law would accept a compaction that changes the
+        solid fraction by percents over a long production); the steady-state record."""
+        cfg = self.cfg
+        sys_ = self.sim.system
+        stat = self._window_test(ts, rel, cfg["g_p"])
+        ok = stat is not None and stat["stationary"]
+        if not (ok or rel >= self._max_steps()):
+            return None
+        self.info["steady_state"] = {"reached": bool(ok), "t": sys_.t, "step": sys_.step,
+                                     "H": sys_.H, "test": stat}  # fmt: skip
+        if not ok:
+            print(f"granflow simulate: warning: steady-state test not passed after "
+                  f"steady_max_time = {cfg['steady_max_time']:g}; production starts",
+                  file=sys.stderr)  # fmt: skip
         return {"criterion_met": bool(ok), "test": stat}
 
     def _snapshot(self, ts, rel):
@@ -526,7 +547,7 @@ class _Runner:
                     el = time.perf_counter() - t0
                     governor.record(nth, n, el)
                     if len(rows):
-                        (self.ts_prod if self.phase == "production" else self.ts_prep).append(rows)
+                        getattr(self, PHASES[self.phase].timeseries).append(rows)
                     if el > 0:  # aim at ~0.3 s per call
                         chunk = int(min(max(n * 0.3 / el, 50), 200_000))
                     if bar is not None:
