@@ -2,11 +2,12 @@
 
 Contract: :func:`_rebuild` re-sorts the flowing disks by cell and rebuilds the half list of
 :mod:`granflow.dem.state` (every pair j > i closer than ``r_i + r_j + skin``, history carried
-over, its transpose, the force ranges, the reference positions of the skin test); it returns a
-status code. It runs as phases in order (:func:`_rebuild_begin`: cells, sort, copy of the old
-list; :func:`_rows_range`: row lengths; :func:`_rebuild_starts`; :func:`_fill_range`: the
-entries with their carried-over springs; :func:`_rebuild_end`: transpose, force ranges).
-``bs`` is the build workspace (:class:`BuildSpace`, allocated by
+over, its transpose, the reference positions of the skin test); it returns a status code. The
+force ranges of the new list are the caller's (:func:`granflow.dem.step._build_list`). It runs
+as phases in order (:func:`_rebuild_begin`: cells, sort, copy of the old list;
+:func:`_rows_range`: row lengths; :func:`_rebuild_starts`; :func:`_fill_range`: the entries
+with their carried-over springs and gamma_n; :func:`_rebuild_end`: transpose, reference
+positions). ``bs`` is the build workspace (:class:`BuildSpace`, allocated by
 :class:`granflow.dem.system.System`).
 
 The sort keeps the slots of neighbours close (cells in rows of constant y), whatever the mixing
@@ -15,13 +16,13 @@ of the flow: locality for the pair loop and few boundary disks between force ran
 moved more than skin/2 since the last build, so every contact is in it.
 """
 
-import math
 from collections import namedtuple
 
 import numpy as np
 
 from granflow._numba import jit
-from granflow.dem.parallel.ranges import _set_ranges
+from granflow.dem.contact import _gamma_n
+from granflow.dem.geometry import _min_image
 from granflow.dem.state import (
     ERR_EXTENT,
     ERR_ROW_OVERFLOW,
@@ -36,16 +37,6 @@ from granflow.dem.state import (
 #: the list build's workspace: cell items, the sort permutation (new slot -> old), row lengths
 #: and rows (``W`` per disk), the old list (row starts, partners, springs)
 BuildSpace = namedtuple("BuildSpace", "citems perm tc tmp old_start old_nbr old_hist")
-
-
-@jit(inline="always")
-def _min_image(dx, L, half):
-    """Minimum image of a separation along the periodic x axis (|dx| < L assumed)."""
-    if dx > half:
-        return dx - L
-    if dx < -half:
-        return dx + L
-    return dx
 
 
 @jit
@@ -167,12 +158,11 @@ def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
 
 @jit
 def _fill_range(i0, i1, d, par, nl, bs):
-    """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and gamma_n.
+    """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and the
+    pair's gamma_n (:func:`granflow.dem.contact._gamma_n`, kept per entry for the law).
 
     The old list is in the slots before the re-sort (``perm[new slot] = old slot``): the pair's
     old entry is in the old row of the smaller old slot."""
-    gnc = par[0].damping
-    kn = par[0].k_n
     nf = d.nf
     mass = d.mass
     W = nl.W
@@ -186,7 +176,6 @@ def _fill_range(i0, i1, d, par, nl, bs):
     nbi = nl.nbi
     EH = nl.EH
     for i in range(i0, i1):
-        mi = mass[i]
         oi = perm[i]
         r0 = rstart[i]
         for s in range(rstart[i + 1] - r0):
@@ -203,12 +192,7 @@ def _fill_range(i0, i1, d, par, nl, bs):
                     h = old_hist[ko]
                     break
             EH[HIST, k] = h
-            if j >= nf:
-                meff = mi
-            else:
-                mj = mass[j]
-                meff = mi * mj / (mi + mj)
-            EH[GAMMA_N, k] = gnc * math.sqrt(kn * meff)
+            EH[GAMMA_N, k] = _gamma_n(i, j, nf, mass, par)
 
 
 @jit
@@ -275,9 +259,9 @@ def _rebuild_starts(tc, rstart, cap):
 
 
 @jit
-def _rebuild_end(d, nl, rg):
-    """Last phase of a list build (one thread): the transpose, the force ranges and the
-    reference positions of the skin test."""
+def _rebuild_end(d, nl):
+    """Last phase of a list build (one thread): the transpose and the reference positions of
+    the skin test."""
     P = d.P
     n = P.shape[0]
     rstart = nl.rstart
@@ -297,14 +281,13 @@ def _rebuild_end(d, nl, rg):
         j = nbr[k]
         tidx[fill[j]] = k
         fill[j] += 1
-    _set_ranges(d.nf, rstart, nl.nbi, tstart, tidx, rg.frng, rg.bnd, rg.bstart)
     for i in range(n):
         nl.xref[i] = P[i, X]
         nl.yref[i] = P[i, Y]
 
 
 @jit
-def _rebuild(d, par, nl, rg, bs):
+def _rebuild(d, par, nl, bs):
     """The whole list build on one thread (the phases above in order); a status code."""
     st, cstart, ncx, ncy = _rebuild_begin(d, par, nl, bs)
     if st != OK:
@@ -318,5 +301,5 @@ def _rebuild(d, par, nl, rg, bs):
     if st != OK:
         return st
     _fill_range(0, d.P.shape[0], d, par, nl, bs)
-    _rebuild_end(d, nl, rg)
+    _rebuild_end(d, nl)
     return OK

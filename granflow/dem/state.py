@@ -16,18 +16,24 @@ Neighbour list (:class:`NeighbourList`): a Verlet half list in CSR form. The ent
 row ``i`` are ``rstart[i] <= k < rstart[i+1]``, ``nbi[k] = i``, ``nbr[k] = j > i``, a disk
 whose centre is closer than ``r_i + r_j + skin`` (wall-wall pairs left out; at most ``W`` per
 row). Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
-``EH[HIST, k]`` the tangential spring, ``EH[GAMMA_N, k]`` the pair's gamma_n; after each force
-evaluation ``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential
-component. The transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose
-second disk is ``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
+``EH[HIST, k]`` the tangential spring, ``EH[GAMMA_N, k]`` the pair's gamma_n
+(:func:`granflow.dem.contact._gamma_n`, set at the list build); after each force evaluation
+``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential component. The
+transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose second disk is
+``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
+
+The whole state of a run (:class:`State`): the disks, the three records, the list and the
+force ranges; the buffers of one call of the step sequence (:class:`Work`): the list build's
+workspace (:class:`granflow.dem.neighbours.BuildSpace`), the synchronisation arrays of
+:mod:`granflow.dem.parallel.sync` and the step profile.
 
 Force ranges (:class:`Ranges`): the disks split into one range per thread,
 ``frng[r] <= i < frng[r+1]``; ``bnd[bstart[r]:bstart[r+1]]`` are the range's *boundary disks*,
 those with an entry in a row of an earlier range (:mod:`granflow.dem.parallel.ranges`).
 
-Records (one-element structured arrays, fields by name): :data:`PARAMS` (model parameters),
-:data:`WALL` (the top wall's state), :data:`COUNTERS` (steps, list builds, the step of an
-error).
+Records (one-element structured arrays, fields by name): :data:`PARAMS` (model parameters,
+and the top wall's law with its parameters: the one place it is held), :data:`WALL` (the top
+wall's state), :data:`COUNTERS` (steps, list builds, the step of an error).
 """
 
 from collections import namedtuple
@@ -37,6 +43,12 @@ import numpy as np
 Disks = namedtuple("Disks", "nf it0 P F mass ids x0top")
 NeighbourList = namedtuple("NeighbourList", "W rstart nbr nbi EH PF tstart tidx xref yref")
 Ranges = namedtuple("Ranges", "frng bnd bstart")
+#: the whole state of a run: disks, parameter / wall / counter records, list, force ranges
+State = namedtuple("State", "d par wall ctr nl rg")
+#: buffers of a call: list-build workspace, synchronisation (``sync``, reductions and
+#: force-done flags ``red``, ``out`` = (status, steps, rows) of a parallel call) and the step
+#: profile ``prof`` (cycles per thread and phase; empty: no profile)
+Work = namedtuple("Work", "bs sync red out prof")
 
 # columns of P and F, rows of EH and PF
 X, Y, VX, VY, OM, R, IM, II = range(8)
@@ -55,6 +67,7 @@ PARAMS = np.dtype([
     ("g_p", f8),
     ("L_over_g_fast", f8),  # WallLaw.PREPARATION: L_x / g_p of the fluctuations (the paper's)
     ("filter", f8),  # WallLaw.PREPARATION: dt / tau of the running mean of P_w
+    ("wall_law", np.int64),  # how the top wall moves: a granflow.dem.wall.WallLaw
 ])  # fmt: skip
 WALL = np.dtype([
     ("H", f8), ("shift", f8),  # height and x shift of the top wall
@@ -96,10 +109,16 @@ def record(dtype, values: dict | None = None) -> np.ndarray:
     return rec
 
 
-def from_vector(dtype, vec) -> np.ndarray:
-    """A record from the plain vector of an older checkpoint (fields in the same order)."""
-    vec = np.asarray(vec)
+def as_record(dtype, arr) -> np.ndarray:
+    """A record of ``dtype`` from a saved one of an older layout: a structured array (the
+    fields ``dtype`` shares with it; the others 0) or a plain vector (fields in order)."""
+    arr = np.asarray(arr)
     rec = np.zeros(1, dtype)
-    for k, name in enumerate(dtype.names[: vec.shape[0]]):
-        rec[name] = vec[k]
+    if arr.dtype.names is None:
+        for k, name in enumerate(dtype.names[: arr.shape[0]]):
+            rec[name] = arr[k]
+    else:
+        for name in dtype.names:
+            if name in arr.dtype.names:
+                rec[name] = arr[name]
     return rec

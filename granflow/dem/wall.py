@@ -5,8 +5,8 @@ Contract: :func:`_wall_forces` sums the list forces on a range of wall disks;
 record, adds them and the bottom wall's shear force to the record's sums (every step: the
 timeseries rows hold their means over the steps since the last row, so a wall force that is
 non-zero only during collisions is averaged over every step, not sampled at the rows), and
-moves the wall over one step by one of the :class:`WallLaw` laws (passed to kernels as
-``int(law)``);
+moves the wall over one step by one of the :class:`WallLaw` laws (the ``wall_law`` field of the
+:data:`granflow.dem.state.PARAMS` record, beside the law's parameters);
 :func:`_place_top_wall` puts the top-wall disks of a range where the wall is. The bottom wall
 never moves.
 
@@ -22,7 +22,8 @@ the dashpots of the wall contacts sum to Gamma ~ 0.2 g_p.
 from enum import IntEnum
 
 from granflow._numba import jit
-from granflow.dem.neighbours import _min_image
+from granflow.dem.contact import _disk_force_sum
+from granflow.dem.geometry import _min_image
 from granflow.dem.state import OM, VX, VY, X, Y
 
 
@@ -49,9 +50,8 @@ _PAPER = int(WallLaw.PAPER)
 @jit
 def _wall_forces(i0, i1, nl):
     """Force by the grains ON the wall disks ``i0 <= i < i1`` (the top wall: ``it0, n``; the
-    bottom wall: ``nf, it0``): the sum over the disks of their list forces (the entries where
-    the disk is second, then its own row: the order of
-    :func:`granflow.dem.contact._complete_forces`), summed in disk order."""
+    bottom wall: ``nf, it0``): the sum over the disks, in disk order, of their list forces
+    (:func:`granflow.dem.contact._disk_force_sum`)."""
     rstart = nl.rstart
     tstart = nl.tstart
     tidx = nl.tidx
@@ -59,25 +59,17 @@ def _wall_forces(i0, i1, nl):
     sx = 0.0
     sy = 0.0
     for i in range(i0, i1):
-        fx = 0.0
-        fy = 0.0
-        for a in range(tstart[i], tstart[i + 1]):
-            k = tidx[a]
-            fx -= PF[0, k]
-            fy -= PF[1, k]
-        for k in range(rstart[i], rstart[i + 1]):
-            fx += PF[0, k]
-            fy += PF[1, k]
+        fx, fy, _ft = _disk_force_sum(i, PF, rstart, tstart, tidx)
         sx += fx
         sy += fy
     return sx, sy
 
 
 @jit
-def _wall_update(fxw, fyw, fxb, wall, par, law):
+def _wall_update(fxw, fyw, fxb, wall, par):
     """Record P_w = fyw / L_x and the shear force fxw (top wall), add them and the bottom
     wall's shear force fxb to the sums of the timeseries row, then move the top wall over one
-    step by the law ``law`` (:class:`WallLaw`)."""
+    step by the record's law ``par[0].wall_law`` (:class:`WallLaw`)."""
     p = par[0]
     w = wall[0]
     L = p.L_x
@@ -89,6 +81,7 @@ def _wall_update(fxw, fyw, fxb, wall, par, law):
     w.F_top_sum = w.F_top_sum + fxw
     w.F_bottom_sum = w.F_bottom_sum + fxb
     w.n_sum = w.n_sum + 1.0
+    law = p.wall_law
     if law == _PAPER:
         vh = (pw - p.P0) * p.L_over_g_p
     elif law == _PRESCRIBED:
