@@ -163,12 +163,19 @@ def synthetic_series(
     return out.assign(V_top=v_top, seed=seed, y_top=y_top, L_x=L_x, P0=1.0, dy=dy)
 
 
-def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3, bottom=1.0) -> dict:
+def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3, bottom=1.0,
+                    n_snapshots=256, L_x=60.0) -> dict:  # fmt: skip
     """The :func:`granflow.study.dissipation.wall_summary` of :func:`synthetic_series`; the
-    bottom wall's shear stress is ``bottom`` times the top wall's (1: a steady state)."""
+    bottom wall's shear stress is ``bottom`` times the top wall's (1: a steady state); with
+    the bulk momentum terms of a steady flow (no momentum stored or carried by the mean
+    flow: the bulk's contact stress carries the wall's)."""
     tau = mu * pressure
     out = {"tau_wall": tau, "tau_wall_bottom": bottom * tau, "P_wall": pressure,
            "wall_power": tau * v_top, "ke_rate": 0.0}  # fmt: skip
     out.update({f"{k}_se": se_rel * abs(v) for k, v in list(out.items())})
     out["ke_rate_se"] = se_rel * out["wall_power"]
+    out["L_x"] = L_x
+    out["momentum"] = pd.DataFrame({"snapshot": np.arange(n_snapshots),
+                                    "t": 100.0 + 0.5 * np.arange(n_snapshots),
+                                    "Q_top": 1e4, "Q_bottom": 2e4, "K": 0.0})  # fmt: skip
     return out

@@ -19,7 +19,7 @@ ANALYSIS = {"bulk_margin": 15, "wall_zone": 10, "edge": 1,
             "layering_zone": 10}  # fmt: skip
 
 
-def _fake_run(path, y_top, n=50, L_x=20.0, seed=1, v_top=10.0):
+def _fake_run(path, y_top, n=50, L_x=20.0, seed=1, v_top=10.0, n_snapshots=2):
     rng = np.random.default_rng(1)
     path.mkdir(parents=True)
     params = {"L_x": L_x, "seed": seed, "parameters": {"V_top": v_top}}
@@ -30,12 +30,13 @@ def _fake_run(path, y_top, n=50, L_x=20.0, seed=1, v_top=10.0):
                   "P_w": 1.0 + noise[1], "H": 40.0, "ke_trans": 100.0 + noise[2],
                   "ke_rot": 1.0}).to_parquet(path / "timeseries.parquet")  # fmt: skip
     rows = []
-    for snap in range(2):
+    for snap in range(n_snapshots):
         kind = np.r_[np.zeros(n), np.ones(10), 2 * np.ones(10)].astype("int8")
-        y = np.r_[rng.uniform(1, y_top - 1, n), np.zeros(10), np.full(10, y_top + 0.1 * snap)]
+        y = np.r_[rng.uniform(1, y_top - 1, n), np.zeros(10), np.full(10, y_top + 0.1 * (snap % 2))]
         rows.append(pd.DataFrame({"snapshot": snap, "t": float(snap), "kind": kind,
                                   "x": rng.uniform(0, L_x, kind.size), "y": y, "vx": y,
-                                  "radius": 0.5}))  # fmt: skip
+                                  "vy": rng.normal(0.0, 0.1, kind.size), "radius": 0.5,
+                                  "mass": 1.0}))  # fmt: skip
     pd.concat(rows).to_parquet(path / "particles.parquet")
     return path
 
@@ -46,7 +47,7 @@ def study(tmp_path_factory):
     runs, profs, lays = [], [], []
     series = []
     for s in (1, 2):
-        run = _fake_run(tmp / f"runs/V10/seed{s}", 40.0, seed=s)
+        run = _fake_run(tmp / f"runs/V10/seed{s}", 40.0, seed=s, n_snapshots=64)
         series.append(tmp / f"series/V10_seed{s}.parquet")
         series[-1].parent.mkdir(exist_ok=True)
         synthetic_series(10.0, s, n_snapshots=64, L_x=20.0).to_parquet(series[-1])
@@ -71,7 +72,7 @@ def study(tmp_path_factory):
 def test_tables_written_with_y_top(study):
     tmp, _ = study
     prof = pd.read_parquet(tmp / "tables/profiles.parquet")
-    # y_top: mean height of the top-wall disks over both snapshots
+    # y_top: mean height of the top-wall disks over the snapshots (40 and 40.1 in turn)
     assert prof["y_top"].to_numpy() == pytest.approx(40.05)
     for name in ("scale", "checks", "layering"):
         assert len(pd.read_parquet(tmp / f"tables/{name}.parquet")) > 0

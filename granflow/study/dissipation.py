@@ -45,7 +45,24 @@ has no status):
     :math:`\tau_b = \langle F_{shear,bottom}\rangle/L_x` and :math:`-\langle T_{yy}
     \rangle_{bulk}/\langle P_w\rangle - 1`, wall forces from the run's whole production
     timeseries; the bulk stress must carry both walls' forces (momentum balance: in a steady
-    state the grains' x momentum is constant, so the two walls' forces cancel).
+    state the grains' x momentum is constant, so the two walls' forces cancel). Over a finite
+    production :math:`T_{yx}/\tau_w - 1` = ``momentum_advection`` - ``momentum_storage`` +
+    ``momentum_bulk``: where the first two do not vanish the flow is not steady on the scale of
+    the check, whatever its blocking error says.
+``momentum_bulk``, ``momentum_bulk_bottom`` (identity, tolerance 5 %)
+    :math:`(\langle T^c_{yx} + K\rangle_{bulk} + \Delta Q_{top}/(L_x T))/\tau_w - 1` and
+    :math:`(\langle T^c_{yx} + K\rangle_{bulk} - \Delta Q_{bottom}/(L_x T))/\tau_b - 1`:
+    the bulk's exact x-momentum balance over the production, with the momentum stored above
+    (below) the bulk and carried across it (:mod:`granflow.study.momentum`); holds by
+    construction (the DEM conserves momentum pair by pair) up to the snapshots' sampling and
+    the window's edges: a consistency test of the averaging and of the wall records. Its
+    error: the scatter of the balance over 16 blocks of snapshots (each block with its own
+    storage term, so that slow modes cancel block by block) with the wall's error.
+``momentum_storage``, ``momentum_advection`` (measures)
+    :math:`\Delta Q_{top}/(L_x T \tau_w)`, the x momentum stored above the bulk over the
+    production, and :math:`(\langle T^k_{xy}\rangle - \langle K\rangle)_{bulk}/\tau_w`, the
+    momentum carried across the bulk by the mean flow (rho v_x v_y) rather than by the
+    fluctuations; both vanish in a steady state (errors: blocks as above).
 ``P_over_P0`` (physics)
     :math:`-\langle T_{yy}\rangle_{bulk}/P_0`: did the run's wall control deliver P0.
 ``TcTcs_bulk``, ``TcTcs_bottom``, ``TcTcs_top``, ``TcTcs_wall`` (physics)
@@ -147,6 +164,8 @@ CHECKS = {
     "Tyx_wall": Check("physics", 0.0, 0.02),
     "Tyx_wall_bottom": Check("physics", 0.0, 0.02),
     "Tyy_wall": Check("physics", 0.0, 0.02),
+    "momentum_bulk": Check("identity", 0.0, 0.05),
+    "momentum_bulk_bottom": Check("identity", 0.0, 0.05),
     "P_over_P0": Check("physics", 1.0, 0.05),
     "TcTcs_bulk": Check("physics", 0.0, 0.05),
     "TcTcs_bottom": Check("physics", 0.0, 0.05),
@@ -384,6 +403,8 @@ def _profile_checks(R: dict, W: float, method: str, kernel: str, p0: float, y_to
         mean, ref, ref_se = float(x.mean()), wall[w], wall[f"{w}_se"]
         rows.append(_row(name, mean / ref - 1.0, se=np.hypot(x_se / ref, mean * ref_se / ref**2)))
         rows[-1]["alpha"] = alpha
+    if "momentum" in wall:
+        rows += _momentum_checks(bulk, wall)
 
     # energy: the coarse-grained dissipation and stress power integrated over the grid
     a = R["all"]
@@ -396,6 +417,61 @@ def _profile_checks(R: dict, W: float, method: str, kernel: str, p0: float, y_to
     power = {"pc": a["power_c"], "pk": a["power_k"], "f": a["F_top_x"]}
     add("stress_power_budget",
         lambda m: length * (m["pc"] + m["pk"]) / (-m["f"] * v_top / L_x) - 1.0, power)  # fmt: skip
+    return rows
+
+
+#: blocks of snapshots of the momentum balance's error (each with its own storage term)
+MOMENTUM_BLOCKS = 16
+
+
+def _momentum_checks(bulk: dict, wall: dict) -> list[dict]:
+    """``momentum_bulk``, ``momentum_bulk_bottom``, ``momentum_storage`` and
+    ``momentum_advection`` (module doc) from the bulk's stress series and the run's
+    per-snapshot momentum terms (matched by snapshot)."""
+    mom = wall["momentum"]
+    snaps = mom["snapshot"].to_numpy()
+    at = np.searchsorted(snaps, bulk["snapshot"])
+    if np.any(at >= len(mom)) or np.any(snaps[np.minimum(at, len(mom) - 1)] != bulk["snapshot"]):
+        raise ValueError("the momentum terms do not cover the snapshots of the region series")
+    t = mom["t"].to_numpy()[at]
+    k = mom["K"].to_numpy()[at]
+    x = bulk["Tc_yx"] + k
+    n = len(x)
+    nb = min(MOMENTUM_BLOCKS, (n - 1) // 2)
+    if nb < 2:
+        return []
+    edges = np.linspace(0, n - 1, nb + 1).round().astype(int)
+    L_x = wall["L_x"]
+
+    def blockwise(per_block):
+        """Mean over the blocks (edges shared: their storage terms add up) and its error."""
+        vals = np.array([per_block(i0, i1) for i0, i1 in zip(edges[:-1], edges[1:], strict=True)])
+        w = np.diff(t[edges])
+        mean = float(np.sum(vals * w) / np.sum(w))
+        return mean, float(np.std(vals, ddof=1) / np.sqrt(nb))
+
+    def stored(q, sign):
+        """The per-block storage terms of Q = ``q``, with the sign of its wall's balance."""
+        qs = mom[q].to_numpy()[at]
+        return lambda i0, i1: sign * (qs[i1] - qs[i0]) / (L_x * (t[i1] - t[i0]))
+
+    rows = []
+    terms = (("momentum_bulk", "tau_wall", "Q_top", 1.0),
+             ("momentum_bulk_bottom", "tau_wall_bottom", "Q_bottom", -1.0))  # fmt: skip
+    for name, w, q, sign in terms:
+        if w not in wall:
+            continue
+        storage = stored(q, sign)
+        value, se = blockwise(lambda i0, i1, s=storage: float(x[i0:i1].mean()) + s(i0, i1))
+        ref, ref_se = wall[w], wall[f"{w}_se"]
+        se = np.hypot(se / ref, value * ref_se / ref**2)
+        rows.append(_row(name, value / ref - 1.0, se=se, kind="identity"))
+    tau = wall["tau_wall"]
+    value, se = blockwise(stored("Q_top", 1.0))
+    rows.append(_row("momentum_storage", value / tau, se=se / tau))
+    advected = bulk["Tk_xy"] - k
+    value, se = blockwise(lambda i0, i1: float(advected[i0:i1].mean()))
+    rows.append(_row("momentum_advection", value / tau, se=se / tau))
     return rows
 
 

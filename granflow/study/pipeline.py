@@ -27,6 +27,7 @@ from granflow.study.dissipation import (
     wall_summary,
 )
 from granflow.study.layering import layering_table
+from granflow.study.momentum import run_bulk_momentum
 from granflow.study.profiles import profile_table, top_wall_height
 from granflow.study.regions import Regions, require_columns
 from granflow.study.scale_dependence import scale_dependence
@@ -92,23 +93,29 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
     return series
 
 
-def _wall(run_dir) -> tuple[tuple, dict]:
+def _wall(run_dir, regions: Regions | None = None) -> tuple[tuple, dict]:
+    """``(V_top, seed)`` and the run's :func:`wall_summary`; with ``regions`` also its bulk
+    momentum terms (``momentum``, :mod:`granflow.study.momentum`)."""
     params = read_params(run_dir)
     par = params.get("parameters", {})
     v_top = float(par.get("V_top", params.get("V_top")))
     seed = int(params.get("seed", par.get("seed")))
     ts = read_timeseries(run_dir)
     L_x = float(params["L_x"])
-    return (v_top, seed), wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
+    wall = wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
+    if regions is not None:
+        mom = run_bulk_momentum(run_dir, top_wall_height(run_dir), L_x, regions)
+        wall["momentum"], wall["L_x"] = mom, L_x
+    return (v_top, seed), wall
 
 
 def build_dissipation_checks(profiles_path, series_paths, run_dirs, out, analysis: dict):
     """tables/dissipation_checks.parquet from the profile table, the runs' region series and
     their production timeseries."""
     series = pd.concat([pd.read_parquet(p) for p in series_paths], ignore_index=True)
-    walls = dict(_wall(r) for r in run_dirs)
-    table = dissipation_checks(series, pd.read_parquet(profiles_path), walls,
-                               Regions.from_config(analysis))  # fmt: skip
+    regions = Regions.from_config(analysis)
+    walls = dict(_wall(r, regions) for r in run_dirs)
+    table = dissipation_checks(series, pd.read_parquet(profiles_path), walls, regions)
     write_parquet_atomic(table, out)
     counts = table[table["status"].notna()].groupby(["stat", "status"]).size()
     log.info("%s: %d rows; statuses %s", out, len(table), counts.to_dict())
