@@ -443,6 +443,14 @@ def _load_yaml(path) -> dict:
     return data
 
 
+def min_L_x(d_max: float, skin: float) -> float:
+    """Shortest periodic length: 3 (d_max + skin), three cells of the neighbour grid (cell size
+    d_max + skin) along x, so that the cells around a disk are distinct and each pair is found
+    once, at its minimum image. Checked by the config and by :class:`granflow.dem.system.System`
+    (with the largest diameter of its disks)."""
+    return 3.0 * (d_max + skin)
+
+
 #: spacing of the wall disks, d: each wall has round(L_x / 1.2) of them (:func:`n_wall_disks`)
 WALL_SPACING = 1.2
 
@@ -553,7 +561,7 @@ def _check_consistency(cfg: dict) -> None:
         )
     # (name, lower bound, how the bound is written, why): one message shape for every pair
     lower_bounds = (
-        ("L_x", 3 * (d_max + cfg["skin"]), "3 (d_max + skin)", ""),
+        ("L_x", min_L_x(d_max, cfg["skin"]), "3 (d_max + skin)", ""),
         ("snapshot_interval", cfg["dt"], "dt", ""),
         ("timeseries_interval", cfg["dt"], "dt", ""),
         (

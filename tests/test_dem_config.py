@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from granflow.config import DEFAULTS, PARAMETERS, ConfigError, make_config
+from granflow.config import DEFAULTS, PARAMETERS, ConfigError, make_config, min_L_x
 from granflow.dem.cli import main
 
 ISSUE_NAMES = [
@@ -109,3 +109,19 @@ def test_every_accepted_lattice_builds():
         assert (state["kind"] == 0).sum() == n
     with pytest.raises(ConfigError, match="H_init"):
         make_config({"L_x": 12.0, "H_init": 20.0, "N": 145})
+
+
+def test_the_system_refuses_the_L_x_the_config_refuses():
+    """One L_x minimum (config.min_L_x): a System of disks of diameter d_max and the given skin
+    is built at exactly that length and refused below it."""
+    from granflow.dem.system import System
+
+    d_max, skin = 1.2, 0.3
+    disks = dict(x=[1.0, 2.5], y=[1.0, 1.0], vx=[0, 0], vy=[0, 0], omega=[0, 0],
+                 radius=[0.5, d_max / 2], mass=[1.0, 1.0], n_flow=2, n_bottom=0, k_n=1e5,
+                 k_t=3e4, e_n=0.5, mu=0.5, gamma_t=0.0, P0=1.0, g_p=math.inf, V_top=0.0,
+                 dt=1e-4, skin=skin)  # fmt: skip
+    bound = min_L_x(d_max, skin)
+    assert System.from_disks(L_x=bound, **disks).L_x == bound
+    with pytest.raises(ValueError, match="L_x"):
+        System.from_disks(L_x=math.nextafter(bound, 0.0), **disks)

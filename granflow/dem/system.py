@@ -23,6 +23,7 @@ from types import SimpleNamespace
 import numba
 import numpy as np
 
+from granflow.config import min_L_x
 from granflow.dem import state as S
 from granflow.dem.contact import damping_coefficient_factor
 from granflow.dem.diagnostics import TS_COLUMNS, _contacts
@@ -140,13 +141,14 @@ class System:
             H = float(P[it0, S.Y]) if n > it0 else 0.0
         a.wall = S.record(S.WALL, {"H": H})
         P[it0:, S.Y] = H
-        cell = 2.0 * float(cols["radius"].max()) + skin
+        d_max = 2.0 * float(cols["radius"].max())
+        cell = d_max + skin
         a.par = S.record(S.PARAMS, dict(
             dt=dt, L_x=a.L_x, k_n=k_n, k_t=k_t, gamma_t=gamma_t, mu=mu, P0=P0, V_top=V_top,
             skin=skin, damping=damping_coefficient_factor(e_n), overlap_limit=overlap_limit,
             cell=cell,
         ))  # fmt: skip
-        if a.L_x < 3 * cell:
+        if a.L_x < min_L_x(d_max, skin):
             raise ValueError(f"L_x = {a.L_x:g} must be >= 3 (2 r_max + skin) = {3 * cell:g}")
         a.ctr = S.record(S.COUNTERS)
         a.W = int(width)
