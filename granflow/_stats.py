@@ -2,7 +2,9 @@
 
 One definition each: :func:`t_critical`, the two-sided 95 % quantile of Student's t;
 :func:`chi2_upper`, the upper 95 % quantile of chi-square; :func:`drift_test`, a line
-through block means with its AR(1)-corrected error.
+through block means with its AR(1)-corrected error; :func:`complex_step`, the linearised
+series of a function of means (the error propagation of the profiles and of the study's
+checks).
 """
 
 import math
@@ -13,6 +15,26 @@ import numpy as np
 _T975 = (12.71, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
          2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
          2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
+
+
+#: complex-step size h of :func:`complex_step` (any h this small is exact to rounding)
+COMPLEX_STEP = 1e-30
+
+
+def complex_step(fn, means: dict, series: dict):
+    r"""The first-order change of ``fn`` about ``means`` at every sample of ``series``,
+    :math:`\sum_j \partial_j f\,(A_{j,s} - \bar A_j)`, exactly by a complex step:
+    :math:`\mathrm{Im}\,f(\bar A + i h (A_s - \bar A))/h`.
+
+    ``means`` and ``series`` map the same names to the means and to the samples (arrays that
+    broadcast against the means); ``fn`` takes such a dict (complex values) and returns a value
+    or a dict of values, and the result has the same form.
+    """
+    pert = {k: means[k] + 1j * COMPLEX_STEP * (series[k] - means[k]) for k in series}
+    out = fn(pert)
+    if isinstance(out, dict):
+        return {k: np.imag(v) / COMPLEX_STEP for k, v in out.items()}
+    return np.imag(out) / COMPLEX_STEP
 
 
 def t_critical(dof: int) -> float:

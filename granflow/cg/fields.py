@@ -16,7 +16,8 @@ several sums is that function of the time means (e.g. :math:`\bar v_x = \overlin
 \bar\rho`, a ratio of time means). Its standard error ``<name>_se`` is the blocking error
 (:mod:`granflow.cg.blocking`) of the *linearised* series
 :math:`F'_s = \sum_j \partial F/\partial \bar A_j\,(A_{j,s} - \bar A_j)`, computed exactly by a
-complex step, :math:`F'_s = \mathrm{Im}\,F(\bar A + i h (A_s - \bar A))/h`, :math:`h=10^{-30}`.
+complex step, :math:`F'_s = \mathrm{Im}\,F(\bar A + i h (A_s - \bar A))/h`, :math:`h=10^{-30}`
+(:func:`granflow._stats.complex_step`).
 The pass-1 profile used in pass 2 is treated as exact (its error is not propagated).
 
 **Pass 1** (method-independent):
@@ -88,6 +89,7 @@ Stresses are Cauchy stresses, tension positive (a compressed contact has
 import numpy as np
 import pandas as pd
 
+from granflow._stats import complex_step
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
 from granflow.cg.grid import (
@@ -110,8 +112,6 @@ FIELDS = (
     "E_mean", "E_gamma", "eps", "qk_x", "qk_y", "qc_x", "qc_y",
     "gamma_k", "gamma_gamma", "power_c", "power_k", "balance_k",
 )  # fmt: skip
-
-_H = 1e-30  # complex-step size
 
 
 def ddy(f: np.ndarray, dy: float) -> np.ndarray:
@@ -206,12 +206,8 @@ def linearised(series: dict, dy: float) -> tuple[dict, dict]:
     (shape ``(S, ny)``, time mean zero), see the module doc."""
     means = {k: v.mean(axis=0) for k, v in series.items()}
     values = derive(means, dy)
-    pert = {k: means[k] + 1j * _H * (series[k] - means[k]) for k in series}
-    lin = derive(pert, dy)
-    return (
-        {k: np.real(v) for k, v in values.items()},
-        {k: np.imag(v) / _H for k, v in lin.items()},
-    )
+    lin = complex_step(lambda a: derive(a, dy), means, series)
+    return {k: np.real(v) for k, v in values.items()}, lin
 
 
 def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:

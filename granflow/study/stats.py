@@ -8,9 +8,9 @@ over the bulk). Its error is never built from the point errors of the profiles:
   (:func:`granflow.study.series.region_series`) is combined into the per-snapshot series of
   :math:`g`, linearised about the time means,
   :math:`g_s = g(\bar A) + \sum_j \partial_j g\,(A_{j,s} - \bar A_j)` (exactly, by a complex
-  step, :func:`combine`), and :math:`g_s` is blocked over snapshots (Flyvbjerg-Petersen,
-  :func:`granflow.cg.blocking.block_se`): the snapshots of one run are correlated, blocks longer
-  than the correlation time are not;
+  step, :func:`combine` with :func:`granflow._stats.complex_step`), and :math:`g_s` is blocked
+  over snapshots (Flyvbjerg-Petersen, :func:`granflow.cg.blocking.block_se`): the snapshots of
+  one run are correlated, blocks longer than the correlation time are not;
 * a seed ensemble (:func:`seed_mean_error`): the seeds are independent runs, so two
   estimates of the seed mean's error exist: the seed scatter :math:`s/\sqrt{n}` (n - 1
   degrees of freedom: with 3 seeds it is itself uncertain by about 50 %, so it is read with
@@ -42,13 +42,12 @@ longer than the correlation time).
 
 import numpy as np
 
-from granflow._stats import chi2_upper, t_critical
+from granflow._stats import chi2_upper, complex_step, t_critical
 from granflow.cg.blocking import block_se
 
 #: standard errors a check must clear: pass if |value - target| + K sigma <= tolerance
 K_SIGMA = 2.0
 STATES = ("pass", "fail", "unresolved")
-_H = 1e-30  # complex-step size
 
 
 def seed_mean_error(sd, se_pooled, n_seeds):
@@ -111,8 +110,8 @@ def combine(fn, series: dict) -> tuple[float, np.ndarray]:
     """
     means = {k: float(np.mean(v)) for k, v in series.items()}
     value = float(np.real(fn(means)))
-    pert = {k: means[k] + 1j * _H * (np.asarray(v, float) - means[k]) for k, v in series.items()}
-    return value, value + np.imag(fn(pert)) / _H
+    arrays = {k: np.asarray(v, float) for k, v in series.items()}
+    return value, value + complex_step(fn, means, arrays)
 
 
 def series_error(x) -> tuple[float, float]:
