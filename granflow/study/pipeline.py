@@ -18,7 +18,7 @@ from granflow.rundir import (
     read_timeseries,
     snapshot_labels,
 )
-from granflow.schema import KIND_TOP_WALL, PARTICLES
+from granflow.schema import PARTICLES
 from granflow.study import figures
 from granflow.study.dissipation import (
     PressureLaw,
@@ -40,7 +40,8 @@ def _with_y_top(tables, run_dirs) -> list[pd.DataFrame]:
         raise ValueError(f"{len(tables)} tables but {len(run_dirs)} run directories")
     out = []
     for path, run in zip(tables, run_dirs, strict=True):
-        y_top = top_wall_height(run)
+        P = read_columns(run, PARTICLES, ["kind", "y"])
+        y_top = top_wall_height(P["y"].to_numpy(), P["kind"].to_numpy(), Path(run) / PARTICLES)
         log.info("%s: y_top = %.3f d (from %s)", path, y_top, run)
         out.append(pd.read_parquet(path).assign(y_top=y_top))
     return out
@@ -79,7 +80,7 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
                  & (prof["method"] == prof["method"].iloc[0])]  # fmt: skip
     dy = float(np.median(np.diff(np.sort(first["y"].to_numpy()))))
     run = read_run(run_dir)
-    y_top = float(run.arrays.y[run.arrays.kind == KIND_TOP_WALL].mean())
+    y_top = top_wall_height(run.arrays.y, run.arrays.kind, Path(run_dir) / PARTICLES)
     masks = region_masks(Regions.from_config(analysis), y_top)
     windows, methods = sorted(prof["window"].unique()), list(prof["method"].unique())
     series = region_series(run, masks, windows, methods, kernel=kernels[0], dy=dy)

@@ -17,25 +17,23 @@ Ensemble rows carry ``seed = -1``; run parameters that differ between seeds beco
 ``y_top`` (mean height of the top-wall disk centres) is the mean over seeds in ensemble rows.
 """
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
-from granflow.rundir import read_columns
-from granflow.schema import KIND_TOP_WALL, PARTICLES
+from granflow.schema import KIND_TOP_WALL
 from granflow.study.regions import FIELDS, require_columns
 
 ENSEMBLE_KEYS = ["V_top", "window", "kernel", "method", "y"]
 Y_DECIMALS = 6  # y grids of different seeds are matched after rounding to 1e-6 d
 
 
-def top_wall_height(run_dir) -> float:
-    """Mean y of the top-wall disk centres over all snapshots of a run directory."""
-    P = read_columns(run_dir, PARTICLES, ["kind", "y"])
-    y = P["y"].to_numpy()[P["kind"].to_numpy() == KIND_TOP_WALL]
+def top_wall_height(y, kind, source) -> float:
+    """``y_top``: the mean y of the top-wall disk centres (``kind`` KIND_TOP_WALL) over all
+    snapshots of a run, from its particle columns ``y`` and ``kind`` (``source`` names them
+    in the error)."""
+    y = np.asarray(y)[np.asarray(kind) == KIND_TOP_WALL]
     if y.size == 0:
-        raise ValueError(f"{Path(run_dir) / PARTICLES}: no top-wall disks (kind {KIND_TOP_WALL})")
+        raise ValueError(f"{source}: no top-wall disks (kind {KIND_TOP_WALL})")
     return float(y.mean())
 
 
