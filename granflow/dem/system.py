@@ -242,10 +242,6 @@ class System:
 
     # ------------------------------------------------------------------ list entries (slots)
     hist = property(lambda self: self.EH[S.HIST], doc="tangential springs of the list")
-    gn = property(lambda self: self.EH[S.GAMMA_N], doc="gamma_n of the list entries")
-    pfx = property(lambda self: self.PF[0], doc="x force of each list entry")
-    pfy = property(lambda self: self.PF[1], doc="y force of each list entry")
-    pft = property(lambda self: self.PF[2], doc="tangential force of each list entry")
 
     # ------------------------------------------------------------------ parameters
     def param(self, name: str) -> float:
@@ -389,10 +385,6 @@ class System:
         if kt > 0:
             e += 0.5 * np.sum(cf[:, 5] ** 2) / kt
         return float(e)
-
-    def pressure_on_wall(self) -> float:
-        """P_w: normal force per length the grains push the top wall up with (current step)."""
-        return float(np.sum(self.fy[self.it0 :]) / self.L_x)
 
     def contacts(self):
         """Current contacts (:func:`granflow.dem.diagnostics._contacts`).

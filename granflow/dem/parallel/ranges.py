@@ -1,11 +1,11 @@
-"""Force ranges: the split of the disks between threads, and of a range into chunks.
+"""Force ranges: the split of the disks between threads.
 
 Contract: :func:`_set_ranges` splits the disks into ``frng.shape[0] - 1`` contiguous force
 ranges of about equal cost and lists each range's *boundary disks*, those with an entry in a
 row of an earlier range (their force sums are redone in :func:`granflow.dem.contact.
 _complete_forces` once that range's forces are done). It depends on the neighbour list only,
 so the range count can change between calls (one range per thread); the split never changes a
-result, only which thread sums what. :func:`_chunk` is an equal split of ``range(total)``.
+result, only which thread sums what.
 """
 
 from granflow._numba import jit
@@ -17,12 +17,6 @@ RANGE_DISK_COST = 3
 #: and of a boundary disk (its sums are redone from entries another thread wrote; measured:
 #: the 114 boundary disks of the 2-thread split cost range 1 about 9 us per step)
 RANGE_BOUNDARY_COST = 12
-
-
-@jit(inline="always")
-def _chunk(c, nch, total):
-    """Bounds of chunk ``c`` of ``nch`` equal chunks of ``range(total)``."""
-    return total * c // nch, total * (c + 1) // nch
 
 
 @jit
