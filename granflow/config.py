@@ -665,25 +665,25 @@ def _check_scales(cfg: dict) -> None:
             )
 
 
-#: calibration of :func:`run_memory_estimate` (bytes; measured with ``ru_maxrss`` on
-#: 2026-12-18: the interpreter with numba, pandas and pyarrow loaded takes ~250 MiB, the state
-#: of a System ~510 B per disk at N = 3e5 and 1e6, a snapshot 73 B per disk for its particle
-#: rows and ~68 B per contact row, ~2 contacts per disk in a dense flow)
+#: :func:`run_memory_estimate` (bytes): the interpreter with numba, pandas and pyarrow loaded,
+#: and the state of a System per disk, each above its peak resident memory (calibration in
+#: docs/errors.md#memory-estimates; ``benchmarks/vs_lammps.py --memory-only`` measures a run)
 MEMORY_BASE = 300 * 2**20
 MEMORY_PER_DISK = 600
-#: a snapshot held until the next checkpoint, plus half again for pandas' concatenation there
+#: a snapshot held until the next checkpoint (its particle rows and ~2 contact rows per disk),
+#: plus half again for pandas' concatenation there
 MEMORY_PER_DISK_SNAPSHOT = 320
 #: a timeseries row (8 float64 columns, TS_COLUMNS), twice: the rows and their stacked copy
 MEMORY_PER_TIMESERIES_ROW = 128
-#: an upper bound of the simulator's speed (particle-steps per second; measured: ~1e7 on two
-#: cores): how many snapshots at most accumulate between two checkpoints
+#: an upper bound of the simulator's speed (particle-steps per second; twice its 2-thread speed
+#: in docs/performance.md): how many snapshots at most accumulate between two checkpoints
 MAX_PARTICLE_STEPS_PER_S = 1e8
 
 
 def run_memory_estimate(cfg: dict) -> dict:
     """Memory (bytes) of ``granflow simulate`` with the validated ``cfg``, by part.
 
-    The state of the disks (wall disks included, ``2 L_x / 1.2`` of them) and, in production,
+    The state of the disks (wall disks included, 2 :func:`n_wall_disks`) and, in production,
     the snapshots taken between two checkpoints (at most all of them, at most as many as the
     fastest conceivable run takes within ``checkpoint_interval_s``), which stay in memory until
     the checkpoint writes them.

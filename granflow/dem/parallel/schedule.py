@@ -12,10 +12,9 @@ threads. Nothing here computes or imports physics.
 * :func:`_status_of_thread0` - every thread returns the status thread 0 computed (the list
   build, while the others wait at a barrier).
 
-Measured and dropped (docs/performance.md): waiting threads taking blocks of another range's
-contact law, and the list build's rows and entries on all threads; without them a 2-thread
-step of the benchmark cell took 0.995 and 1.022 (one run), 0.983 and 0.987 (another) of the
-time with them, below the 5 % that earns code its place.
+A waiting thread does not take over another range's work, and the list build runs on thread
+0 alone: neither gains 5 % of a 2-thread step (docs/performance.md, "What each parallel piece
+buys").
 """
 
 from granflow._numba import jit

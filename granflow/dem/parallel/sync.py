@@ -15,7 +15,8 @@ spinning threads (measured on the 2-core benchmark machine).
 :func:`_check_in` guards against a threading layer that runs the iterations one after another
 on one thread (then a barrier would wait forever): it waits a bounded number of spins and all
 threads agree, through one compare-and-swap, on either "go" or "abort"; on abort no thread has
-touched the shared state and the caller falls back to one region per phase.
+touched the shared state and the caller runs the steps on one thread instead (the serial
+driver, :meth:`granflow.dem.system.System.advance`).
 
 :func:`_publish` / :func:`_wait_for` are a one-way signal (a thread waits for a step counter of
 another), for phases where only some threads depend on others. :func:`_sum_over_threads` sums
