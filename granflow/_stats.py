@@ -69,10 +69,10 @@ def drift_test(means: np.ndarray, centres: np.ndarray) -> dict:
     sqrt((1 + r) / (1 - r)) and the degrees of freedom by (1 - r) / (1 + r) (the effective
     number of independent blocks)."""
     n = len(means)
-    tc = centres - centres.mean()
-    sxx = float((tc * tc).sum())
-    slope = float((tc * (means - means.mean())).sum() / sxx)
-    resid = means - means.mean() - slope * tc
+    offset = centres - centres.mean()
+    sxx = float((offset * offset).sum())
+    slope = float((offset * (means - means.mean())).sum() / sxx)
+    resid = means - means.mean() - slope * offset
     ss = float((resid * resid).sum())
     se = float(np.sqrt(ss / max(n - 2, 1) / sxx))
     r1 = float((resid[1:] * resid[:-1]).sum() / ss) if ss > 0 else 0.0

@@ -36,7 +36,7 @@ from granflow.dem.state import (
 
 #: the list build's workspace: cell items, the sort permutation (new slot -> old), row lengths
 #: and rows (``W`` per disk), the old list (row starts, partners, springs)
-BuildSpace = namedtuple("BuildSpace", "citems perm tc tmp old_start old_nbr old_hist")
+BuildSpace = namedtuple("BuildSpace", "citems perm row_len tmp old_start old_nbr old_hist")
 
 
 @jit
@@ -89,9 +89,9 @@ def _cell_list(P, par, n):
 
 
 @jit
-def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
+def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, row_len):
     """Rows of the disks in cells c0 <= c < c1: the disks j > i within r_i + r_j + skin of each
-    flowing disk i into ``tmp[i*W:(i+1)*W]`` (count in ``tc[i]``, capped at W; wall disks get
+    flowing disk i into ``tmp[i*W:(i+1)*W]`` (count in ``row_len[i]``, capped at W; wall disks get
     empty rows); returns the number of rows over W.
 
     The candidates of a cell (its 3 x 3 neighbourhood, at most 256) are copied once into a buffer
@@ -152,7 +152,7 @@ def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, tc):
             if c > W:
                 nover += 1
                 c = W
-            tc[i] = c
+            row_len[i] = c
     return nover
 
 
@@ -244,17 +244,17 @@ def _rebuild_begin(d, par, nl, bs):
 
 
 @jit
-def _rebuild_starts(tc, rstart, cap):
-    """Row starts from the row lengths ``tc``; ERR_ROW_OVERFLOW if the list exceeds ``cap``."""
-    n = tc.shape[0]
+def _rebuild_starts(row_len, rstart, cap):
+    """Row starts from the row lengths ``row_len``; ERR_ROW_OVERFLOW if the list exceeds ``cap``."""
+    n = row_len.shape[0]
     m = 0
     for i in range(n):
-        m += tc[i]
+        m += row_len[i]
     if m > cap:
         return ERR_ROW_OVERFLOW
     rstart[0] = 0
     for i in range(n):
-        rstart[i + 1] = rstart[i] + tc[i]
+        rstart[i + 1] = rstart[i] + row_len[i]
     return OK
 
 
@@ -294,10 +294,10 @@ def _rebuild(d, par, nl, bs):
         return st
     ncell = cstart.shape[0] - 1
     nover = _rows_range(0, ncell, d.nf, d.P, par, cstart, bs.citems, ncx, ncy, nl.W, bs.tmp,
-                        bs.tc)  # fmt: skip
+                        bs.row_len)  # fmt: skip
     if nover > 0:
         return ERR_ROW_OVERFLOW
-    st = _rebuild_starts(bs.tc, nl.rstart, nl.nbr.shape[0])
+    st = _rebuild_starts(bs.row_len, nl.rstart, nl.nbr.shape[0])
     if st != OK:
         return st
     _fill_range(0, d.P.shape[0], d, par, nl, bs)

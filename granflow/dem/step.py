@@ -229,7 +229,7 @@ def _advance_par(nth, nsteps, ts_every, s, w, ts):
     W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref = s.nl
     frng, bnd, bstart = s.rg
     par, wall, ctr = s.par, s.wall, s.ctr
-    citems, perm, tc, tmp, old_start, old_nbr, old_hist = w.bs
+    citems, perm, row_len, tmp, old_start, old_nbr, old_hist = w.bs
     sync, red, out, prof = w.sync, w.red, w.out, w.prof
     for t in prange(nth):
         if _check_in(sync, nth, CHECKIN_SPINS):
@@ -238,7 +238,7 @@ def _advance_par(nth, nsteps, ts_every, s, w, ts):
                 NeighbourList(W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref),
                 Ranges(frng, bnd, bstart),
             )  # fmt: skip
-            bs = BuildSpace(citems, perm, tc, tmp, old_start, old_nbr, old_hist)
+            bs = BuildSpace(citems, perm, row_len, tmp, old_start, old_nbr, old_hist)
             wk = Work(bs, sync, red, out, prof)
             status, done, rows = _advance(t, nth, nsteps, ts_every, st, wk, ts)
             if t == 0:

@@ -189,7 +189,7 @@ class System:
         if bs is None or bs.perm.shape[0] != n or bs.old_nbr.shape[0] != cap:
             i64 = np.int64
             bs = BuildSpace(
-                citems=np.empty(n, i64), perm=np.empty(n, i64), tc=np.empty(n, i64),
+                citems=np.empty(n, i64), perm=np.empty(n, i64), row_len=np.empty(n, i64),
                 tmp=np.empty(n * self.W, np.int32), old_start=np.empty(n + 1, i64),
                 old_nbr=np.empty(cap, np.int32), old_hist=np.empty(cap),
             )  # fmt: skip
