@@ -79,7 +79,7 @@ def test_rebuild_resorts_disks_and_carries_every_spring_over():
     scramble_slots(s, np.random.default_rng(3))
     assert springs_by_pair(s) == before and np.array_equal(s.x, x_by_id)
     st = s.state()
-    status = _build_list(st.d, st.par, st.nl, st.rg, s._work(1).bs)
+    status = _build_list(st.disks, st.par, st.nl, st.rg, s._work(1).bs)
     assert status == S.OK
     after = springs_by_pair(s)
     kept = before.keys() & after.keys()

@@ -51,7 +51,7 @@ def _count_contacts(P, par, nl):
 
 
 @jit
-def _sample(row, d, par, wall, nl, ctr):
+def _sample(row, disks, par, wall, nl, ctr):
     """One timeseries row: step, t, H, P_w (the y force of the grains on the top-wall disks per
     length), kinetic energies of the flowing disks (translation, rotation with I = m r^2 / 2),
     contacts, the x force of the grains on the top-wall disks and on the bottom-wall disks
@@ -62,30 +62,30 @@ def _sample(row, d, par, wall, nl, ctr):
     is non-zero in a sixth of the steps, so a sample at the row would see it poorly; the
     others are the state at the row. Before any step has been summed (the first row of a
     fresh system) the instantaneous values of the record stand in."""
-    P = d.P
-    mass = d.mass
+    P = disks.P
+    mass = disks.mass
     ket = 0.0
     ker = 0.0
-    for i in range(d.nf):
+    for i in range(disks.nf):
         ket += 0.5 * mass[i] * (P[i, VX] * P[i, VX] + P[i, VY] * P[i, VY])
         ker += 0.25 * mass[i] * P[i, R] * P[i, R] * P[i, OM] * P[i, OM]
-    w = wall[0]
-    if w.n_sum > 0:
-        pw = w.P_w_sum / w.n_sum
-        ftop = w.F_top_sum / w.n_sum
-        fbot = w.F_bottom_sum / w.n_sum
+    top = wall[0]
+    if top.n_sum > 0:
+        pw = top.P_w_sum / top.n_sum
+        ftop = top.F_top_sum / top.n_sum
+        fbot = top.F_bottom_sum / top.n_sum
     else:
-        pw = w.P_w
-        ftop = w.F_shear
+        pw = top.P_w
+        ftop = top.F_shear
         fbot = 0.0
-    w.P_w_sum = 0.0
-    w.F_top_sum = 0.0
-    w.F_bottom_sum = 0.0
-    w.n_sum = 0.0
+    top.P_w_sum = 0.0
+    top.F_top_sum = 0.0
+    top.F_bottom_sum = 0.0
+    top.n_sum = 0.0
     step = ctr[0].step
     row[0] = step
     row[1] = step * par[0].dt
-    row[2] = w.H
+    row[2] = top.H
     row[3] = pw
     row[4] = ket
     row[5] = ker
@@ -115,9 +115,9 @@ def _contacts(P, par, nl, out_i, out_f):
             dx, dy, rs, r2 = _separation(P, i, j, L, half)
             if r2 >= rs * rs:
                 continue
-            d = math.sqrt(r2)
-            nx = dx / d
-            ny = dy / d
+            dist = math.sqrt(r2)
+            nx = dx / dist
+            ny = dy / dist
             out_i[c, 0] = i
             out_i[c, 1] = j
             out_f[c, 0] = PF[0, k]
@@ -126,6 +126,6 @@ def _contacts(P, par, nl, out_i, out_f):
             out_f[c, 3] = dy
             out_f[c, 4] = -(PF[0, k] * nx + PF[1, k] * ny)
             out_f[c, 5] = PF[2, k]
-            out_f[c, 6] = rs - d
+            out_f[c, 6] = rs - dist
             c += 1
     return c

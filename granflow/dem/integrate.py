@@ -19,7 +19,7 @@ from granflow.dem.wall import _place_top_wall, _wall_forces, _wall_update
 
 
 @jit
-def _move_range(i0, i1, kick, drift, d, par, wall, nl):
+def _move_range(i0, i1, kick, drift, disks, par, wall, nl):
     """Disks i0 <= i < i1: with ``kick`` the second half kick of the step just computed; with
     ``drift`` the first half kick and the drift of the next one (flowing disks, x wrapped into
     [0, L_x)), the top-wall disks placed at the wall. Returns (disks that moved more than
@@ -36,9 +36,9 @@ def _move_range(i0, i1, kick, drift, d, par, wall, nl):
     half = 0.5 * L
     lim = 0.5 * p.skin
     lim2 = lim * lim
-    i2 = max(i0, min(i1, d.nf))
-    Pd = d.P[i0:i2]
-    Fd = d.F[i0:i2]
+    i2 = max(i0, min(i1, disks.nf))
+    Pd = disks.P[i0:i2]
+    Fd = disks.F[i0:i2]
     xr = nl.xref[i0:i2]
     yr = nl.yref[i0:i2]
     c2 = 1.0 if kick else 0.0
@@ -67,23 +67,23 @@ def _move_range(i0, i1, kick, drift, d, par, wall, nl):
         nmove += 1 if dx * dx + dy * dy > lim2 else 0
     if not drift:
         return 0, 0
-    a, b = _place_top_wall(max(i0, d.it0), i1, d, wall, par, nl.xref, nl.yref)
+    a, b = _place_top_wall(max(i0, disks.it0), i1, disks, wall, par, nl.xref, nl.yref)
     return nmove + a, nnan + b
 
 
 @jit
-def _finish_range(i0, i1, b0, b1, drift, d, par, wall, nl, rg):
+def _finish_range(i0, i1, b0, b1, drift, disks, par, wall, nl, rg):
     """Disks i0 <= i < i1 once every entry on them is computed: force sums completed (the
     boundary disks ``rg.bnd[b0:b1]``) and torques, second half kick, then with ``drift`` the
     next step's first half kick and drift (:func:`_move_range`)."""
-    _complete_forces(i0, i1, d.F, d.P, nl, rg.bnd, b0, b1)
-    return _move_range(i0, i1, True, drift, d, par, wall, nl)
+    _complete_forces(i0, i1, disks.F, disks.P, nl, rg.bnd, b0, b1)
+    return _move_range(i0, i1, True, drift, disks, par, wall, nl)
 
 
 @jit
-def _move_wall(d, par, wall, nl):
+def _move_wall(disks, par, wall, nl):
     """Move the top wall over one step by its law (``par[0].wall_law``) from the grains' force
     on it (and add both walls' forces to the timeseries sums)."""
-    sx, sy = _wall_forces(d.it0, d.P.shape[0], nl)
-    bx, _by = _wall_forces(d.nf, d.it0, nl)
+    sx, sy = _wall_forces(disks.it0, disks.P.shape[0], nl)
+    bx, _by = _wall_forces(disks.nf, disks.it0, nl)
     _wall_update(sx, sy, bx, wall, par)

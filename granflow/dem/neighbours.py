@@ -157,14 +157,14 @@ def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, row_len):
 
 
 @jit
-def _fill_range(i0, i1, d, par, nl, bs):
+def _fill_range(i0, i1, disks, par, nl, bs):
     """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and the
     pair's gamma_n (:func:`granflow.dem.contact._gamma_n`, kept per entry for the law).
 
     The old list is in the slots before the re-sort (``perm[new slot] = old slot``): the pair's
     old entry is in the old row of the smaller old slot."""
-    nf = d.nf
-    mass = d.mass
+    nf = disks.nf
+    mass = disks.mass
     W = nl.W
     tmp = bs.tmp
     perm = bs.perm
@@ -178,9 +178,9 @@ def _fill_range(i0, i1, d, par, nl, bs):
     for i in range(i0, i1):
         oi = perm[i]
         r0 = rstart[i]
-        for s in range(rstart[i + 1] - r0):
-            k = r0 + s
-            j = tmp[i * W + s]
+        for e in range(rstart[i + 1] - r0):
+            k = r0 + e
+            j = tmp[i * W + e]
             nbr[k] = j
             nbi[k] = i
             oj = perm[j]
@@ -196,15 +196,15 @@ def _fill_range(i0, i1, d, par, nl, bs):
 
 
 @jit
-def _rebuild_begin(d, par, nl, bs):
+def _rebuild_begin(disks, par, nl, bs):
     """First phase of a list build (one thread): cell list, re-sort of the flowing disks by cell
     (``bs.perm[new slot] = old slot``; ``bs.citems`` the cells' disks in new slots) and a copy
     of the old list into ``bs``. Returns (status, cstart, ncx, ncy)."""
-    P = d.P
-    F = d.F
-    mass = d.mass
-    ids = d.ids
-    nf = d.nf
+    P = disks.P
+    F = disks.F
+    mass = disks.mass
+    ids = disks.ids
+    nf = disks.nf
     perm = bs.perm
     n = P.shape[0]
     cstart, cit, cell, ncx, ncy, ok = _cell_list(P, par, n)
@@ -259,10 +259,10 @@ def _rebuild_starts(row_len, rstart, cap):
 
 
 @jit
-def _rebuild_end(d, nl):
+def _rebuild_end(disks, nl):
     """Last phase of a list build (one thread): the transpose and the reference positions of
     the skin test."""
-    P = d.P
+    P = disks.P
     n = P.shape[0]
     rstart = nl.rstart
     nbr = nl.nbr
@@ -287,19 +287,19 @@ def _rebuild_end(d, nl):
 
 
 @jit
-def _rebuild(d, par, nl, bs):
+def _rebuild(disks, par, nl, bs):
     """The whole list build on one thread (the phases above in order); a status code."""
-    st, cstart, ncx, ncy = _rebuild_begin(d, par, nl, bs)
+    st, cstart, ncx, ncy = _rebuild_begin(disks, par, nl, bs)
     if st != OK:
         return st
     ncell = cstart.shape[0] - 1
-    nover = _rows_range(0, ncell, d.nf, d.P, par, cstart, bs.citems, ncx, ncy, nl.W, bs.tmp,
+    nover = _rows_range(0, ncell, disks.nf, disks.P, par, cstart, bs.citems, ncx, ncy, nl.W, bs.tmp,
                         bs.row_len)  # fmt: skip
     if nover > 0:
         return ERR_ROW_OVERFLOW
     st = _rebuild_starts(bs.row_len, nl.rstart, nl.nbr.shape[0])
     if st != OK:
         return st
-    _fill_range(0, d.P.shape[0], d, par, nl, bs)
-    _rebuild_end(d, nl)
+    _fill_range(0, disks.P.shape[0], disks, par, nl, bs)
+    _rebuild_end(disks, nl)
     return OK

@@ -44,7 +44,7 @@ Disks = namedtuple("Disks", "nf it0 P F mass ids x0top")
 NeighbourList = namedtuple("NeighbourList", "W rstart nbr nbi EH PF tstart tidx xref yref")
 Ranges = namedtuple("Ranges", "frng bnd bstart")
 #: the whole state of a run: disks, parameter / wall / counter records, list, force ranges
-State = namedtuple("State", "d par wall ctr nl rg")
+State = namedtuple("State", "disks par wall ctr nl rg")
 #: buffers of a call: list-build workspace, synchronisation (``sync``, reductions and
 #: force-done flags ``red``, ``out`` = (status, steps, rows) of a parallel call) and the step
 #: profile ``prof`` (cycles per thread and phase; empty: no profile)

@@ -77,18 +77,18 @@ def _tick(prof, t, phase, c0):
 
 
 @jit
-def _build_list(d, par, nl, rg, bs):
+def _build_list(disks, par, nl, rg, bs):
     """The list build on one thread (:func:`granflow.dem.neighbours._rebuild`), then the
     force ranges of the new list (:func:`granflow.dem.parallel.ranges._set_ranges`); a status
     code."""
-    st = _rebuild(d, par, nl, bs)
+    st = _rebuild(disks, par, nl, bs)
     if st == OK:
-        _set_ranges(d.nf, nl.rstart, nl.nbi, nl.tstart, nl.tidx, rg.frng, rg.bnd, rg.bstart)
+        _set_ranges(disks.nf, nl.rstart, nl.nbi, nl.tstart, nl.tidx, rg.frng, rg.bnd, rg.bstart)
     return st
 
 
 @jit
-def _advance(t, nth, nsteps, ts_every, s, w, ts):
+def _advance(t, nth, nsteps, ts_every, state, work, ts):
     """The step sequence for thread ``t`` of ``nth`` (module docstring): up to ``nsteps`` steps with
     the wall law of the parameter record (:class:`granflow.dem.wall.WallLaw`); returns (status,
     steps done, rows written to ``ts``). On an error ``ctr.error_step`` holds the step at which it
@@ -96,17 +96,11 @@ def _advance(t, nth, nsteps, ts_every, s, w, ts):
     writes the counters and the timeseries. Every decision (rebuild, blow-up, end) comes from sums
     over the threads (:func:`granflow.dem.parallel.sync._sum_over_threads`), so all threads take the
     same path."""
-    d = s.d
-    par = s.par
-    wall = s.wall
-    nl = s.nl
-    rg = s.rg
-    ctr = s.ctr[0]
-    prof = w.prof
-    frng = rg.frng
-    bnd = rg.bnd
-    bstart = rg.bstart
-    nf = d.nf
+    disks, par, wall, counters, nl, rg = state
+    ctr = counters[0]
+    prof, sync, red = work.prof, work.sync, work.red
+    frng, bnd, bstart = rg
+    nf = disks.nf
     mover = nth - 1
     step0 = ctr.step
     step = step0
@@ -122,10 +116,10 @@ def _advance(t, nth, nsteps, ts_every, s, w, ts):
         step = step0 + done + 1
         if need_kd:  # 1. wall, first half kick and drift
             if t == mover:
-                _move_wall(d, par, wall, nl)
-            nmove, nnan = _move_range(frng[t], frng[t + 1], False, True, d, par, wall, nl)
+                _move_wall(disks, par, wall, nl)
+            nmove, nnan = _move_range(frng[t], frng[t + 1], False, True, disks, par, wall, nl)
             if nth > 1:
-                nmove, nnan, _c = _sum_over_threads(w.sync, w.red, t, nth, phase, nmove, nnan, 0)
+                nmove, nnan, _c = _sum_over_threads(sync, red, t, nth, phase, nmove, nnan, 0)
                 phase += 1
             c0 = _tick(prof, t, 0, c0)
         if nnan > 0:
@@ -134,18 +128,18 @@ def _advance(t, nth, nsteps, ts_every, s, w, ts):
         if nmove > 0:  # 2. the neighbour list, by thread 0
             if t == 0:
                 ctr.builds = ctr.builds + 1
-                status = _build_list(d, par, nl, rg, w.bs)
+                status = _build_list(disks, par, nl, rg, work.bs)
             if nth > 1:
-                status = _status_of_thread0(t, nth, status, w.sync)
+                status = _status_of_thread0(t, nth, status, sync)
             c0 = _tick(prof, t, 1, c0)
             if status != OK:
                 break
         # 3. contact forces of this thread's force range
         if nth == 1:
-            nbad = _range_forces(0, d.P.shape[0], d.P, d.F, par, nl)
+            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl)
         else:
-            nbad = _range_forces(frng[t], frng[t + 1], d.P, d.F, par, nl)
-            _forces_done(t, step, w.red)
+            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl)
+            _forces_done(t, step, red)
         c0 = _tick(prof, t, 2, c0)
         # 4. completion, second half kick (and the next first half kick and drift): the flowing
         # disks past the range's last boundary disk first (their sums are complete), then,
@@ -160,24 +154,24 @@ def _advance(t, nth, nsteps, ts_every, s, w, ts):
         while bf < b1 and bnd[bf] < nf:
             bf += 1
         kb = bnd[bf - 1] + 1 if bf > b0 else i0
-        a, b = _finish_range(kb, min(i1, nf), bf, bf, drift, d, par, wall, nl, rg)
+        a, b = _finish_range(kb, min(i1, nf), bf, bf, drift, disks, par, wall, nl, rg)
         c0 = _tick(prof, t, 3, c0)
         if nth > 1:  # (calls that pass the structures cost their reference counting)
-            _wait_for_earlier(t, step, w.red)
+            _wait_for_earlier(t, step, red)
             c0 = _tick(prof, t, 4, c0)
-            a2, b2 = _finish_range(i0, kb, b0, bf, drift, d, par, wall, nl, rg)
+            a2, b2 = _finish_range(i0, kb, b0, bf, drift, disks, par, wall, nl, rg)
             a += a2
             b += b2
         if drift and t == mover:
-            _move_wall(d, par, wall, nl)
+            _move_wall(disks, par, wall, nl)
         if i1 > nf:  # the last range: the wall disks
-            a2, b2 = _finish_range(nf, i1, bf, b1, drift, d, par, wall, nl, rg)
+            a2, b2 = _finish_range(nf, i1, bf, b1, drift, disks, par, wall, nl, rg)
             a += a2
             b += b2
         c0 = _tick(prof, t, 3, c0)
         nmove, nnan = a, b
         if nth > 1:
-            nmove, nnan, nbad = _sum_over_threads(w.sync, w.red, t, nth, phase, a, b, nbad)
+            nmove, nnan, nbad = _sum_over_threads(sync, red, t, nth, phase, a, b, nbad)
             phase += 1
             c0 = _tick(prof, t, 5, c0)
         if nbad > 0:
@@ -189,10 +183,10 @@ def _advance(t, nth, nsteps, ts_every, s, w, ts):
         need_kd = not drift
         if sample and rows < ts.shape[0]:
             if t == 0:
-                _sample(ts[rows], d, par, wall, nl, s.ctr)
+                _sample(ts[rows], disks, par, wall, nl, counters)
             rows += 1
             if nth > 1:
-                _barrier(w.sync, nth)  # the row is read before the wall moves on
+                _barrier(sync, nth)  # the row is read before the wall moves on
             c0 = _tick(prof, t, 6, c0)
     if t == 0 and status != OK:
         ctr.error_step = step
@@ -200,37 +194,37 @@ def _advance(t, nth, nsteps, ts_every, s, w, ts):
 
 
 @jit
-def _init_forces(s, w):
+def _init_forces(state, work):
     """Build the list and compute F_0 at the initial state (no kick); a status code."""
-    d = s.d
-    st = _build_list(d, s.par, s.nl, s.rg, w.bs)
+    disks = state.disks
+    st = _build_list(disks, state.par, state.nl, state.rg, work.bs)
     if st != OK:
         return st
-    nbad = _range_forces(0, d.P.shape[0], d.P, d.F, s.par, s.nl)
-    _complete_forces(0, d.P.shape[0], d.F, d.P, s.nl, s.rg.bnd, 0, 0)
+    nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, state.par, state.nl)
+    _complete_forces(0, disks.P.shape[0], disks.F, disks.P, state.nl, state.rg.bnd, 0, 0)
     if nbad > 0:
         return ERR_OVERLAP
     return OK
 
 
 @pjit
-def _advance_par(nth, nsteps, ts_every, s, w, ts):
+def _advance_par(nth, nsteps, ts_every, state, work, ts):
     """:func:`_advance` for threads ``t = 0 .. nth-1`` of one ``prange(nth)`` (one numba thread
-    each, one force range each: ``rg.frng`` holds ``nth`` ranges), writing ``w.out = (status,
+    each, one force range each: ``rg.frng`` holds ``nth`` ranges), writing ``work.out = (status,
     steps done, rows)``; it computes nothing itself. Needs ``numba.get_num_threads() == nth``,
-    ``w.sync`` zeros of :data:`granflow.dem.parallel.sync.SYNC_SIZE`, ``w.red`` zeros of
-    ``nth * RED_STRIDE`` and ``w.out[0] = NOT_RUN``; ``w.out`` is left at ``NOT_RUN`` (and
+    ``work.sync`` zeros of :data:`granflow.dem.parallel.sync.SYNC_SIZE`, ``work.red`` zeros of
+    ``nth * RED_STRIDE`` and ``work.out[0] = NOT_RUN``; ``work.out`` is left at ``NOT_RUN`` (and
     nothing changed) when the threads could not all run at once (a bounded check-in, for a
     threading layer that would run the iterations one after another). The result is
     bit-identical to ``_advance`` on one thread."""
     # numba cannot pass tuples of arrays into the body of a parallel loop: the structures are
     # taken apart here and put together again in the body (views, nothing is copied)
-    nf, it0, P, F, mass, ids, x0top = s.d
-    W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref = s.nl
-    frng, bnd, bstart = s.rg
-    par, wall, ctr = s.par, s.wall, s.ctr
-    citems, perm, row_len, tmp, old_start, old_nbr, old_hist = w.bs
-    sync, red, out, prof = w.sync, w.red, w.out, w.prof
+    nf, it0, P, F, mass, ids, x0top = state.disks
+    W, rstart, nbr, nbi, EH, PF, tstart, tidx, xref, yref = state.nl
+    frng, bnd, bstart = state.rg
+    par, wall, ctr = state.par, state.wall, state.ctr
+    citems, perm, row_len, tmp, old_start, old_nbr, old_hist = work.bs
+    sync, red, out, prof = work.sync, work.red, work.out, work.prof
     for t in prange(nth):
         if _check_in(sync, nth, CHECKIN_SPINS):
             st = State(

@@ -176,11 +176,11 @@ class System:
     # ------------------------------------------------------------------ kernel structures
     def state(self) -> S.State:
         """The arrays as the named structures the kernels take (views, not copies)."""
-        d = S.Disks(self.nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top)
+        disks = S.Disks(self.nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top)
         nl = S.NeighbourList(self.W, self.rstart, self.nbr, self.nbi, self.EH, self.PF,
                              self.tstart, self.tidx, self.xref, self.yref)  # fmt: skip
         rg = S.Ranges(self.frng, self.bnd, self.bstart)
-        return S.State(d, self.par, self.wall, self.ctr, nl, rg)
+        return S.State(disks, self.par, self.wall, self.ctr, nl, rg)
 
     def _work(self, nth: int, prof=None) -> S.Work:
         """Buffers of one call: the list-build workspace (kept) and fresh synchronisation."""

@@ -71,53 +71,53 @@ def _wall_update(fxw, fyw, fxb, wall, par):
     wall's shear force fxb to the sums of the timeseries row, then move the top wall over one
     step by the record's law ``par[0].wall_law`` (:class:`WallLaw`)."""
     p = par[0]
-    w = wall[0]
+    top = wall[0]
     L = p.L_x
     dt = p.dt
     pw = fyw / L
-    w.P_w = pw
-    w.F_shear = fxw
-    w.P_w_sum = w.P_w_sum + pw
-    w.F_top_sum = w.F_top_sum + fxw
-    w.F_bottom_sum = w.F_bottom_sum + fxb
-    w.n_sum = w.n_sum + 1.0
+    top.P_w = pw
+    top.F_shear = fxw
+    top.P_w_sum = top.P_w_sum + pw
+    top.F_top_sum = top.F_top_sum + fxw
+    top.F_bottom_sum = top.F_bottom_sum + fxb
+    top.n_sum = top.n_sum + 1.0
     law = p.wall_law
     if law == _PAPER:
         vh = (pw - p.P0) * p.L_over_g_p
     elif law == _PRESCRIBED:
         vh = p.compress_speed
     else:
-        pbar = w.P_bar + (pw - w.P_bar) * p.filter
-        w.P_bar = pbar
+        pbar = top.P_bar + (pw - top.P_bar) * p.filter
+        top.P_bar = pbar
         vh = (pbar - p.P0) * p.L_over_g_p + (pw - pbar) * p.L_over_g_fast
-    w.vH = vh
-    w.H = w.H + vh * dt
-    sh = w.shift + p.V_top * dt
+    top.vH = vh
+    top.H = top.H + vh * dt
+    sh = top.shift + p.V_top * dt
     if sh >= L:
         sh -= L
     elif sh < 0.0:
         sh += L
-    w.shift = sh
+    top.shift = sh
 
 
 @jit
-def _place_top_wall(i0, i1, d, wall, par, xref, yref):
+def _place_top_wall(i0, i1, disks, wall, par, xref, yref):
     """Top-wall disks i0 <= i < i1 (of ``it0 <= i < n``) at the wall: x0 + shift, y = H,
     velocity (V_top, dH/dt), no rotation. Returns (disks that moved more than skin/2 since the
     last build, disks with a non-finite position)."""
-    P = d.P
-    x0top = d.x0top
-    it0 = d.it0
+    P = disks.P
+    x0top = disks.x0top
+    it0 = disks.it0
     p = par[0]
-    w = wall[0]
+    top = wall[0]
     L = p.L_x
     half = 0.5 * L
     lim = 0.5 * p.skin
     lim2 = lim * lim
-    shift = w.shift
-    H = w.H
+    shift = top.shift
+    H = top.H
     vtop = p.V_top
-    vh = w.vH
+    vh = top.vH
     nmove = 0
     nnan = 0
     for i in range(i0, i1):
