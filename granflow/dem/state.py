@@ -5,9 +5,10 @@ accepts namedtuples of arrays and NumPy structured records) and writes into them
 :class:`granflow.dem.system.System` allocates them. Nothing here computes.
 
 Disks (:class:`Disks`): flowing first (``0 <= i < nf``), then the bottom wall
-(``nf <= i < it0``), then the top wall (``it0 <= i < n``). The index is a *slot*: the flowing
-disks are re-sorted by cell at every list build, ``ids[slot]`` is the disk id. Per-disk data
-are rows (one cache line each, for the random accesses of the pair loop):
+(``nf <= i < it0``), then the top wall (``it0 <= i < n``; ``it0`` is its first slot). The
+index is a *slot*: the flowing disks are re-sorted by cell at every list build, ``ids[slot]``
+is the disk id. Per-disk data are rows (one cache line each, for the random accesses of the
+pair loop):
 ``P[i] = (x, y, vx, vy, omega, r, 1/m, 1/I)`` (``1/m = 1/I = 0`` for wall disks) and
 ``F[i] = (fx, fy, torque, sum of the tangential forces)``; ``mass`` separately; ``x0top`` the
 x of the top-wall disks at shift 0.
@@ -16,11 +17,12 @@ Neighbour list (:class:`NeighbourList`): a Verlet half list in CSR form. The ent
 row ``i`` are ``rstart[i] <= k < rstart[i+1]``, ``nbi[k] = i``, ``nbr[k] = j > i``, a disk
 whose centre is closer than ``r_i + r_j + skin`` (wall-wall pairs left out; at most ``W`` per
 row). Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
-``EH[HIST, k]`` the tangential spring, ``EH[GAMMA_N, k]`` the pair's gamma_n
-(:func:`granflow.dem.contact._gamma_n`, set at the list build); after each force evaluation
-``PF[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and its tangential component. The
-transpose ``tidx[a], tstart[j] <= a < tstart[j+1]`` lists the entries whose second disk is
-``j``, in increasing ``k``. ``xref, yref``: positions at the last build.
+``EH`` (the entry's history and damping) ``[HIST, k]`` the tangential spring,
+``[GAMMA_N, k]`` the pair's gamma_n (:func:`granflow.dem.contact._gamma_n`, set at the list
+build); after each force evaluation ``PF`` (the pair forces) ``[:, k] = (fx, fy, ft)``, the
+force on ``i`` by ``j`` and its tangential component. The transpose ``tidx[a]``,
+``tstart[j] <= a < tstart[j+1]``, lists the entries whose second disk is ``j``, in increasing
+``k``. ``xref, yref``: positions at the last build.
 
 The whole state of a run (:class:`State`): the disks, the three records, the list and the
 force ranges; the buffers of one call of the step sequence (:class:`Work`): the list build's

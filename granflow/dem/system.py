@@ -50,6 +50,9 @@ class BlowUpError(RuntimeError):
         self.step = step
 
 
+#: the arrays of a System, by the names its state (and a checkpoint) holds them under: ``smass``
+#: the masses by slot (:class:`granflow.dem.state.Disks` ``mass``), ``EH`` and ``PF`` the list
+#: entries' springs and gamma_n and their pair forces (:mod:`granflow.dem.state`)
 _ARRAYS = (
     "P", "F", "smass", "ids", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF",
     "tstart", "tidx", "frng", "bnd", "bstart", "xref", "yref",
