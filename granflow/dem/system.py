@@ -23,6 +23,7 @@ from types import SimpleNamespace
 import numba
 import numpy as np
 
+from granflow.config import min_L_x
 from granflow.dem import state as S
 from granflow.dem.contact import damping_coefficient_factor
 from granflow.dem.diagnostics import TS_COLUMNS, _contacts
@@ -49,6 +50,9 @@ class BlowUpError(RuntimeError):
         self.step = step
 
 
+#: the arrays of a System, by the names its state (and a checkpoint) holds them under: ``smass``
+#: the masses by slot (:class:`granflow.dem.state.Disks` ``mass``), ``EH`` and ``PF`` the list
+#: entries' springs and gamma_n and their pair forces (:mod:`granflow.dem.state`)
 _ARRAYS = (
     "P", "F", "smass", "ids", "x0top", "wall", "par", "ctr", "rstart", "nbr", "nbi", "EH", "PF",
     "tstart", "tidx", "frng", "bnd", "bstart", "xref", "yref",
@@ -140,13 +144,14 @@ class System:
             H = float(P[it0, S.Y]) if n > it0 else 0.0
         a.wall = S.record(S.WALL, {"H": H})
         P[it0:, S.Y] = H
-        cell = 2.0 * float(cols["radius"].max()) + skin
+        d_max = 2.0 * float(cols["radius"].max())
+        cell = d_max + skin
         a.par = S.record(S.PARAMS, dict(
             dt=dt, L_x=a.L_x, k_n=k_n, k_t=k_t, gamma_t=gamma_t, mu=mu, P0=P0, V_top=V_top,
             skin=skin, damping=damping_coefficient_factor(e_n), overlap_limit=overlap_limit,
             cell=cell,
         ))  # fmt: skip
-        if a.L_x < 3 * cell:
+        if a.L_x < min_L_x(d_max, skin):
             raise ValueError(f"L_x = {a.L_x:g} must be >= 3 (2 r_max + skin) = {3 * cell:g}")
         a.ctr = S.record(S.COUNTERS)
         a.W = int(width)
@@ -174,11 +179,11 @@ class System:
     # ------------------------------------------------------------------ kernel structures
     def state(self) -> S.State:
         """The arrays as the named structures the kernels take (views, not copies)."""
-        d = S.Disks(self.nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top)
+        disks = S.Disks(self.nf, self.it0, self.P, self.F, self.smass, self.ids, self.x0top)
         nl = S.NeighbourList(self.W, self.rstart, self.nbr, self.nbi, self.EH, self.PF,
                              self.tstart, self.tidx, self.xref, self.yref)  # fmt: skip
         rg = S.Ranges(self.frng, self.bnd, self.bstart)
-        return S.State(d, self.par, self.wall, self.ctr, nl, rg)
+        return S.State(disks, self.par, self.wall, self.ctr, nl, rg)
 
     def _work(self, nth: int, prof=None) -> S.Work:
         """Buffers of one call: the list-build workspace (kept) and fresh synchronisation."""
@@ -187,7 +192,7 @@ class System:
         if bs is None or bs.perm.shape[0] != n or bs.old_nbr.shape[0] != cap:
             i64 = np.int64
             bs = BuildSpace(
-                citems=np.empty(n, i64), perm=np.empty(n, i64), tc=np.empty(n, i64),
+                citems=np.empty(n, i64), perm=np.empty(n, i64), row_len=np.empty(n, i64),
                 tmp=np.empty(n * self.W, np.int32), old_start=np.empty(n + 1, i64),
                 old_nbr=np.empty(cap, np.int32), old_hist=np.empty(cap),
             )  # fmt: skip
@@ -240,10 +245,6 @@ class System:
 
     # ------------------------------------------------------------------ list entries (slots)
     hist = property(lambda self: self.EH[S.HIST], doc="tangential springs of the list")
-    gn = property(lambda self: self.EH[S.GAMMA_N], doc="gamma_n of the list entries")
-    pfx = property(lambda self: self.PF[0], doc="x force of each list entry")
-    pfy = property(lambda self: self.PF[1], doc="y force of each list entry")
-    pft = property(lambda self: self.PF[2], doc="tangential force of each list entry")
 
     # ------------------------------------------------------------------ parameters
     def param(self, name: str) -> float:
@@ -387,10 +388,6 @@ class System:
         if kt > 0:
             e += 0.5 * np.sum(cf[:, 5] ** 2) / kt
         return float(e)
-
-    def pressure_on_wall(self) -> float:
-        """P_w: normal force per length the grains push the top wall up with (current step)."""
-        return float(np.sum(self.fy[self.it0 :]) / self.L_x)
 
     def contacts(self):
         """Current contacts (:func:`granflow.dem.diagnostics._contacts`).
