@@ -25,11 +25,14 @@ sampling) and the storage term's spread added to the errors of ``Tyx_wall`` are 
 :mod:`granflow.study.dissipation`.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
 from granflow.rundir import read_columns
 from granflow.schema import KIND_FLOWING, PARTICLES
+from granflow.study.profiles import top_wall_height
 from granflow.study.regions import Regions
 
 
@@ -57,7 +60,11 @@ def bulk_momentum(particles: pd.DataFrame, y_top: float, L_x: float,
     )
 
 
-def run_bulk_momentum(run_dir, y_top: float, L_x: float, regions: Regions) -> pd.DataFrame:
-    """:func:`bulk_momentum` of a run directory's snapshots."""
+def run_bulk_momentum(run_dir, L_x: float, regions: Regions) -> pd.DataFrame:
+    """:func:`bulk_momentum` of a run directory's snapshots, the bulk placed by the run's
+    mean top-wall height (:func:`granflow.study.profiles.top_wall_height`)."""
     cols = ["snapshot", "t", "kind", "y", "vx", "vy", "mass"]
-    return bulk_momentum(read_columns(run_dir, PARTICLES, cols), y_top, L_x, regions)
+    parts = read_columns(run_dir, PARTICLES, cols)
+    y_top = top_wall_height(parts["y"].to_numpy(), parts["kind"].to_numpy(),
+                            Path(run_dir) / PARTICLES)  # fmt: skip
+    return bulk_momentum(parts, y_top, L_x, regions)

@@ -105,7 +105,7 @@ def _wall(run_dir, regions: Regions | None = None) -> tuple[tuple, dict]:
     L_x = float(params["L_x"])
     wall = wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
     if regions is not None:
-        mom = run_bulk_momentum(run_dir, top_wall_height(run_dir), L_x, regions)
+        mom = run_bulk_momentum(run_dir, L_x, regions)
         wall["momentum"], wall["L_x"] = mom, L_x
     return (v_top, seed), wall
 
