@@ -154,8 +154,8 @@ def _in_production(run_dir: Path) -> bool:
     if not meta.exists():
         assert not (run_dir / "run.json").exists(), "the simulation ended before a scancel"
         return False
-    m = json.loads(meta.read_text())
-    return m["phase"] == "production" and m["snap_done"] > 0
+    protocol = json.loads(meta.read_text())["protocol"]  # granflow.dem.checkpoint.META_KEYS
+    return protocol["phase"] == "production" and protocol["snap_done"] > 0
 
 
 @pytest.fixture(scope="module")
