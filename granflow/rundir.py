@@ -26,7 +26,9 @@ message names the file, the column and what was expected:
 * ``particles.parquet`` / ``contacts.parquet`` missing or unreadable;
 * a missing required column, or a column whose dtype is not exactly the schema's
   (``particles``: all of :data:`granflow.schema.PARTICLE_COLUMNS`; ``contacts``:
-  :data:`granflow.schema.CONTACT_REQUIRED`, other columns optional and ignored);
+  :data:`granflow.schema.CONTACT_REQUIRED`, other columns optional and ignored: the energy
+  terms :data:`granflow.schema.CONTACT_ENERGY_COLUMNS` are absent from older and imported
+  runs);
 * no snapshot at all, a snapshot without flowing disk (``kind`` 0), a NaN or infinite value in a
   required column (message gives the snapshot), a ``kind`` outside {0, 1, 2}, a non-positive
   ``radius`` or ``mass``, a duplicated ``id`` within a snapshot;
@@ -133,7 +135,10 @@ def read_params(run_dir) -> dict:
 #: table -> (its columns and dtypes, the columns required)
 _TABLES = {
     schema.PARTICLES: (schema.PARTICLE_COLUMNS, tuple(schema.PARTICLE_COLUMNS)),
-    schema.CONTACTS: (schema.CONTACT_COLUMNS, schema.CONTACT_REQUIRED),
+    schema.CONTACTS: (
+        {**schema.CONTACT_COLUMNS, **schema.CONTACT_ENERGY_COLUMNS},
+        schema.CONTACT_REQUIRED,
+    ),
 }
 
 

@@ -10,7 +10,10 @@ A run directory holds
     One row per disk per snapshot, columns :data:`PARTICLE_COLUMNS`.
 ``contacts.parquet``
     One row per contact per snapshot, each contact once, columns :data:`CONTACT_COLUMNS`
-    (``fx, fy`` is the force ON ``p`` BY ``q``; ``lx, ly = x_q - x_p``, minimum image in x).
+    (``fx, fy`` is the force ON ``p`` BY ``q``; ``lx, ly = x_q - x_p``, minimum image in x),
+    and optionally the energy terms :data:`CONTACT_ENERGY_COLUMNS` (granflow's simulator
+    writes them; older runs and imported LAMMPS runs lack them, and every reader accepts
+    their absence).
 ``timeseries.parquet``
     Scalar diagnostics every K steps, columns :data:`TIMESERIES_COLUMNS` (simulator output only).
 
@@ -48,6 +51,22 @@ CONTACT_COLUMNS = {
     "fn": "float64",
     "ft": "float64",
     "overlap": "float64",
+}
+
+#: optional columns of contacts.parquet after :data:`CONTACT_COLUMNS`: each contact's energy
+#: terms at the snapshot (granflow.dem.contact, module docstring; powers in P0 sqrt(P0/m) d,
+#: energies in P0 d^2), written by granflow's simulator since 2026-12-20, absent from older
+#: runs and from imported LAMMPS runs:
+#: ``power_n`` gamma_n v_n^2 (normal dashpot), ``power_t`` gamma_t v_t^2 (tangential dashpot,
+#: 0 for gamma_t = 0), ``power_slip`` k_t xi v_t where |F_t| = mu |F_n| (the spring input the
+#: Coulomb limit discards; mu |F_n| |v_t| for gamma_t = 0), else 0; ``energy_n``
+#: k_n delta^2 / 2 and ``energy_t`` k_t xi^2 / 2 (the normal and tangential springs)
+CONTACT_ENERGY_COLUMNS = {
+    "power_n": "float64",
+    "power_t": "float64",
+    "power_slip": "float64",
+    "energy_n": "float64",
+    "energy_t": "float64",
 }
 
 #: columns the averaging requires in contacts.parquet (others are optional)

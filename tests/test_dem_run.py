@@ -42,7 +42,7 @@ def test_run_directory_follows_schema(reference):
     meta = json.loads((reference / schema.RUN_JSON).read_text())
     for name, cols in [
         (schema.PARTICLES, schema.PARTICLE_COLUMNS),
-        (schema.CONTACTS, schema.CONTACT_COLUMNS),
+        (schema.CONTACTS, {**schema.CONTACT_COLUMNS, **schema.CONTACT_ENERGY_COLUMNS}),
         (schema.TIMESERIES, schema.TIMESERIES_COLUMNS),
     ]:
         df = t[name]
@@ -75,6 +75,29 @@ def test_run_directory_follows_schema(reference):
     ts = t[schema.TIMESERIES]
     assert ts.step.is_monotonic_increasing and (ts.t >= meta["production"]["t_start"]).all()
     assert not (reference / CHECKPOINT_DIR).exists()
+
+
+def test_a_run_without_the_contact_energy_columns_is_still_averaged(reference, tmp_path):
+    """Older runs and imported LAMMPS runs have no energy columns: read, averaged and
+    exported as before, with the same profiles."""
+    import shutil
+
+    from granflow.cg import average
+    from granflow.io import export
+    from granflow.rundir import read_run
+
+    old = tmp_path / "old"
+    shutil.copytree(reference, old)
+    C = pd.read_parquet(old / schema.CONTACTS)
+    assert set(schema.CONTACT_ENERGY_COLUMNS) <= set(C.columns)
+    C.drop(columns=list(schema.CONTACT_ENERGY_COLUMNS)).to_parquet(old / schema.CONTACTS,
+                                                                    index=False)  # fmt: skip
+    kw = dict(windows=(2,), methods=("babic", "artoni"))
+    new_prof = average(read_run(reference), **kw)
+    old_prof = average(read_run(old), **kw)
+    pd.testing.assert_frame_equal(old_prof, new_prof)
+    export(old, "extxyz", tmp_path / "xyz")
+    assert any((tmp_path / "xyz").iterdir())
 
 
 def test_complete_run_directory_is_not_rerun(reference):

@@ -31,6 +31,53 @@ to ``j`` and ``t = (-n_y, n_x)``:
 force on ``i``: ``-F_n n + F_t t`` (on ``j`` the opposite), torque ``r_i F_t`` on ``i`` and
 ``r_j F_t`` on ``j``. The dashpot is not clipped (the restitution is then exactly ``e_n``);
 out of contact the force and the spring are 0.
+
+Energy terms of a contact (:func:`_energy_terms`, written at snapshots only, never in the
+step). The force on ``i`` is ``-F_n n + F_t t`` and on ``j`` the opposite, with torques
+``r_i F_t``, ``r_j F_t``; the power the contact force puts into the kinetic energy of the pair
+is therefore
+
+.. math::
+
+    -F_n n \cdot (v_i - v_j) + F_t [t \cdot (v_i - v_j) + \omega_i r_i + \omega_j r_j]
+    = -F_n v_n + F_t v_t .
+
+With :math:`\dot\delta = v_n` the normal part is :math:`-F_n v_n = -\frac{d}{dt}(k_n
+\delta^2/2) - \gamma_n v_n^2`: the normal spring stores :math:`E_n = k_n \delta^2 / 2`
+(``energy_n``) and the normal dashpot dissipates :math:`D_n = \gamma_n v_n^2` (``power_n``;
+the paper's normal force, Artoni & Richard section IV.A, with the damping
+:math:`\gamma_n = c(e_n)\sqrt{k_n m_{\rm eff}}` of the pair, i.e. LAMMPS' ``m_eff gamma_n
+v_n^2`` with its per-mass gamma). Over a whole binary collision (no overlap before and after)
+:math:`\int D_n dt` is the kinetic energy lost, :math:`\frac12 m_{\rm eff} v^2 (1 - e_n^2)`.
+Split the tangential force as the law does, :math:`F_t = -k_t \xi - \gamma_t v_t` (also when
+truncated: the law then sets :math:`\xi = -(F_t + \gamma_t v_t)/k_t`). Then
+
+.. math::
+
+    -F_t v_t = \gamma_t v_t^2 + k_t \xi v_t .
+
+:math:`D_t = \gamma_t v_t^2` is the tangential dashpot (``power_t``, 0 for the default
+:math:`\gamma_t = 0`) and :math:`k_t \xi v_t` the power the relative motion puts into the
+tangential spring, whose energy is :math:`E_t = k_t \xi^2 / 2` (``energy_t``, the spring as
+stored). While the contact sticks, :math:`\dot\xi = v_t` and :math:`k_t \xi v_t =
+\dot E_t`: nothing is lost, the energy is stored and given back as the spring unloads. While
+it slides (:math:`|F_t| = \mu |F_n|`) the law holds the spring at the Coulomb limit instead of
+letting it grow by :math:`v_t dt`: the spring input is discarded,
+:math:`D_{\rm slip} = k_t \xi v_t = -(F_t + \gamma_t v_t) v_t` (``power_slip``; for
+:math:`\gamma_t = 0` it is :math:`-F_t v_t = \mu |F_n| |v_t|`), less the rate at which the
+limit itself moves, :math:`k_t \xi \dot\xi` (for :math:`\gamma_t = 0`,
+:math:`\mu^2 F_n \dot F_n / k_t`), which a snapshot cannot see and which ``power_slip``
+therefore does not contain: at constant :math:`F_n` (steady sliding) it is 0. So at a snapshot,
+for every contact, :math:`-F_n v_n + F_t v_t = -k_n \delta v_n - D_n - D_t - D_{\rm slip}`
+while sliding and :math:`= -k_n \delta v_n - D_n - D_t - k_t \xi v_t` while sticking
+(:math:`k_t \xi v_t = \dot E_t` there).
+
+The snapshot evaluates :math:`v_n, v_t` from the snapshot's own positions and velocities (the
+full-step velocities of the particle table, not the half-step ones the force was computed
+with: the two differ by :math:`O(dt)`); :math:`F_n, F_t` are the table's, :math:`\xi` the
+stored spring, :math:`\delta` the overlap. Not counted here (left for the energy ledger):
+the spring energy :math:`E_t` that is discarded when a contact opens (the spring is reset
+to 0), and the moving limit's :math:`k_t \xi \dot\xi` above.
 """
 
 import math
@@ -66,6 +113,36 @@ def _gamma_n(i, j, nf, mass, par):
         mj = mass[j]
         meff = mi * mj / (mi + mj)
     return par[0].damping * math.sqrt(par[0].k_n * meff)
+
+
+#: relative tolerance of "at the Coulomb limit" for a snapshot's contact: the law sets
+#: ``|F_t| = mu |F_n|`` exactly, the table's ``F_n`` is recomputed from the force vector
+SLIP_TOL = 1e-9
+
+
+@jit(inline="always")
+def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
+    """Energy terms of one contact at a snapshot (module docstring): returns ``(D_n, D_t,
+    D_slip, E_n, E_t)`` = ``(gamma_n v_n^2, gamma_t v_t^2, k_t xi v_t at the Coulomb limit
+    else 0, k_n delta^2 / 2, k_t xi^2 / 2)``, all 0 out of contact.
+
+    Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``dvx, dvy`` (v_i - v_j),
+    ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n of the pair), ``xi`` (the spring),
+    ``fn``, ``ft`` (the normal and tangential force of the last force evaluation)."""
+    p = par[0]
+    r2 = dx * dx + dy * dy
+    if r2 >= rs * rs:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    d = math.sqrt(r2)
+    nx = dx / d
+    ny = dy / d
+    delta = rs - d
+    vn = dvx * nx + dvy * ny
+    vt = dvy * nx - dvx * ny + wsum
+    lim = p.mu * abs(fn)
+    slip = p.k_t * xi * vt if abs(ft) >= (1.0 - SLIP_TOL) * lim else 0.0
+    return (gn * vn * vn, p.gamma_t * vt * vt, slip, 0.5 * p.k_n * delta * delta,
+            0.5 * p.k_t * xi * xi)  # fmt: skip
 
 
 @jit

@@ -2,15 +2,22 @@
 
 Contract: :func:`_sample` writes one timeseries row (columns :data:`TS_COLUMNS`) of the
 current state; :func:`_contacts` writes the contacts (overlap > 0) of the current state, each
-once, from the forces of the last force evaluation. Both read the structures of
+once, from the forces of the last force evaluation, with each contact's energy terms
+(:func:`granflow.dem.contact._energy_terms`; computed here, at snapshots, never in the step).
+Both read the structures of
 :mod:`granflow.dem.state` and change nothing.
 """
 
 import math
 
 from granflow._numba import jit
+from granflow.dem.contact import _energy_terms
 from granflow.dem.geometry import _min_image
-from granflow.dem.state import OM, VX, VY, R, X, Y
+from granflow.dem.state import GAMMA_N, HIST, OM, VX, VY, R, X, Y
+
+#: columns of the float output of :func:`_contacts`
+CONTACT_FLOAT_COLUMNS = ("fx", "fy", "lx", "ly", "fn", "ft", "overlap", "power_n", "power_t",
+                         "power_slip", "energy_n", "energy_t")  # fmt: skip
 
 #: timeseries columns written by _sample
 TS_COLUMNS = (
@@ -98,9 +105,11 @@ def _sample(row, d, par, wall, nl, ctr):
 def _contacts(P, par, nl, out_i, out_f):
     """Contacts (overlap > 0) of the current state, each once.
 
-    ``out_i[c] = (p, q)`` (slots), ``out_f[c] = (fx, fy, lx, ly, fn, ft, overlap)``: force on p
+    ``out_i[c] = (p, q)`` (slots), ``out_f[c]`` = :data:`CONTACT_FLOAT_COLUMNS`: force on p
     by q, branch x_q - x_p (minimum image), normal force (repulsive positive), tangential force
-    along t = (-n_y, n_x), overlap. Returns the count (the outputs must hold every entry).
+    along t = (-n_y, n_x), overlap, then the energy terms ``D_n, D_t, D_slip, E_n, E_t``
+    (:func:`granflow.dem.contact._energy_terms`, from the current velocities). Returns the
+    count (the outputs must hold every entry).
     """
     n = P.shape[0]
     L = par[0].L_x
@@ -108,6 +117,7 @@ def _contacts(P, par, nl, out_i, out_f):
     rstart = nl.rstart
     nbr = nl.nbr
     PF = nl.PF
+    EH = nl.EH
     c = 0
     for i in range(n):
         for k in range(rstart[i], rstart[i + 1]):
@@ -124,8 +134,19 @@ def _contacts(P, par, nl, out_i, out_f):
             out_f[c, 1] = PF[1, k]
             out_f[c, 2] = dx
             out_f[c, 3] = dy
-            out_f[c, 4] = -(PF[0, k] * nx + PF[1, k] * ny)
-            out_f[c, 5] = PF[2, k]
+            fn = -(PF[0, k] * nx + PF[1, k] * ny)
+            ft = PF[2, k]
+            out_f[c, 4] = fn
+            out_f[c, 5] = ft
             out_f[c, 6] = rs - d
+            dn, dtn, ds, en, et = _energy_terms(
+                dx, dy, rs, P[i, VX] - P[j, VX], P[i, VY] - P[j, VY],
+                P[i, OM] * P[i, R] + P[j, OM] * P[j, R], EH[GAMMA_N, k], EH[HIST, k], fn, ft, par,
+            )  # fmt: skip
+            out_f[c, 7] = dn
+            out_f[c, 8] = dtn
+            out_f[c, 9] = ds
+            out_f[c, 10] = en
+            out_f[c, 11] = et
             c += 1
     return c

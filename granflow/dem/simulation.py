@@ -130,7 +130,8 @@ class Simulation:
         )
 
     def contacts_frame(self, snapshot: int) -> pd.DataFrame:
-        """The current contacts as rows of ``contacts.parquet`` (schema.CONTACT_COLUMNS)."""
+        """The current contacts as rows of ``contacts.parquet`` (schema.CONTACT_COLUMNS, then
+        the energy terms schema.CONTACT_ENERGY_COLUMNS)."""
         pq, f = self.system.contacts()
         m = pq.shape[0]
         data = {
@@ -144,7 +145,11 @@ class Simulation:
             "fn": f[:, 4],
             "ft": f[:, 5],
             "overlap": f[:, 6],
+            "power_n": f[:, 7],
+            "power_t": f[:, 8],
+            "power_slip": f[:, 9],
+            "energy_n": f[:, 10],
+            "energy_t": f[:, 11],
         }
-        return pd.DataFrame(
-            {c: np.asarray(data[c], dt) for c, dt in schema.CONTACT_COLUMNS.items()}
-        )
+        cols = {**schema.CONTACT_COLUMNS, **schema.CONTACT_ENERGY_COLUMNS}
+        return pd.DataFrame({c: np.asarray(data[c], dt) for c, dt in cols.items()})

@@ -25,7 +25,7 @@ import numpy as np
 
 from granflow.dem import state as S
 from granflow.dem.contact import damping_coefficient_factor
-from granflow.dem.diagnostics import TS_COLUMNS, _contacts
+from granflow.dem.diagnostics import CONTACT_FLOAT_COLUMNS, TS_COLUMNS, _contacts
 from granflow.dem.neighbours import BuildSpace
 from granflow.dem.parallel.ranges import _set_ranges
 from granflow.dem.parallel.sync import RED_STRIDE, SYNC_SIZE
@@ -381,12 +381,8 @@ class System:
 
     def elastic_energy(self) -> float:
         """Energy stored in the normal and tangential springs of the current contacts."""
-        ci, cf = self.contacts()
-        kn, kt = self.param("k_n"), self.param("k_t")
-        e = 0.5 * kn * np.sum(cf[:, 6] ** 2)
-        if kt > 0:
-            e += 0.5 * np.sum(cf[:, 5] ** 2) / kt
-        return float(e)
+        _pq, f = self.contacts()
+        return float(np.sum(f[:, 10]) + np.sum(f[:, 11]))
 
     def pressure_on_wall(self) -> float:
         """P_w: normal force per length the grains push the top wall up with (current step)."""
@@ -399,12 +395,15 @@ class System:
         -------
         pq : ndarray (nc, 2) int32
             Disk ids p < q.
-        f : ndarray (nc, 7) float64
-            fx, fy (force ON p BY q), lx, ly (x_q - x_p, minimum image), fn, ft, overlap.
+        f : ndarray (nc, 12) float64
+            fx, fy (force ON p BY q), lx, ly (x_q - x_p, minimum image), fn, ft, overlap, and
+            the energy terms power_n, power_t, power_slip, energy_n, energy_t
+            (:func:`granflow.dem.contact._energy_terms`; columns
+            :data:`granflow.dem.diagnostics.CONTACT_FLOAT_COLUMNS`).
         """
         m = int(self.rstart[-1])
         out_i = np.empty((max(m, 1), 2), np.int32)
-        out_f = np.empty((max(m, 1), 7))
+        out_f = np.empty((max(m, 1), len(CONTACT_FLOAT_COLUMNS)))
         c = _contacts(self.P, self.par, self.state().nl, out_i, out_f)
         pq, f = self.ids[out_i[:c]].astype(np.int32), out_f[:c]
         # slots to ids: p < q again, the force on (and branch from) the other disk
