@@ -184,3 +184,48 @@ def test_sticking_contact_stores_and_returns_its_energy():
     assert et[stop] == pytest.approx(ke0, rel=3e-3)
     assert np.max(np.abs(ke + et - ke0)) < 3e-3 * ke0  # Verlet's bounded energy error
     assert ke[half] == pytest.approx(ke0, rel=3e-3) and et[half] < 3e-3 * ke0
+
+
+def test_every_contact_of_a_dense_sheared_packing_has_the_law_s_terms():
+    """A dense packing with friction, spins and a row of wall disks: every contact's columns
+    (reported by disk id after the list's re-sorting) against the law recomputed here from the
+    disks' positions, velocities and masses: power_n = gamma_n v_n^2 with m_eff (m_p against a
+    wall disk), power_slip = -F_t v_t where |F_t| = mu |F_n| else 0, energy_n = k_n delta^2 / 2,
+    energy_t = F_t^2 / (2 k_t) (gamma_t = 0: F_t = -k_t xi, truncated or not)."""
+    rng = np.random.default_rng(11)
+    mu, e_n = 0.5, 0.5
+    xs, ys = np.meshgrid(np.arange(10) * 0.98 + 0.5, np.arange(6) * 0.98 + 1.0)
+    n = xs.size
+    xw = np.arange(10) * 0.98 + 0.5
+    x = np.concatenate([xs.ravel(), xw])
+    y = np.concatenate([ys.ravel(), np.full(10, 0.02)])
+    r = np.concatenate([rng.uniform(0.48, 0.5, n), np.full(10, 0.5)])
+    m = (2 * r) ** 2
+    v = np.concatenate([rng.normal(0, 0.5, (2, n)), np.zeros((2, 10))], axis=1)
+    om = np.concatenate([rng.normal(0, 2.0, n), np.zeros(10)])
+    s = system(x, y, v[0], v[1], om, r, m, n_flow=n, n_bottom=10, L_x=9.8, mu=mu, e_n=e_n)
+    s.advance(40)
+    pq, f = s.contacts()
+    p, q = pq[:, 0], pq[:, 1]
+    X, Y, VX, VY, W, R, M = s.x, s.y, s.vx, s.vy, s.omega, s.radius, s.mass
+    lx = X[q] - X[p]
+    lx -= 9.8 * np.round(lx / 9.8)
+    ly = Y[q] - Y[p]
+    d = np.hypot(lx, ly)
+    nx, ny = lx / d, ly / d
+    vn = (VX[p] - VX[q]) * nx + (VY[p] - VY[q]) * ny
+    vt = (VY[p] - VY[q]) * nx - (VX[p] - VX[q]) * ny + W[p] * R[p] + W[q] * R[q]
+    wall = q >= n  # ids: flowing 0..n-1 first, p < q
+    m_eff = np.where(wall, M[p], M[p] * M[q] / (M[p] + M[q]))
+    le = math.log(e_n)
+    gamma_n = -2 * le / math.sqrt(math.pi**2 + le**2) * np.sqrt(KN * m_eff)
+    sliding = np.abs(f[:, FT]) >= mu * np.abs(f[:, FN]) * (1 - 1e-9)
+    assert len(pq) > 40 and wall.sum() > 3 and 0 < sliding.sum() < len(pq)
+    scale = np.max(gamma_n * vn**2)
+    np.testing.assert_allclose(f[:, POWER_N], gamma_n * vn**2, rtol=1e-9, atol=1e-12 * scale)
+    np.testing.assert_allclose(f[:, POWER_SLIP], np.where(sliding, -f[:, FT] * vt, 0.0),
+                               rtol=1e-9, atol=1e-12 * np.max(np.abs(f[:, FT] * vt)))  # fmt: skip
+    assert np.all(f[:, POWER_T] == 0.0)
+    np.testing.assert_allclose(f[:, ENERGY_N], 0.5 * KN * (R[p] + R[q] - d) ** 2, rtol=1e-9)
+    np.testing.assert_allclose(f[:, ENERGY_T], f[:, FT] ** 2 / (2 * KT), rtol=1e-9,
+                               atol=1e-12 * np.max(f[:, ENERGY_T]))  # fmt: skip

@@ -61,16 +61,19 @@ truncated: the law then sets :math:`\xi = -(F_t + \gamma_t v_t)/k_t`). Then
 tangential spring, whose energy is :math:`E_t = k_t \xi^2 / 2` (``energy_t``, the spring as
 stored). While the contact sticks, :math:`\dot\xi = v_t` and :math:`k_t \xi v_t =
 \dot E_t`: nothing is lost, the energy is stored and given back as the spring unloads. While
-it slides (:math:`|F_t| = \mu |F_n|`) the law holds the spring at the Coulomb limit instead of
-letting it grow by :math:`v_t dt`: the spring input is discarded,
-:math:`D_{\rm slip} = k_t \xi v_t = -(F_t + \gamma_t v_t) v_t` (``power_slip``; for
-:math:`\gamma_t = 0` it is :math:`-F_t v_t = \mu |F_n| |v_t|`), less the rate at which the
-limit itself moves, :math:`k_t \xi \dot\xi` (for :math:`\gamma_t = 0`,
-:math:`\mu^2 F_n \dot F_n / k_t`), which a snapshot cannot see and which ``power_slip``
-therefore does not contain: at constant :math:`F_n` (steady sliding) it is 0. So at a snapshot,
-for every contact, :math:`-F_n v_n + F_t v_t = -k_n \delta v_n - D_n - D_t - D_{\rm slip}`
-while sliding and :math:`= -k_n \delta v_n - D_n - D_t - k_t \xi v_t` while sticking
-(:math:`k_t \xi v_t = \dot E_t` there).
+it slides (:math:`|F_t| = \mu |F_n|`) the law truncates the trial spring
+:math:`\xi' = \xi_{\rm old} + v_t dt` to the limit :math:`\xi`, discarding
+:math:`k_t (\xi'^2 - \xi^2) / 2 = (k_t \xi v_t - k_t \xi \dot\xi)\,dt + O(dt^2)` per step
+(:math:`\dot\xi = (\xi - \xi_{\rm old})/dt`, the motion of the limit): the sliding power is
+the spring input less the elastic rate of the spring at the limit,
+:math:`D_{\rm slip} = k_t \xi v_t - \dot E_t`. ``power_slip`` holds its first part,
+:math:`k_t \xi v_t = -(F_t + \gamma_t v_t) v_t` (for :math:`\gamma_t = 0`,
+:math:`-F_t v_t = \mu |F_n| |v_t|`); the second, :math:`\dot E_t = k_t \xi \dot\xi`
+(:math:`\mu^2 F_n \dot F_n / k_t` for :math:`\gamma_t = 0`), cannot be seen at a snapshot and
+is not in it: it vanishes at constant :math:`F_n` (steady sliding, where ``power_slip`` is
+exact). In the law's continuous form, for every contact, :math:`-F_n v_n + F_t v_t =
+-\dot E_n - D_n - D_t - k_t \xi v_t`, with :math:`k_t \xi v_t = \dot E_t` while sticking and
+:math:`= D_{\rm slip} + \dot E_t` while sliding.
 
 The snapshot evaluates :math:`v_n, v_t` from the snapshot's own positions and velocities (the
 full-step velocities of the particle table, not the half-step ones the force was computed
