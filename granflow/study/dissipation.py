@@ -230,8 +230,8 @@ class PressureLaw:
     Pbar) L_x / g_f with dPbar/dt = (P_w - Pbar) / tau, gives P_w - P0 = (g_s / L_x) dH/dt +
     (1 - g_s / g_f)(P_w - Pbar) = d/dt [(g_s / L_x) H + tau (1 - g_s / g_f) Pbar]. The error of
     <P_w> is then that of the boundary term, sqrt(2 var Q) / T, not the blocking error of P_w:
-    the wall's own motion pins the mean (measured at V_top = 100: blocking +-2 %, boundary term
-    +-0.55 %, the three seeds' means scatter by 0.4 %)."""
+    the wall's own motion pins the mean (how much this changes the errors: docs/workflow.md,
+    below the checks table)."""
 
     a: float  # dQ/dH
     b: float  # dQ/dPbar

@@ -17,8 +17,9 @@ stress, exactly
 over any time interval T: the paper's Eq. (26) [mom1D2] with its time-derivative and
 advection terms kept. In a steady state the last two average out and T_yx = tau_top; over a
 finite production they need not: at V_top = 100 a slow vertical sloshing of mass (the centre
-of mass wanders by +-0.25 d over hundreds of time units) makes the storage and advection
-terms each ~10 % of tau over 256 time units, cancelling to a few per cent.
+of mass wanders by +-0.25 d over hundreds of time units) can make the storage and advection
+terms large over 256 time units while they cancel to a few per cent (measured:
+docs/workflow.md, "Relaxed starting states").
 :func:`bulk_momentum` gives the per-snapshot terms; the checks ``momentum_bulk`` (the balance,
 a consistency test of the averaging and the wall records: it holds by construction up to
 sampling) and the storage term's spread added to the errors of ``Tyx_wall`` are in
