@@ -75,7 +75,8 @@ def main(argv=None) -> int:
     from granflow.cg.fields import fields_with_errors, sums
 
     for W in (1, 2, 5):
-        _, _, lev = fields_with_errors(sums(run, W, args.kernel, 0.1, ["artoni"])["artoni"], 0.1)
+        series = sums(run, W, args.kernel, 0.1, ["artoni"])["artoni"]
+        _, _, lev = fields_with_errors(series, 0.1, "artoni")
         summary = ", ".join(
             f"{n} {np.median(lev[n]):.0f} [{np.min(lev[n])}-{np.max(lev[n])}]"
             for n in ("rho", "vx", "eps", "Tc_yy")

@@ -26,9 +26,11 @@ message names the file, the column and what was expected:
 * ``particles.parquet`` / ``contacts.parquet`` missing or unreadable;
 * a missing required column, or a column whose dtype is not exactly the schema's
   (``particles``: all of :data:`granflow.schema.PARTICLE_COLUMNS`; ``contacts``:
-  :data:`granflow.schema.CONTACT_REQUIRED`, other columns optional and ignored: the energy
-  terms :data:`granflow.schema.CONTACT_ENERGY_COLUMNS` are absent from older and imported
-  runs);
+  :data:`granflow.schema.CONTACT_REQUIRED`, other columns optional: the energy terms
+  :data:`granflow.schema.CONTACT_ENERGY_COLUMNS`, absent from older and imported runs, are read
+  into ``Run.energy`` (a :class:`ContactEnergy`, else None) when all of them are there: some
+  without the others, a dtype other than float64, a NaN, or a negative dashpot power or
+  spring energy is refused);
 * no snapshot at all, a snapshot without flowing disk (``kind`` 0), a NaN or infinite value in a
   required column (message gives the snapshot), a ``kind`` outside {0, 1, 2}, a non-positive
   ``radius`` or ``mass``, a duplicated ``id`` within a snapshot;
@@ -81,6 +83,10 @@ class RunDirError(ValueError):
 #: :mod:`granflow.cg`, which numba takes as one argument): see the module doc
 RunArrays = namedtuple("RunArrays", "poff kind x y vx vy radius mass coff cp cq fx fy lx ly")
 
+#: the optional energy terms of the contacts (:data:`granflow.schema.CONTACT_ENERGY_COLUMNS`),
+#: float64 arrays aligned with the contact rows of :class:`RunArrays`
+ContactEnergy = namedtuple("ContactEnergy", tuple(schema.CONTACT_ENERGY_COLUMNS))
+
 
 @dataclass
 class Run:
@@ -93,6 +99,7 @@ class Run:
     snapshots: np.ndarray  # (S,) snapshot labels, ascending
     t: np.ndarray  # (S,) time of each snapshot
     arrays: RunArrays
+    energy: ContactEnergy | None = None  # None: the run has no contact energy columns
 
     @property
     def n_snapshots(self) -> int:
@@ -595,7 +602,32 @@ def read_run(run_dir) -> Run:
         ly=arr(C, "ly"),
     )
     return Run(path=path, params=params, L_x=float(params["L_x"]), snapshots=snapshots, t=t,
-               arrays=arrays)  # fmt: skip
+               arrays=arrays, energy=_contact_energy(C, fc))  # fmt: skip
+
+
+def _contact_energy(C: pd.DataFrame, fc: Path) -> ContactEnergy | None:
+    """The energy columns of the (snapshot-sorted) contacts: all of them or none."""
+    names = tuple(schema.CONTACT_ENERGY_COLUMNS)
+    present = [n for n in names if n in C.columns]
+    if not present:
+        return None
+    if len(present) < len(names):
+        missing = [n for n in names if n not in C.columns]
+        raise RunDirError(
+            f"{fc}: energy column(s) {missing} missing while {present} are given (expected "
+            f"all of {list(names)} or none)"
+        )
+    for n in names:
+        if str(C[n].dtype) != "float64":
+            raise RunDirError(f"{fc}: column {n!r} has dtype {C[n].dtype}, expected float64")
+    _check_finite(C, fc, names)
+    for n in ("power_n", "power_t", "energy_n", "energy_t"):
+        if (C[n].to_numpy() < 0).any():
+            raise RunDirError(
+                f"{fc}: column {n!r} holds negative values (expected >= 0: a dashpot's "
+                "dissipated power or a spring's energy)"
+            )
+    return ContactEnergy(*(np.ascontiguousarray(C[n].to_numpy()) for n in names))
 
 
 def _scalar(v) -> bool:

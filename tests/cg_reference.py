@@ -122,6 +122,9 @@ def reference(run_dir, W, method, kernel="heaviside", dy=0.1):
 
     fbx, fby = fill(vbx), fill(vby)
     acc2 = {n: [0.0] * ny for n in ["Kxx", "Kxy", "Kyy", "qkx", "qky", "qcx", "qcy", "gk"]}
+    energy = ["power_n", "power_t", "power_slip", "energy_n", "energy_t"]
+    has_energy = all(n in C.columns for n in energy)
+    acc3 = {n: [0.0] * ny for n in energy}
 
     def vt(r, k):
         if method == "babic":
@@ -154,6 +157,9 @@ def reference(run_dir, W, method, kernel="heaviside", dy=0.1):
                 acc2["qcx"][k] += 0.5 * wf * fs * c.lx
                 acc2["qcy"][k] += 0.5 * wf * fs * c.ly
                 acc2["gk"][k] -= ws * fd
+                if has_energy and method == "artoni":
+                    for n in energy:
+                        acc3[n][k] += ws * getattr(c, n)
     out = {"y": ys}
     rho = acc["m0"]
     out["rho"] = rho
@@ -194,4 +200,14 @@ def reference(run_dir, W, method, kernel="heaviside", dy=0.1):
     out["power_k"] = [out["Tk_xy"][k] * g[k] for k in range(ny)]
     dq = _d([acc2["qky"][k] + acc2["qcy"][k] for k in range(ny)], dy)
     out["balance_k"] = [out["power_k"][k] + dq[k] - acc2["gk"][k] for k in range(ny)]
+    if has_energy:  # the dissipation density and the elastic energy, weighted with w^S
+        e = acc3 if method == "artoni" else reference(run_dir, W, "artoni", kernel, dy)["_e"]
+        out["_e"] = e
+        out["D_n"], out["D_t"], out["D_slip"] = e["power_n"], e["power_t"], e["power_slip"]
+        out["D"] = [e["power_n"][k] + e["power_t"][k] + e["power_slip"][k] for k in range(ny)]
+        out["E_el"] = [e["energy_n"][k] + e["energy_t"][k] for k in range(ny)]
+        out["E_el_t"] = e["energy_t"]
+        conv = [acc2["gk"][k] + (out["gamma_gamma"][k] if method == "artoni" else 0.0)
+                for k in range(ny)]  # fmt: skip
+        out["gamma_minus_D"] = [conv[k] - out["D"][k] for k in range(ny)]
     return out

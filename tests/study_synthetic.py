@@ -14,6 +14,7 @@ wall summary, for the checks table.
 import numpy as np
 import pandas as pd
 
+from granflow.cg.fields import ENERGY_FIELDS
 from granflow.study.regions import FIELDS
 
 
@@ -115,6 +116,7 @@ def synthetic_series(
     budget: float = 0.0,
     L_x: float = 60.0,
     dy: float = 0.1,
+    elastic: float = 0.04,
 ) -> pd.DataFrame:
     """Region series of a uniform simple shear (the columns of :func:`granflow.study.pipeline.
     build_series`): in every region ``T_yx = mu P``, ``T_yy = -P``, ``gamma_gamma = power_c =
@@ -122,9 +124,14 @@ def synthetic_series(
     near-wall zones ``T_xy = T_yx + asym`` (``Tc_asym = asym``), in the bulk ``T_xy = T_yx``;
     Babic's ``gamma_k`` is the paper's plus ``gamma_gamma``. The grid integral of
     ``gamma_k + gamma_gamma`` and the contact power are ``(1 + budget)`` times the wall power
-    ``mu P V_top`` (per length); the stress power integral equals it. Every column carries
+    ``mu P V_top`` (per length); the stress power integral equals it. The DEM's dissipation
+    ``D`` is ``1 - elastic`` of the conversion rate (``gamma_k + gamma_gamma``, Babic's
+    ``gamma_k``) in every region, a quarter in collisions and the rest in sliding
+    (``D_n``, ``D_slip``), and ``dissipated`` is ``1 - elastic`` of the contact power. Every
+    column carries
     ``1 + noise x_s`` with x an independent unit AR(1) series of lag-1 correlation ``phi``."""
     rng = np.random.default_rng(seed)
+    erng = np.random.default_rng(seed + 7919)
     gd = v_top / y_top
     tau = mu * pressure
     n_all = int(round(y_top / dy)) + 1
@@ -148,7 +155,14 @@ def synthetic_series(
                     f["power_c"] = total - f["power_k"]
                 if method == "babic":
                     f["gamma_k"] = f["gamma_k"] + f["gamma_gamma"]
-                cols = {name: v * (1 + noise * _ar1(rng, n_snapshots, phi))
+                conversion = f["gamma_k"] + (0.0 if method == "babic" else f["gamma_gamma"])
+                f["D"] = conversion * (1.0 - elastic)
+                f["D_n"], f["D_t"], f["D_slip"] = 0.25 * f["D"], 0.0, 0.75 * f["D"]
+                f["gamma_minus_D"] = conversion * elastic
+                f["E_el"] = f["E_el_t"] = 0.01 * pressure
+                # the energy fields draw from their own stream (the others' draws unchanged)
+                cols = {name: v * (1 + noise * _ar1(erng if name in ENERGY_FIELDS else rng,
+                                                    n_snapshots, phi))
                         for name, v in f.items()}  # fmt: skip
                 key = {"window": w, "kernel": "heaviside", "method": method, "region": region,
                        "n_points": n_all, "snapshot": np.arange(n_snapshots),
@@ -157,21 +171,24 @@ def synthetic_series(
     out = pd.concat(frames, ignore_index=True)
     wall = -tau * L_x * (1 + noise * _ar1(rng, n_snapshots, phi))
     power = tau * v_top * L_x * (1 + budget) * (1 + noise * _ar1(rng, n_snapshots, phi))
+    dissipated = power * (1.0 - elastic) * (1 + noise * _ar1(erng, n_snapshots, phi))
     snap = pd.DataFrame({"snapshot": np.arange(n_snapshots), "F_top_x": wall,
-                         "contact_power": power})  # fmt: skip
+                         "contact_power": power, "dissipated": dissipated})  # fmt: skip
     out = out.merge(snap, on="snapshot")
     return out.assign(V_top=v_top, seed=seed, y_top=y_top, L_x=L_x, P0=1.0, dy=dy)
 
 
 def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3, bottom=1.0,
-                    n_snapshots=256, L_x=60.0) -> dict:  # fmt: skip
+                    n_snapshots=256, L_x=60.0, elastic=0.04) -> dict:  # fmt: skip
     """The :func:`granflow.study.dissipation.wall_summary` of :func:`synthetic_series`; the
     bottom wall's shear stress is ``bottom`` times the top wall's (1: a steady state); with
     the bulk momentum terms of a steady flow (no momentum stored or carried by the mean
-    flow: the bulk's contact stress carries the wall's)."""
+    flow: the bulk's contact stress carries the wall's); its energy ledger dissipates the
+    ``1 - elastic`` of the wall power that :func:`synthetic_series` has as ``dissipated``."""
     tau = mu * pressure
     out = {"tau_wall": tau, "tau_wall_bottom": bottom * tau, "P_wall": pressure,
-           "wall_power": tau * v_top, "ke_rate": 0.0}  # fmt: skip
+           "wall_power": tau * v_top, "ke_rate": 0.0,
+           "dissipation_rate": tau * v_top * (1.0 - elastic)}  # fmt: skip
     out.update({f"{k}_se": se_rel * abs(v) for k, v in list(out.items())})
     out["ke_rate_se"] = se_rel * out["wall_power"]
     out["L_x"] = L_x

@@ -136,6 +136,21 @@ def test_checks_recover_synthetic_values(checks):
         e = _get(checks, name, RUN_METHOD)
         assert e["window"].isna().all() and (e["status"] == "pass").all()
     np.testing.assert_allclose(_get(checks, "TcTcs_bulk")["value"], 1e-3, rtol=0.01)
+    # the DEM's dissipation: 4 % of the conversion rate is not dissipated, 3/4 of D slides
+    for region in ("bulk", "bottom", "top"):
+        for method in ("artoni", "babic"):
+            g = _get(checks, f"gamma_minus_D_{region}", method)
+            np.testing.assert_allclose(g["value"], 0.04 / 0.96, rtol=0.05)
+            np.testing.assert_allclose(
+                _get(checks, f"D_slip_share_{region}", method)["value"], 0.75, rtol=0.01
+            )
+            np.testing.assert_allclose(
+                _get(checks, f"D_n_share_{region}", method)["value"], 0.25, rtol=0.01
+            )
+    d = _get(checks, "dissipated_vs_contact_power", RUN_METHOD)
+    np.testing.assert_allclose(d["value"], -0.04, atol=0.005)
+    ledger = _get(checks, "dissipation_ledger", RUN_METHOD)
+    assert len(ledger) and (ledger["status"] == "pass").all()
 
 
 def test_the_shear_check_uses_T_yx():

@@ -101,7 +101,7 @@ from granflow.cg.grid import (
     grid,
 )
 from granflow.cg.weights import kernel_code
-from granflow.rundir import Run, with_run_parameters
+from granflow.rundir import ContactEnergy, Run, with_run_parameters
 
 #: the field columns of :func:`average`, in output order
 FIELDS = (
@@ -112,6 +112,19 @@ FIELDS = (
     "E_mean", "E_gamma", "eps", "qk_x", "qk_y", "qc_x", "qc_y",
     "gamma_k", "gamma_gamma", "power_c", "power_k", "balance_k",
 )  # fmt: skip
+
+#: the dissipation fields, after :data:`FIELDS` for runs with the contacts' energy terms
+#: (:data:`granflow.schema.CONTACT_ENERGY_COLUMNS`; see the module doc)
+ENERGY_FIELDS = ("D", "D_n", "D_t", "D_slip", "E_el", "E_el_t", "gamma_minus_D")
+
+
+#: the energy argument of the kernels for a run without the energy columns
+NO_ENERGY = ContactEnergy(*(np.zeros(0) for _ in ContactEnergy._fields))
+
+
+def fields_of(a: dict) -> tuple:
+    """The field names :func:`derive` gives for the sums ``a``."""
+    return FIELDS + ENERGY_FIELDS if "D_n" in a else FIELDS
 
 
 def ddy(f: np.ndarray, dy: float) -> np.ndarray:
@@ -126,8 +139,9 @@ def ddy(f: np.ndarray, dy: float) -> np.ndarray:
     return g
 
 
-def derive(a: dict, dy: float) -> dict:
-    """All fields from the (time-averaged) sums ``a`` (real or complex arrays, last axis y)."""
+def derive(a: dict, dy: float, method: str = "artoni") -> dict:
+    """All fields from the (time-averaged) sums ``a`` (real or complex arrays, last axis y) of
+    the fluctuation ``method``."""
     m0, m2 = a["m0"], a["m2"]
     with np.errstate(divide="ignore", invalid="ignore"):
         vx = a["px"] / m0
@@ -156,7 +170,14 @@ def derive(a: dict, dy: float) -> dict:
         f["power_c"] = f["Tc_yx"] * g
         f["power_k"] = f["Tk_xy"] * g
         f["balance_k"] = f["power_k"] + ddy(a["qk_y"] + a["qc_y"], dy) - a["gamma_k"]
-    return {name: f[name] for name in FIELDS}
+        if "D_n" in a:
+            f["D_n"], f["D_t"], f["D_slip"] = a["D_n"], a["D_t"], a["D_slip"]
+            f["D"] = a["D_n"] + a["D_t"] + a["D_slip"]
+            f["E_el"] = a["E_n"] + a["E_t"]
+            f["E_el_t"] = a["E_t"]
+            conversion = a["gamma_k"] if method == "babic" else a["gamma_k"] + f["gamma_gamma"]
+            f["gamma_minus_D"] = conversion - f["D"]
+    return {name: f[name] for name in fields_of(a)}
 
 
 def _fill_nearest(v: np.ndarray) -> np.ndarray:
@@ -181,13 +202,16 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     nbuf = K.buffer_size(run.arrays.ly, float(W), dy)
     outp = K.zeros(S, ny, len(K.P1))
     outc = K.zeros(S, ny, len(K.C1))
-    K._pass1(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, outp, outc)
+    energy = run.energy if run.energy is not None else NO_ENERGY
+    oute = K.zeros(S, ny, len(K.E1) if run.energy is not None else 0)
+    K._pass1(run.arrays, energy, y0, dy, float(W), code, inv_lx, nbuf, outp, outc, oute)
     base = {n: outp[:, :, j] for j, n in enumerate(K.P1)}
     base.update({n: outc[:, :, j] for j, n in enumerate(K.C1)})
     m0 = base["m0"].mean(axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
         vbx = _fill_nearest(base["px"].mean(axis=0) / m0)
         vby = _fill_nearest(base["py"].mean(axis=0) / m0)
+    energy = {n: oute[:, :, j] for j, n in enumerate(K.E1) if oute.shape[2]}
     result = {}
     for method in methods:
         mcode = K.METHODS[method]
@@ -195,35 +219,40 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
         outc2 = K.zeros(S, ny, len(K.C2))
         K._pass2(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2, outc2)
         d = dict(base)
+        d.update(energy)
         d.update({n: out2[:, :, j] for j, n in enumerate(K.P2)})
         d.update({n: outc2[:, :, j] for j, n in enumerate(K.C2)})
         result[method] = d
     return result
 
 
-def linearised(series: dict, dy: float) -> tuple[dict, dict]:
+def linearised(series: dict, dy: float, method: str) -> tuple[dict, dict]:
     """Time-averaged fields ``F`` (per y) and their linearised per-snapshot series ``F'_s``
-    (shape ``(S, ny)``, time mean zero), see the module doc."""
+    (shape ``(S, ny)``, time mean zero) of one ``method``, see the module doc."""
     means = {k: v.mean(axis=0) for k, v in series.items()}
-    values = derive(means, dy)
-    lin = complex_step(lambda a: derive(a, dy), means, series)
+    values = derive(means, dy, method)
+    lin = complex_step(lambda a: derive(a, dy, method), means, series)
     return {k: np.real(v) for k, v in values.items()}, lin
 
 
-def fields_with_errors(series: dict, dy: float) -> tuple[dict, dict, dict]:
+def fields_with_errors(series: dict, dy: float, method: str) -> tuple[dict, dict, dict]:
     """Time-averaged fields, blocking standard errors and chosen block levels (per y)."""
-    values, lin = linearised(series, dy)
+    values, lin = linearised(series, dy, method)
     se, level = {}, {}
-    for name in FIELDS:
+    for name in values:
         se[name], level[name] = block_se(lin[name])
     return values, se, level
 
 
-def bytes_per_grid_point(n_methods: int) -> int:
+def bytes_per_grid_point(n_methods: int, energy: bool = False) -> int:
     """Memory of :func:`average` per grid point and snapshot, for one window: the kernels' sums
-    (14 + 8 per method, float64) and the complex-step error propagation of one method (~100
-    complex arrays); measured 910-950 B with 2 methods (S = 64, ny = 4001 and 8001)."""
-    return 8 * (len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))) + 800
+    (14 + 8 per method, float64; 5 more with the contacts' energy terms) and the complex-step
+    error propagation of one method (~100 complex arrays, ~10 more for the energy fields);
+    measured 910-950 B with 2 methods (S = 64, ny = 4001 and 8001)."""
+    n_sums = len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))
+    if energy:
+        return 8 * (n_sums + len(K.E1)) + 960
+    return 8 * n_sums + 800
 
 
 def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
@@ -252,16 +281,17 @@ def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heavisi
     check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)
-    check_grid_memory(run, dy, bytes_per_grid_point(len(methods)), "the averaging")
+    check_grid_memory(run, dy, bytes_per_grid_point(len(methods), run.energy is not None),
+                      "the averaging")  # fmt: skip
     y0, ny = grid(run, dy)
     y = np.round(y0 + np.arange(ny) * dy, 10)
     frames = []
     for W in windows:
         for method, series in sums(run, W, kernel, dy, methods).items():
-            values, se, _ = fields_with_errors(series, dy)
+            values, se, _ = fields_with_errors(series, dy, method)
             cols = {"y": y, "window": W, "kernel": kernel, "method": method,
                     "n_snapshots": run.n_snapshots}  # fmt: skip
             cols.update(values)
-            cols.update({f"{k}_se": se[k] for k in FIELDS})
+            cols.update({f"{k}_se": se[k] for k in values})
             frames.append(pd.DataFrame(cols))
     return with_run_parameters(pd.concat(frames, ignore_index=True), run.params)

@@ -26,6 +26,7 @@ P1 = ("m0", "area", "px", "py", "m1", "m2")  # particle sums, pass 1
 C1 = ("Tc_xx", "Tc_xy", "Tc_yx", "Tc_yy", "Tcs_xx", "Tcs_xy", "Tcs_yx", "Tcs_yy")
 P2 = ("Kxx", "Kxy", "Kyy", "qk_x", "qk_y")  # particle sums, pass 2
 C2 = ("qc_x", "qc_y", "gamma_k")  # contact sums, pass 2
+E1 = ("D_n", "D_t", "D_slip", "E_n", "E_t")  # contact energy sums (optional columns)
 
 METHODS = {"babic": 0, "artoni": 1}
 
@@ -96,8 +97,11 @@ def buffer_size(ly, W: float, dy: float) -> int:
 
 
 @pjit
-def _pass1(arrays, y0, dy, W, code, inv_lx, nbuf, outp, outc):
-    """Pass 1: mass, area, momentum, first/second moments; contact stresses with w^F and w^S."""
+def _pass1(arrays, energy, y0, dy, W, code, inv_lx, nbuf, outp, outc, oute):
+    """Pass 1: mass, area, momentum, first/second moments; contact stresses with w^F and w^S;
+    the contacts' energy terms (``energy``, a :class:`granflow.rundir.ContactEnergy` aligned
+    with the contact rows) with w^S into ``oute`` (columns :data:`E1`) unless it has no
+    columns (a run without them)."""
     a = arrays
     poff, kind, y, vx, vy, radius, mass = a.poff, a.kind, a.y, a.vx, a.vy, a.radius, a.mass
     coff, cp, cq, fx, fy, lx, ly = a.coff, a.cp, a.cq, a.fx, a.fy, a.lx, a.ly
@@ -133,6 +137,13 @@ def _pass1(arrays, y0, dy, W, code, inv_lx, nbuf, outp, outc):
                 for r in range(4):
                     outc[s, k, r] += wb[j] * d[r]
                     outc[s, k, 4 + r] += wsb[j] * d[r]
+            if oute.shape[2] == 0:
+                continue
+            e = (energy.power_n[c], energy.power_t[c], energy.power_slip[c],
+                 energy.energy_n[c], energy.energy_t[c])  # fmt: skip
+            for j in range(n):
+                for r in range(5):
+                    oute[s, kb[j], r] += wsb[j] * e[r]
 
 
 @pjit

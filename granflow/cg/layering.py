@@ -21,6 +21,7 @@ import pandas as pd
 
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
+from granflow.cg.fields import NO_ENERGY
 from granflow.cg.grid import check_grid_memory, check_run, check_slice_width, check_window, grid
 from granflow.rundir import with_run_parameters
 
@@ -46,8 +47,9 @@ def layering(run, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
     disks_only = run.arrays._replace(coff=np.zeros(S + 1, dtype=np.int64), cp=empty_i,
                                      cq=empty_i, fx=empty_f, fy=empty_f, lx=empty_f,
                                      ly=empty_f)  # fmt: skip
-    K._pass1(disks_only, y0, dy, window, 0, 1.0 / run.L_x, K.buffer_size(empty_f, window, dy),
-             outp, K.zeros(S, ny, len(K.C1)))  # fmt: skip
+    K._pass1(disks_only, NO_ENERGY, y0, dy, window, 0, 1.0 / run.L_x,
+             K.buffer_size(empty_f, window, dy), outp, K.zeros(S, ny, len(K.C1)),
+             K.zeros(S, ny, 0))  # fmt: skip
     series = {
         "nu_line": out[:, :, 0] / run.L_x,
         "nu_slice": out[:, :, 1] / (run.L_x * slice_width),

@@ -115,6 +115,26 @@ has no status):
     mismatch is :math:`\approx -\langle P^c\rangle/\langle P^k\rangle` (measure
     ``mismatch_k_from_artoni``); T^γ has only an xx component and does no work.
 
+``dissipation_ledger`` (identity, per run; runs with the contacts' energy terms and the
+    simulator's energy ledger): :math:`\langle\sum_c (D_n + D_t + D_{slip})\rangle / L_x` over
+    the snapshots against the ledger's dissipation rate over the production (the same terms
+    summed every step, :func:`wall_summary`): the snapshots sample the ledger's integrand,
+    which holds by construction up to the sampling and the sliding term's moving-limit part
+    (granflow.dem.contact): a consistency test of the snapshot columns.
+
+The DEM's own dissipation (measures; runs with the contacts' energy terms, i.e. granflow's
+simulator since 2026-12-20; imported LAMMPS runs have none of them):
+``dissipated_vs_contact_power`` (per run) :math:`\langle\sum_c D_c\rangle / \langle
+-\sum_c \vec f\cdot(\vec v_p - \vec v_q)\rangle - 1`: the part of the contact power that
+the snapshots do not see dissipated (the elastic storage, the spring energy discarded when a
+contact opens, the sliding limit's motion and the torque work on the rotations);
+``gamma_minus_D_<region>`` :math:`\langle\gamma^k + \gamma^\gamma - D\rangle_R /
+\langle D\rangle_R` (``babic``: :math:`\gamma^k - D`), the paper's "rate of conversion of
+kinetic energy to other forms" less the true dissipation, pointwise (the storage and transport
+of elastic energy); ``D_n_share_<region>``, ``D_t_share_<region>``, ``D_slip_share_<region>``
+:math:`\langle D_{channel}\rangle_R/\langle D\rangle_R`, collisions (normal dashpot),
+tangential dashpot and Coulomb sliding, in the bulk and the near-wall zones.
+
 Measures: ``gamma_dot`` (bulk g), ``P`` (:math:`-\langle T_{yy}\rangle_{bulk}`, the run's own
 pressure), ``I`` (:math:`g d/\sqrt{P/\rho_s}` with the run's own P, :math:`\rho_s = 4/\pi`),
 ``I_global`` (:math:`V_{top}/H` and P0), ``ke_rate`` (:math:`\dot E`), ``mu_eff``
@@ -179,6 +199,7 @@ CHECKS = {
     "Dy_ratio": Check("identity", 1.0, 0.02),
     "babic_gamma_k": Check("identity", 0.0, 0.05),
     "babic_Tk_xy": Check("identity", 0.0, 0.05),
+    "dissipation_ledger": Check("identity", 0.0, 0.05),
 }
 
 COLUMNS = GROUP + [
@@ -417,6 +438,14 @@ def _profile_checks(R: dict, W: float, method: str, kernel: str, p0: float, y_to
     power = {"pc": a["power_c"], "pk": a["power_k"], "f": a["F_top_x"]}
     add("stress_power_budget",
         lambda m: length * (m["pc"] + m["pk"]) / (-m["f"] * v_top / L_x) - 1.0, power)  # fmt: skip
+    if "D" in bulk:  # the DEM's own dissipation, coarse-grained (runs with energy columns)
+        for region in ("bulk",) + ZONES:
+            z = R[region]
+            add(f"gamma_minus_D_{region}", lambda m: m["g"] / m["d"],
+                {"g": z["gamma_minus_D"], "d": z["D"]})  # fmt: skip
+            for channel in ("n", "t", "slip"):
+                add(f"D_{channel}_share_{region}", lambda m: m["c"] / m["d"],
+                    {"c": z[f"D_{channel}"], "d": z["D"]})  # fmt: skip
     return rows
 
 
@@ -500,6 +529,17 @@ def _run_checks(R: dict, v_top: float, wall: dict) -> list[dict]:
     rows.append(_row("steady_ke", rate / w, se=np.hypot(rate_se / w, rate * w_se / w**2)))
     rows.append(_row("ke_rate", rate, se=rate_se))
     rows.append(_row("dissipation", d, a["contact_power"] / L_x))
+    if "dissipated" in a:  # runs with the contacts' energy terms
+        both = {"d": a["dissipated"], "cp": a["contact_power"]}
+        value, x = stats.combine(lambda m: m["d"] / m["cp"] - 1.0, both)
+        rows.append(_row("dissipated_vs_contact_power", value, x))
+        if "dissipation_rate" in wall:  # the run's energy ledger (DEM timeseries)
+            ref, ref_se = wall["dissipation_rate"], wall["dissipation_rate_se"]
+            x = a["dissipated"] / L_x
+            x_se = stats.series_error(x)[0]
+            mean = float(x.mean())
+            se = np.hypot(x_se / ref, mean * ref_se / ref**2)
+            rows.append(_row("dissipation_ledger", mean / ref - 1.0, se=se))
     rows.append(_row("wall_power_snap", -a["F_top_x"].mean() * v_top / L_x,
                      -a["F_top_x"] * v_top / L_x))  # fmt: skip
     for name in ("wall_power", "normal_power", "tau_wall", "tau_wall_bottom", "P_wall"):

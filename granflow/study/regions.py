@@ -20,10 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from granflow.cg.fields import ENERGY_FIELDS
 from granflow.cg.fields import FIELDS as CG_FIELDS
 
-#: the profile fields of ``granflow average`` (each has a ``<name>_se`` column)
-FIELDS = list(CG_FIELDS)
+#: the profile fields of ``granflow average`` (each has a ``<name>_se`` column; the energy
+#: fields only for runs with the contacts' energy terms)
+FIELDS = list(CG_FIELDS) + list(ENERGY_FIELDS)
 SE_FIELDS = [f"{f}_se" for f in FIELDS]
 #: identify one profile (one averaging of one run)
 PROFILE_KEYS = ["V_top", "seed", "window", "kernel", "method"]

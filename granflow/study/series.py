@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from granflow import schema
-from granflow.cg.fields import FIELDS, linearised, sums
+from granflow.cg.fields import linearised, sums
 from granflow.cg.grid import check_methods, check_run, check_window, grid
 from granflow.cg.weights import kernel_code
 from granflow.rundir import Run
@@ -23,7 +23,9 @@ def snapshot_wall_power(run: Run) -> pd.DataFrame:
     (``kind`` 2), and ``contact_power``, the power of all contact forces on the relative
     motion, ``-sum_c f_pq . (v_p - v_q)`` over every contact of the snapshot (divide by L_x for
     the dissipation per unit length; its time mean is the total dissipation rate in a steady
-    state, elastic storage averaging out)."""
+    state, elastic storage averaging out); for a run with the contacts' energy terms
+    (:data:`granflow.schema.CONTACT_ENERGY_COLUMNS`) also ``dissipated``, the sum of every
+    contact's dissipated power (``power_n + power_t + power_slip``)."""
     check_run(run)
     S = run.n_snapshots
     a = run.arrays
@@ -34,7 +36,7 @@ def snapshot_wall_power(run: Run) -> pd.DataFrame:
     on_q = (a.kind[q] == top) & (a.kind[p] != top)  # force on q by p is -f
     on_p = (a.kind[p] == top) & (a.kind[q] != top)
     fx_top = np.where(on_q, -a.fx, 0.0) + np.where(on_p, a.fx, 0.0)
-    return pd.DataFrame(
+    out = pd.DataFrame(
         {
             "snapshot": run.snapshots,
             "t": run.t,
@@ -42,6 +44,11 @@ def snapshot_wall_power(run: Run) -> pd.DataFrame:
             "contact_power": np.bincount(snap, weights=power, minlength=S),
         }
     )
+    if run.energy is not None:
+        e = run.energy
+        dissipated = e.power_n + e.power_t + e.power_slip
+        out["dissipated"] = np.bincount(snap, weights=dissipated, minlength=S)
+    return out
 
 
 def region_series(run, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
@@ -70,7 +77,7 @@ def region_series(run, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
         check_window(run, W, dy)
         regions = masks(y, W)
         for method, series in sums(run, W, kernel, dy, methods).items():
-            values, lin = linearised(series, dy)
+            values, lin = linearised(series, dy, method)
             for region, mask in regions.items():
                 mask = np.asarray(mask, dtype=bool)
                 if mask.shape != y.shape or not mask.any():
@@ -78,7 +85,7 @@ def region_series(run, masks, windows=(1, 2, 5), methods=("babic", "artoni"),
                 cols = {"window": W, "kernel": kernel, "method": method, "region": region,
                         "n_points": int(mask.sum()), "snapshot": run.snapshots,
                         "t": run.t}  # fmt: skip
-                for name in FIELDS:
+                for name in values:
                     v = np.where(np.isfinite(values[name]), values[name], 0.0)[mask]
                     d = np.nan_to_num(lin[name][:, mask], nan=0.0, posinf=0.0, neginf=0.0)
                     cols[name] = v.mean() + d.mean(axis=1)
