@@ -17,6 +17,24 @@ A run directory holds
 ``timeseries.parquet``
     Scalar diagnostics every K steps, columns :data:`TIMESERIES_COLUMNS` (simulator output only).
 
+``particles.parquet``'s ``omega`` of a 2D run is the spin about the z axis, omega_z (the disks
+lie in the x-y plane).
+
+**3D runs** (spheres; :data:`DIMENSION_KEY` = 3 in ``run.json``): ``run.json`` holds ``L_x``
+and ``L_z``, the periodic lengths in x and z (y is the direction across the walls, as in 2D;
+walls are particles of the wall kinds, as in 2D). ``particles.parquet`` has the columns
+:data:`PARTICLE_COLUMNS_3D` (``omega_x, omega_y, omega_z`` the angular velocity; x wrapped into
+``[0, L_x)``, z into ``[0, L_z)``); ``contacts.parquet`` the columns :data:`CONTACT_COLUMNS_3D`,
+each contact once: ``fx, fy, fz`` the total force ON ``p`` BY ``q``; ``lx, ly, lz = x_q - x_p``,
+minimum image in x and z; with the unit normal ``n = l / |l|`` (from p to q), ``fn = -f . n``
+the normal force, positive in compression (a repulsive contact); ``ftx, fty, ftz = f + fn n``
+the tangential force vector on p (perpendicular to n) and ``ft = |(ftx, fty, ftz)|`` >= 0 its
+magnitude (in 2D ``ft`` is signed, the component along ``t = (-n_y, n_x)``); ``overlap =
+r_p + r_q - |l|``. The averaging requires :data:`CONTACT_REQUIRED_3D` (the others, and the
+energy terms :data:`CONTACT_ENERGY_COLUMNS`, are optional). The 2D contract is unchanged: a
+``run.json`` without :data:`DIMENSION_KEY` is a 2D run; :data:`PARTICLE_COLUMNS_BY_DIMENSION`
+etc. give each dimension's tables.
+
 This module is pure data: the simulator imports it to write, :mod:`granflow.rundir` (the one
 reader) to read and validate.
 """
@@ -71,6 +89,42 @@ CONTACT_ENERGY_COLUMNS = {
 
 #: columns the averaging requires in contacts.parquet (others are optional)
 CONTACT_REQUIRED = ("snapshot", "p", "q", "fx", "fy", "lx", "ly")
+
+#: run.json key of the dimension of the run: 2 (disks; the default when the key is absent) or 3
+#: (spheres)
+DIMENSION_KEY = "dimension"
+DIMENSION_DEFAULT = 2
+DIMENSIONS = (2, 3)
+#: run.json keys of the periodic lengths of a 3D run (x, z); a 2D run needs only ``L_x``
+PERIODIC_LENGTHS_3D = ("L_x", "L_z")
+
+#: the particles of a 3D run (see the module doc): the 2D columns with z, vz and the three
+#: components of the angular velocity (a 2D run's ``omega`` is ``omega_z``)
+PARTICLE_COLUMNS_3D = {
+    **{k: PARTICLE_COLUMNS[k] for k in ("snapshot", "t", "id", "kind")},
+    **dict.fromkeys(
+        ("x", "y", "z", "vx", "vy", "vz", "omega_x", "omega_y", "omega_z", "radius", "mass"),
+        "float64",
+    ),
+}
+
+#: the contacts of a 3D run (see the module doc): force on p by q and branch x_q - x_p in three
+#: components, fn (compression positive), ft = |F_t|, overlap, and the tangential force vector
+CONTACT_COLUMNS_3D = {
+    **{k: CONTACT_COLUMNS[k] for k in ("snapshot", "p", "q")},
+    **dict.fromkeys(
+        ("fx", "fy", "fz", "lx", "ly", "lz", "fn", "ft", "overlap", "ftx", "fty", "ftz"),
+        "float64",
+    ),
+}
+
+#: columns the averaging requires in contacts.parquet of a 3D run (others are optional)
+CONTACT_REQUIRED_3D = ("snapshot", "p", "q", "fx", "fy", "fz", "lx", "ly", "lz")
+
+#: dimension -> the tables' columns
+PARTICLE_COLUMNS_BY_DIMENSION = {2: PARTICLE_COLUMNS, 3: PARTICLE_COLUMNS_3D}
+CONTACT_COLUMNS_BY_DIMENSION = {2: CONTACT_COLUMNS, 3: CONTACT_COLUMNS_3D}
+CONTACT_REQUIRED_BY_DIMENSION = {2: CONTACT_REQUIRED, 3: CONTACT_REQUIRED_3D}
 
 TIMESERIES_COLUMNS = {
     "step": "int64",
