@@ -14,41 +14,53 @@ and :func:`with_run_parameters` flatten run.json into the scalar columns that ev
 run carries.
 
 :func:`read_run` reads the whole run and returns a :class:`Run`: ``params`` (run.json), ``L_x``,
-the snapshot labels (ascending) and times ``t``, and ``arrays``, a :class:`RunArrays` of
-contiguous NumPy arrays of all snapshots concatenated, in CSR form: the particles of snapshot
-``s`` (index into ``snapshots``) are the rows ``poff[s] <= i < poff[s+1]``, sorted by id, with
-``kind`` (int64), ``x, y, vx, vy, radius, mass`` (float64); its contacts are the rows
+the snapshot labels (ascending) and times ``t``, ``dimension`` (2 or 3) and ``L_z`` (3D; None
+in 2D), and ``arrays``, a :class:`RunArrays` of contiguous NumPy arrays of all snapshots
+concatenated, in CSR form: the particles of snapshot ``s`` (index into ``snapshots``) are the
+rows ``poff[s] <= i < poff[s+1]``, sorted by id, with ``kind`` (int64), ``x, y, vx, vy, radius,
+mass`` and ``z, vz, omega_x, omega_y, omega_z`` (float64); its contacts are the rows
 ``coff[s] <= c < coff[s+1]``, ``cp[c]``, ``cq[c]`` the particle rows of ``p`` and ``q`` (int64),
-``fx, fy, lx, ly`` (float64). Every violation of the contract raises :class:`RunDirError` whose
-message names the file, the column and what was expected:
+``fx, fy, lx, ly`` and ``lz, fz`` (float64). A 2D run has ``omega_z`` = its column ``omega``
+and ``z, vz, omega_x, omega_y, lz, fz`` zero (arrays of the right length, so that a kernel
+written for 3D reads a 2D run as the plane z = 0; ``np.zeros`` takes no memory until written).
+:func:`read_run` reads 2D runs only unless its caller names 3 in ``dimensions`` (a reader
+written for disks must not average spheres as disks). Every violation of the contract raises
+:class:`RunDirError` whose message names the file, the column and what was expected:
 
-* ``run.json`` missing, not a JSON object, or without a positive number ``L_x``;
+* ``run.json`` missing, not a JSON object, or without a positive number ``L_x``; a
+  ``dimension`` other than 2 or 3 (an integer; absent: 2); in 3D, ``L_z`` missing or not a
+  positive number; a run of a dimension the caller does not read (``dimensions``);
 * ``particles.parquet`` / ``contacts.parquet`` missing or unreadable;
 * a missing required column, or a column whose dtype is not exactly the schema's
-  (``particles``: all of :data:`granflow.schema.PARTICLE_COLUMNS`; ``contacts``:
-  :data:`granflow.schema.CONTACT_REQUIRED`, other columns optional and ignored: the energy
-  terms :data:`granflow.schema.CONTACT_ENERGY_COLUMNS` are absent from older and imported
-  runs);
+  (``particles``: all of :data:`granflow.schema.PARTICLE_COLUMNS`, 3D
+  :data:`granflow.schema.PARTICLE_COLUMNS_3D`; ``contacts``:
+  :data:`granflow.schema.CONTACT_REQUIRED`, 3D :data:`granflow.schema.CONTACT_REQUIRED_3D`,
+  other columns optional and ignored: the energy terms
+  :data:`granflow.schema.CONTACT_ENERGY_COLUMNS` are absent from older and imported runs); the
+  message says so when the table holds the other dimension's columns (run.json's
+  ``dimension`` wrong or missing);
 * no snapshot at all, a snapshot without flowing disk (``kind`` 0), a NaN or infinite value in a
   required column (message gives the snapshot), a ``kind`` outside {0, 1, 2}, a non-positive
   ``radius`` or ``mass``, a duplicated ``id`` within a snapshot;
 * a negative ``id``;
-* ``L_x`` of ``run.json`` inconsistent with the particles: an ``x`` outside ``[0, L_x]`` (the
-  contract wants x wrapped into ``[0, L_x)``; a too small ``L_x`` shows here), flowing disks
-  covering more than the whole area of a snapshot (solid fraction above :data:`NU_MAX`), or,
-  in every snapshot, an empty strip along x wider than any sheared cell can hold (a too large
-  ``L_x``, :func:`_check_L_x`);
+* ``L_x`` (3D: ``L_x``, ``L_z``) of ``run.json`` inconsistent with the particles: an ``x``
+  outside ``[0, L_x]`` (3D: or a ``z`` outside ``[0, L_z]``; the contract wants x wrapped into
+  ``[0, L_x)``; a too small ``L_x`` shows here), flowing disks covering more than the whole area
+  of a snapshot (3D: spheres, 4/3 pi r^3, more than the volume L_x L_z height; solid fraction
+  above :data:`NU_MAX`), or, in every snapshot, an empty strip along x (3D: or z) wider than
+  any sheared cell can hold (a too large ``L_x``, :func:`_check_periods`);
 * a contact whose ``snapshot`` has no particles, or whose ``p`` or ``q`` names an id absent from
   that snapshot, or with ``p == q``, or the same pair twice in a snapshot (``p, q`` or ``q, p``;
-  each contact must appear once), or whose branch ``(lx, ly)`` is not
-  :math:`\vec x_q - \vec x_p` (minimum image in x) within :data:`BRANCH_TOL` (a branch vector
-  of the opposite sign);
+  each contact must appear once), or whose branch ``(lx, ly)`` (3D ``(lx, ly, lz)``) is not
+  :math:`\vec x_q - \vec x_p` (minimum image in x, 3D: and z) within :data:`BRANCH_TOL` (a
+  branch vector of the opposite sign);
 * forces of the opposite convention (:func:`_check_force_sign`): with ``f`` the force ON ``p``
   BY ``q`` and ``l = x_q - x_p`` a repulsive contact has ``f . l < 0``; the file is refused when
   that fails for most repulsive contacts (those with ``fn > 0`` if ``fn`` is given, where it
   must hold for :data:`SIGN_MIN_FN` of them, otherwise for more than :data:`SIGN_MIN_ANY` of all
   contacts, since a few contacts of a damped collision are attractive), as a file holding the
-  force on ``q`` by ``p`` would flip the sign of every contact stress; and, with or without
+  force on ``q`` by ``p`` would flip the sign of every contact stress (3D: ``f . l`` with the z
+  components); and, with or without
   ``fn``, when fewer than :data:`SIGN_MIN_ANY` of all contacts are repulsive (a column ``fn``
   computed from the same wrong forces cannot vouch for them);
 * physically impossible content (:func:`_check_walls`, :func:`_check_snapshots`,
@@ -79,7 +91,10 @@ class RunDirError(ValueError):
 
 #: the arrays of a run, every snapshot concatenated (the input of the kernels of
 #: :mod:`granflow.cg`, which numba takes as one argument): see the module doc
-RunArrays = namedtuple("RunArrays", "poff kind x y vx vy radius mass coff cp cq fx fy lx ly")
+RunArrays = namedtuple(
+    "RunArrays",
+    "poff kind x y vx vy radius mass coff cp cq fx fy lx ly z vz omega_x omega_y omega_z lz fz",
+)
 
 
 @dataclass
@@ -93,6 +108,8 @@ class Run:
     snapshots: np.ndarray  # (S,) snapshot labels, ascending
     t: np.ndarray  # (S,) time of each snapshot
     arrays: RunArrays
+    dimension: int = schema.DIMENSION_DEFAULT  # 2 or 3 (run.json 'dimension')
+    L_z: float | None = None  # the period in z of a 3D run; None in 2D
 
     @property
     def n_snapshots(self) -> int:
@@ -106,9 +123,21 @@ class Run:
         return float(np.min(hi - lo))
 
 
+def _positive_length(params: dict, key: str, f: Path) -> None:
+    v = params.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
+        raise RunDirError(f"{f}: key {key!r} = {v!r}, expected a positive finite number")
+
+
+def dimension(params: dict) -> int:
+    """The dimension of a run from its checked ``run.json`` (:func:`read_params`): 2 or 3."""
+    return int(params.get(schema.DIMENSION_KEY, schema.DIMENSION_DEFAULT))
+
+
 def read_params(run_dir) -> dict:
     """``run.json`` of the directory ``run_dir`` as a dict, checked: a JSON object with a
-    positive finite ``L_x``."""
+    positive finite ``L_x``, a ``dimension`` (if given) of :data:`granflow.schema.DIMENSIONS`,
+    and in 3D a positive finite ``L_z``."""
     path = Path(run_dir)
     if not path.is_dir():
         raise RunDirError(f"{path}: not a directory (expected a run directory)")
@@ -121,25 +150,38 @@ def read_params(run_dir) -> dict:
         raise RunDirError(f"{f}: not readable as JSON ({exc})") from None
     if not isinstance(params, dict):
         raise RunDirError(f"{f}: expected a JSON object, got {type(params).__name__}")
-    L_x = params.get("L_x")
-    if (
-        isinstance(L_x, bool)
-        or not isinstance(L_x, int | float)
-        or not np.isfinite(L_x)
-        or L_x <= 0
-    ):
-        raise RunDirError(f"{f}: key 'L_x' = {L_x!r}, expected a positive finite number")
+    _positive_length(params, "L_x", f)
+    dim = params.get(schema.DIMENSION_KEY, schema.DIMENSION_DEFAULT)
+    if isinstance(dim, bool) or dim not in schema.DIMENSIONS or isinstance(dim, float):
+        raise RunDirError(
+            f"{f}: key {schema.DIMENSION_KEY!r} = {dim!r}, expected one of "
+            f"{', '.join(map(str, schema.DIMENSIONS))} (2 when absent)"
+        )
+    if dim == 3:
+        for key in schema.PERIODIC_LENGTHS_3D:
+            if key not in params:
+                raise RunDirError(
+                    f"{f}: key {key!r} missing, expected a positive finite number (the period "
+                    f"in {key[-1]} of a 3D run, {schema.DIMENSION_KEY!r} = 3)"
+                )
+            _positive_length(params, key, f)
     return params
 
 
-#: table -> (its columns and dtypes, the columns required)
-_TABLES = {
-    schema.PARTICLES: (schema.PARTICLE_COLUMNS, tuple(schema.PARTICLE_COLUMNS)),
-    schema.CONTACTS: (
-        {**schema.CONTACT_COLUMNS, **schema.CONTACT_ENERGY_COLUMNS},
-        schema.CONTACT_REQUIRED,
-    ),
-}
+def _tables(dim: int) -> dict:
+    """table -> (its columns and dtypes, the columns required) of a run of dimension ``dim``."""
+    particles = schema.PARTICLE_COLUMNS_BY_DIMENSION[dim]
+    return {
+        schema.PARTICLES: (particles, tuple(particles)),
+        schema.CONTACTS: (
+            {**schema.CONTACT_COLUMNS_BY_DIMENSION[dim], **schema.CONTACT_ENERGY_COLUMNS},
+            schema.CONTACT_REQUIRED_BY_DIMENSION[dim],
+        ),
+    }
+
+
+#: dimension -> its tables (:func:`_tables`)
+_TABLES = {dim: _tables(dim) for dim in schema.DIMENSIONS}
 
 
 def _table_file(path: Path, name: str) -> Path:
@@ -175,16 +217,26 @@ def _read_parquet(f: Path, **kw) -> pd.DataFrame:
 
 
 def parquet_columns(run_dir, name: str) -> list[str]:
-    """The schema's columns (in its order) that table ``name`` of ``run_dir`` holds, read from
-    the Parquet footer only (no row is loaded); a missing file, an unreadable footer or a
-    missing required column raise :class:`RunDirError` as in :func:`read_run`."""
+    """The schema's columns (in its order, of the run's dimension in run.json) that table
+    ``name`` of ``run_dir`` holds, read from the Parquet footer only (no row is loaded); a
+    missing file, an unreadable footer or a missing required column raise :class:`RunDirError`
+    as in :func:`read_run`."""
+    dim = dimension(read_params(run_dir))
     f = _table_file(Path(run_dir), name)
     present = _footer(f)
-    columns, required = _TABLES[name]
+    columns, required = _TABLES[dim][name]
     for col in required:
         if col not in present:
             raise _missing(f, col, columns[col], present)
     return [c for c in columns if c in present]
+
+
+def _dtype(name: str, col: str) -> str:
+    """The schema's dtype of column ``col`` of table ``name`` in either dimension."""
+    for dim in schema.DIMENSIONS:
+        if col in _TABLES[dim][name][0]:
+            return _TABLES[dim][name][0][col]
+    return "unknown to the schema"
 
 
 def read_columns(run_dir, name: str, columns=None, labels=None) -> pd.DataFrame:
@@ -196,7 +248,7 @@ def read_columns(run_dir, name: str, columns=None, labels=None) -> pd.DataFrame:
         present = _footer(f)
         for col in columns:
             if col not in present:
-                raise _missing(f, col, _TABLES[name][0][col], present)
+                raise _missing(f, col, _dtype(name, col), present)
         columns = list(columns)
     filters = None if labels is None else [("snapshot", "in", [int(s) for s in labels])]
     return _read_parquet(f, columns=columns, filters=filters)
@@ -231,13 +283,22 @@ def read_timeseries(run_dir) -> pd.DataFrame:
     return _read_parquet(_table_file(Path(run_dir), schema.TIMESERIES))
 
 
-def _read_table(path: Path, name: str) -> pd.DataFrame:
+def _read_table(path: Path, name: str, dim: int) -> pd.DataFrame:
     f = _table_file(path, name)
     df = _read_parquet(f)
-    columns, required = _TABLES[name]
+    columns, required = _TABLES[dim][name]
     for col in required:
         if col not in df.columns:
-            raise _missing(f, col, columns[col], df.columns)
+            err = _missing(f, col, columns[col], df.columns)
+            other = [d for d in schema.DIMENSIONS if d != dim
+                     and all(c in df.columns for c in _TABLES[d][name][1])]  # fmt: skip
+            if other:
+                raise RunDirError(
+                    f"{err}: the table holds the columns of a {other[0]}D run but "
+                    f"{path / schema.RUN_JSON} states {schema.DIMENSION_KEY!r} = {dim}"
+                    + (" (2 when absent)" if dim == schema.DIMENSION_DEFAULT else "")
+                )
+            raise err
         if str(df[col].dtype) != columns[col]:
             raise RunDirError(
                 f"{f}: column {col!r} has dtype {df[col].dtype}, expected {columns[col]}"
@@ -267,15 +328,26 @@ def _first(mask: np.ndarray) -> int | None:
 BRANCH_TOL = 1e-6
 
 
-def _check_branches(C, P, rows, L_x, fc) -> None:
-    """(lx, ly) must be x_q - x_p (minimum image in x) and y_q - y_p of the same snapshot."""
-    x = P["x"].to_numpy()
-    y = P["y"].to_numpy()
+def _axes(dim: int) -> tuple:
+    """The coordinate axes of a run of dimension ``dim``."""
+    return ("x", "y", "z")[:dim]
+
+
+def _check_branches(C, P, rows, periods, fc) -> None:
+    """(lx, ly[, lz]) must be x_q - x_p (minimum image in x, and in z in 3D), y_q - y_p (and
+    z_q - z_p) of the same snapshot; ``periods`` {axis: period} ({"x": L_x[, "z": L_z]})."""
     p, q = rows["p"], rows["q"]
-    dx = x[q] - x[p] - C["lx"].to_numpy()
-    dx -= L_x * np.round(dx / L_x)
-    dy = y[q] - y[p] - C["ly"].to_numpy()
-    for col, d, what in (("lx", dx, "x_q - x_p (minimum image)"), ("ly", dy, "y_q - y_p")):
+    diffs = []
+    for axis in _axes(len(periods) + 1):
+        a = P[axis].to_numpy()
+        d = a[q] - a[p] - C[f"l{axis}"].to_numpy()
+        if axis in periods:
+            d -= periods[axis] * np.round(d / periods[axis])
+            what = f"{axis}_q - {axis}_p (minimum image)"
+        else:
+            what = f"{axis}_q - {axis}_p"
+        diffs.append((f"l{axis}", d, what))
+    for col, d, what in diffs:
         i = _first(np.abs(d) > BRANCH_TOL)
         if i is not None:
             raise RunDirError(
@@ -294,45 +366,60 @@ NU_MAX = 1.0
 GAP_PROBABILITY = 1e-9
 
 
-def _check_L_x(P, poff, L_x, fp, fj) -> None:
-    """x inside [0, L_x], solid fraction <= NU_MAX, no empty strip that means a too large L_x."""
-    x = P["x"].to_numpy()
-    i = _first((x < 0) | (x > L_x))
-    if i is not None:
-        raise RunDirError(
-            f"{fp}: column 'x' holds {x[i]:.6g} (snapshot {P['snapshot'].iat[i]}), outside "
-            f"[0, L_x) with L_x = {L_x:g} of {fj}; expected x wrapped into [0, L_x) (x spans "
-            f"{x.min():.6g} to {x.max():.6g}: is L_x in run.json right?)"
-        )
+def _check_periods(P, poff, periods, fp, fj) -> None:
+    """Each periodic coordinate (x, and z in 3D) inside [0, L], solid fraction <= NU_MAX, no
+    empty strip that means a too large period (``periods`` {axis: period})."""
+    disks = len(periods) == 1
+    noun = "disk" if disks else "sphere"
+    for axis, L in periods.items():
+        x = P[axis].to_numpy()
+        i = _first((x < 0) | (x > L))
+        if i is not None:
+            raise RunDirError(
+                f"{fp}: column {axis!r} holds {x[i]:.6g} (snapshot {P['snapshot'].iat[i]}), "
+                f"outside [0, L_{axis}) with L_{axis} = {L:g} of {fj}; expected {axis} wrapped "
+                f"into [0, L_{axis}) ({axis} spans {x.min():.6g} to {x.max():.6g}: is L_{axis} in "
+                "run.json right?)"
+            )
     y, r, kind = P["y"].to_numpy(), P["radius"].to_numpy(), P["kind"].to_numpy()
     start = poff[:-1]
     top = np.maximum.reduceat(y + r, start)
     bottom = np.minimum.reduceat(y - r, start)
-    flow_area = np.add.reduceat(np.where(kind == schema.KIND_FLOWING, np.pi * r * r, 0.0), start)
-    nu = flow_area / (L_x * (top - bottom))
+    size = np.pi * r * r if disks else 4.0 / 3.0 * np.pi * r**3
+    flow_area = np.add.reduceat(np.where(kind == schema.KIND_FLOWING, size, 0.0), start)
+    cross = float(np.prod(list(periods.values())))
+    nu = flow_area / (cross * (top - bottom))
     if (nu > NU_MAX).any():
         s = int(np.argmax(nu))
+        if disks:
+            what, of = f"area L_x x height = {periods['x']:g} x", "L_x"
+        else:
+            what = f"volume L_x x L_z x height = {periods['x']:g} x {periods['z']:g} x"
+            of = "L_x, L_z"
         raise RunDirError(
-            f"{fp}: the flowing disks cover {nu[s]:.3g} of the area L_x x height = {L_x:g} x "
-            f"{top[s] - bottom[s]:.6g} of snapshot {P['snapshot'].iat[start[s]]} (L_x of {fj}); "
-            f"expected a solid fraction <= {NU_MAX:g}: is L_x in run.json right?"
+            f"{fp}: the flowing {noun}s cover {nu[s]:.3g} of the {what} "
+            f"{top[s] - bottom[s]:.6g} of snapshot {P['snapshot'].iat[start[s]]} ({of} of {fj}); "
+            f"expected a solid fraction <= {NU_MAX:g}: is {of} in run.json right?"
         )
-    gaps = []
-    for s in range(len(start)):
-        xs = np.sort(x[poff[s] : poff[s + 1]])
-        n = len(xs)
-        gap = max(float(np.max(np.diff(xs))) if n > 1 else 0.0, xs[0] + L_x - xs[-1])
-        # largest gap g L_x of n uniform centres on a circle: P(gap > g) <= n (1 - g)^(n - 1)
-        g_rare = 1.0 - (GAP_PROBABILITY / n) ** (1.0 / (n - 1)) if n > 1 else 1.0
-        d_max = 2.0 * float(r[poff[s] : poff[s + 1]].max())
-        gaps.append((gap, max(2.0 * d_max, g_rare * L_x)))
-    if all(gap > limit for gap, limit in gaps):
-        gap, limit = min(gaps)
-        raise RunDirError(
-            f"{fp}: column 'x': in every snapshot the disk centres leave an empty strip along x "
-            f"(at least {gap:.6g} wide, expected below {limit:.3g}) of the period L_x = {L_x:g} "
-            f"of {fj}; expected disks spread over the whole period: is L_x in run.json right?"
-        )
+    for axis, L in periods.items():
+        x = P[axis].to_numpy()
+        gaps = []
+        for s in range(len(start)):
+            xs = np.sort(x[poff[s] : poff[s + 1]])
+            n = len(xs)
+            gap = max(float(np.max(np.diff(xs))) if n > 1 else 0.0, xs[0] + L - xs[-1])
+            # largest gap g L of n uniform centres on a circle: P(gap > g) <= n (1 - g)^(n - 1)
+            g_rare = 1.0 - (GAP_PROBABILITY / n) ** (1.0 / (n - 1)) if n > 1 else 1.0
+            d_max = 2.0 * float(r[poff[s] : poff[s + 1]].max())
+            gaps.append((gap, max(2.0 * d_max, g_rare * L)))
+        if all(gap > limit for gap, limit in gaps):
+            gap, limit = min(gaps)
+            raise RunDirError(
+                f"{fp}: column {axis!r}: in every snapshot the {noun} centres leave an empty strip "
+                f"along {axis} (at least {gap:.6g} wide, expected below {limit:.3g}) of the period "
+                f"L_{axis} = {L:g} of {fj}; expected {noun}s spread over the whole period: is "
+                f"L_{axis} in run.json right?"
+            )
 
 
 #: least fraction of the contacts with fn > 0 (repulsive) that must have f . l < 0
@@ -341,9 +428,12 @@ SIGN_MIN_FN = 0.9
 SIGN_MIN_ANY = 0.5
 
 
-def _check_force_sign(C, fc) -> None:
+def _check_force_sign(C, fc, dim) -> None:
     """Repulsive contacts must have f . l < 0 (f on p by q, l = x_q - x_p); see module doc."""
-    fl = C["fx"].to_numpy() * C["lx"].to_numpy() + C["fy"].to_numpy() * C["ly"].to_numpy()
+    axes = _axes(dim)
+    fl = sum(C[f"f{a}"].to_numpy() * C[f"l{a}"].to_numpy() for a in axes)
+    fnames = ", ".join(f"f{a}" for a in axes)
+    fcols, lcols = ", ".join(f"'f{a}'" for a in axes), ", ".join(f"l{a}" for a in axes)
     tests = [(fl != 0, SIGN_MIN_ANY, "contacts")]
     if "fn" in C.columns:
         tests.insert(0, (C["fn"].to_numpy() > 0, SIGN_MIN_FN, "repulsive contacts (fn > 0)"))
@@ -352,11 +442,11 @@ def _check_force_sign(C, fc) -> None:
         good = int((fl[sel] < 0).sum())
         if n and good < least * n:
             raise RunDirError(
-                f"{fc}: columns 'fx', 'fy': only {good} of {n} {which} have f . l < 0 (l = "
-                f"(lx, ly) = x_q - x_p); expected that for at least {least:.0%} of them, as fx, "
-                "fy must be the force ON p BY q (repulsive: pointing from q to p). "
-                + ("The file holds the opposite convention (the force on q by p): negate fx, fy."
-                   if good < (1 - least) * n else "")
+                f"{fc}: columns {fcols}: only {good} of {n} {which} have f . l < 0 (l = "
+                f"({lcols}) = x_q - x_p); expected that for at least {least:.0%} of them, as "
+                f"{fnames} must be the force ON p BY q (repulsive: pointing from q to p). "
+                + ("The file holds the opposite convention (the force on q by p): negate "
+                   f"{fnames}." if good < (1 - least) * n else "")
             )  # fmt: skip
 
 
@@ -364,18 +454,22 @@ def _check_force_sign(C, fc) -> None:
 CONTACT_TOL = 0.01
 
 
-def _check_far_contacts(C, P, rows, fp, fc) -> None:
+def _check_far_contacts(C, P, rows, fp, fc, dim) -> None:
     """A contact is a touching pair: |l| <= (1 + CONTACT_TOL) (r_p + r_q)."""
     r = P["radius"].to_numpy()
     rsum = r[rows["p"]] + r[rows["q"]]
+    axes = _axes(dim)
     dist = np.hypot(C["lx"].to_numpy(), C["ly"].to_numpy())
+    if dim == 3:
+        dist = np.hypot(dist, C["lz"].to_numpy())
+    noun = "disks" if dim == 2 else "spheres"
     i = _first(dist > (1.0 + CONTACT_TOL) * rsum)
     if i is not None:
         raise RunDirError(
             f"{fc}: contact {C['p'].iat[i]}-{C['q'].iat[i]} in snapshot {C['snapshot'].iat[i]}: "
-            f"its disks are {dist[i]:.6g} apart (|(lx, ly)|), more than r_p + r_q = "
-            f"{rsum[i]:.6g} (column 'radius' of {fp.name}); "
-            f"expected touching disks, |l| <= (1 + {CONTACT_TOL:g}) (r_p + r_q)"
+            f"its {noun} are {dist[i]:.6g} apart (|({', '.join(f'l{a}' for a in axes)})|), more "
+            f"than r_p + r_q = {rsum[i]:.6g} (column 'radius' of {fp.name}); "
+            f"expected touching {noun}, |l| <= (1 + {CONTACT_TOL:g}) (r_p + r_q)"
         )
 
 
@@ -424,7 +518,7 @@ def _check_walls(P, poff, fp) -> None:
         )
 
 
-def _check_snapshots(P, poff, fp) -> np.ndarray:
+def _check_snapshots(P, poff, fp, dim) -> np.ndarray:
     """One time per snapshot, no two snapshots at one time, no snapshot repeating another
     (identical ids, positions and velocities, some velocity not zero: a state at rest may
     repeat, a moving one cannot); returns the time of each snapshot."""
@@ -449,9 +543,16 @@ def _check_snapshots(P, poff, fp) -> np.ndarray:
             "(column 't'); expected each snapshot at its own time (a snapshot written twice?)"
         )
     # a fingerprint per snapshot (rows sorted by id), then an exact comparison of candidates
-    cols = [P[c].to_numpy() for c in ("x", "y", "vx", "vy")]
+    pos = list(_axes(dim))
+    vel = [f"v{a}" for a in pos]
+    names = pos[:2] + vel[:2] + pos[2:] + vel[2:]  # 2D: x, y, vx, vy
+    cols = [P[c].to_numpy() for c in names]
+    noun = "disk" if dim == 2 else "sphere"
     w = 1.0 + (P["id"].to_numpy() % 101) / 101.0
-    key = np.add.reduceat((cols[0] + 1.3 * cols[1] + 1.7 * cols[2] + 2.3 * cols[3]) * w, start)
+    mix = cols[0] + 1.3 * cols[1] + 1.7 * cols[2] + 2.3 * cols[3]
+    for c, coef in zip(cols[4:], (2.9, 3.1), strict=False):
+        mix = mix + coef * c
+    key = np.add.reduceat(mix * w, start)
     n = np.diff(poff)
     order = np.lexsort((key, n))
     cand = np.flatnonzero((key[order][1:] == key[order][:-1]) & (n[order][1:] == n[order][:-1]))
@@ -459,7 +560,7 @@ def _check_snapshots(P, poff, fp) -> np.ndarray:
     for k in cand:
         a, b = sorted((int(order[k]), int(order[k + 1])))
         ra, rb = slice(poff[a], poff[a + 1]), slice(poff[b], poff[b + 1])
-        moving = np.any(cols[2][ra] != 0) or np.any(cols[3][ra] != 0)
+        moving = any(np.any(P[c].to_numpy()[ra] != 0) for c in vel)
         if (
             moving
             and np.array_equal(ids[ra], ids[rb])
@@ -467,9 +568,9 @@ def _check_snapshots(P, poff, fp) -> np.ndarray:
         ):
             raise RunDirError(
                 f"{fp}: snapshot {snap[b]} (t = {ts[b]:.9g}) repeats snapshot {snap[a]} (t = "
-                f"{ts[a]:.9g}): the same ids, positions x, y and velocities vx, vy, not all zero; "
-                "expected moving disks to have moved (a snapshot written twice would be "
-                "averaged twice)"
+                f"{ts[a]:.9g}): the same ids, positions {', '.join(pos)} and velocities "
+                f"{', '.join(vel)}, not all zero; expected moving {noun}s to have moved (a "
+                "snapshot written twice would be averaged twice)"
             )
     return ts
 
@@ -490,18 +591,30 @@ def _check_duplicate_contacts(C, rows, n_rows, fc) -> None:
         )
 
 
-def read_run(run_dir) -> Run:
-    """Read ``run_dir`` and validate it against :mod:`granflow.schema`; see the module doc."""
+def read_run(run_dir, dimensions=(schema.DIMENSION_DEFAULT,)) -> Run:
+    """Read ``run_dir`` and validate it against :mod:`granflow.schema`; see the module doc.
+
+    ``dimensions``: the dimensions the caller handles (default 2D only: a 3D run raises
+    :class:`RunDirError` unless 3 is among them, so that a reader written for disks never
+    averages spheres as disks)."""
     path = Path(run_dir)
     params = read_params(path)
+    dim = dimension(params)
+    fj = path / schema.RUN_JSON
+    if dim not in dimensions:
+        raise RunDirError(
+            f"{fj}: key {schema.DIMENSION_KEY!r} = {dim}: a {dim}D run, but this reader handles "
+            f"dimension {' or '.join(map(str, dimensions))} only (expected a "
+            f"{' or '.join(map(str, dimensions))}D run directory)"
+        )
     fp = path / schema.PARTICLES
     fc = path / schema.CONTACTS
-    P = _read_table(path, schema.PARTICLES)
-    C = _read_table(path, schema.CONTACTS)
+    P = _read_table(path, schema.PARTICLES, dim)
+    C = _read_table(path, schema.CONTACTS, dim)
     if len(P) == 0:
         raise _no_rows(fp)
-    _check_finite(P, fp, schema.PARTICLE_COLUMNS)
-    _check_finite(C, fc, schema.CONTACT_REQUIRED)
+    _check_finite(P, fp, schema.PARTICLE_COLUMNS_BY_DIMENSION[dim])
+    _check_finite(C, fc, schema.CONTACT_REQUIRED_BY_DIMENSION[dim])
 
     kind = P["kind"].to_numpy()
     bad = ~np.isin(kind, (schema.KIND_FLOWING, schema.KIND_BOTTOM_WALL, schema.KIND_TOP_WALL))
@@ -534,8 +647,11 @@ def read_run(run_dir) -> Run:
             f"{fp}: snapshot {s} has no flowing disk (column 'kind' == 0 expected in every "
             "snapshot)"
         )
-    _check_L_x(P, poff, float(params["L_x"]), fp, path / schema.RUN_JSON)
-    t = _check_snapshots(P, poff, fp)
+    periods = {"x": float(params["L_x"])}
+    if dim == 3:
+        periods["z"] = float(params["L_z"])
+    _check_periods(P, poff, periods, fp, fj)
+    t = _check_snapshots(P, poff, fp, dim)
     _check_walls(P, poff, fp)
 
     # contacts: resolve (snapshot, id) -> particle row
@@ -568,15 +684,21 @@ def read_run(run_dir) -> Run:
     if (rows["p"] == rows["q"]).any():
         raise RunDirError(f"{fc}: columns 'p' and 'q' name the same disk (expected p != q)")
     _check_duplicate_contacts(C, rows, len(P), fc)
-    _check_branches(C, P, rows, float(params["L_x"]), fc)
-    _check_far_contacts(C, P, rows, fp, fc)
-    _check_force_sign(C, fc)
+    _check_branches(C, P, rows, periods, fc)
+    _check_far_contacts(C, P, rows, fp, fc, dim)
+    _check_force_sign(C, fc, dim)
     cstart = np.searchsorted(csnap, snapshots, side="left")
     coff = np.append(cstart, len(C)).astype(np.int64)
 
     def arr(df, col, dtype=np.float64):
         return np.ascontiguousarray(df[col].to_numpy(dtype=dtype))
 
+    if dim == 3:
+        third = {c: arr(P, c) for c in ("z", "vz", "omega_x", "omega_y", "omega_z")}
+        third.update(lz=arr(C, "lz"), fz=arr(C, "fz"))
+    else:  # z = 0 (np.zeros: pages untouched until written, no memory of their own)
+        third = {c: np.zeros(len(P)) for c in ("z", "vz", "omega_x", "omega_y")}
+        third.update(omega_z=arr(P, "omega"), lz=np.zeros(len(C)), fz=np.zeros(len(C)))
     arrays = RunArrays(
         poff=poff,
         kind=arr(P, "kind", np.int64),
@@ -593,9 +715,11 @@ def read_run(run_dir) -> Run:
         fy=arr(C, "fy"),
         lx=arr(C, "lx"),
         ly=arr(C, "ly"),
+        **third,
     )
     return Run(path=path, params=params, L_x=float(params["L_x"]), snapshots=snapshots, t=t,
-               arrays=arrays)  # fmt: skip
+               arrays=arrays, dimension=dim,
+               L_z=float(params["L_z"]) if dim == 3 else None)  # fmt: skip
 
 
 def _scalar(v) -> bool:
