@@ -24,6 +24,9 @@ def _import_parser() -> argparse.ArgumentParser:
         "are p q dx dy fnx fny ftx fty (the recipe: compute pl all pair/local dx dy fx fy p1 p2 "
         "cutoff radius; compute pp all property/local patom1 patom2 cutoff radius; dump d2 all "
         "local N pairs.dump c_pp[1] c_pp[2] c_pl[1] c_pl[2] c_pl[3] c_pl[4] c_pl[5] c_pl[6]). "
+        "3D (spheres; the atoms' z varies, or --dimension 3; box periodic in x and z): per atom "
+        "also z vz omegax omegay omegaz and mass or density; per contact the first eleven are "
+        "p q dx dy dz fnx fny fnz ftx fty ftz (pair/local dx dy dz fx fy fz p1 p2 p3). "
         "See docs/interop.md.",
     )
     ap.add_argument("atoms", nargs="+", metavar="ATOMS_DUMP",
@@ -41,9 +44,20 @@ def _import_parser() -> argparse.ArgumentParser:
     g.add_argument("--dt", type=float, help="time step (t = timestep x dt)")
     g.add_argument("--log", help="LAMMPS log file whose 'timestep' command gives dt")
     ap.add_argument("--pair-columns", metavar="NAME=HEADER,...",
-                    help="map p,q,dx,dy,fnx,fny,ftx,fty to 'ITEM: ENTRIES' names, e.g. "
-                    "p=c_pp[1],q=c_pp[2],fnx=c_pl[3],fny=c_pl[4],ftx=c_pl[5],fty=c_pl[6]; "
-                    "p q fnx fny required")  # fmt: skip
+                    help="map p,q,dx,dy,fnx,fny,ftx,fty (3D: and dz,fnz,ftz) to 'ITEM: "
+                    "ENTRIES' names, e.g. p=c_pp[1],q=c_pp[2],fnx=c_pl[3],fny=c_pl[4],"
+                    "ftx=c_pl[5],fty=c_pl[6]; p q fnx fny (3D: fnz) required")  # fmt: skip
+    ap.add_argument("--liggghts-pairs", metavar="'COMPUTE_ID [KEYWORD ...]'",
+                    help="the pairs dump holds the columns c_ID[k] of a LIGGGHTS 'compute ID "
+                    "all pair/gran/local KEYWORD ...' (keywords as in the compute, e.g. "
+                    "'cpgl id force force_normal force_tangential'; none: its default set); "
+                    "instead of --pair-columns")  # fmt: skip
+    ap.add_argument(
+        "--dimension",
+        type=int,
+        choices=[2, 3],
+        help="2 or 3 (default: 3 when the atoms' z varies in the first snapshot)",
+    )
     ap.add_argument("--drop-truncated", action="store_true",
                     help="drop a truncated last snapshot with a warning "
                     "(default: refuse it)")  # fmt: skip
@@ -56,8 +70,9 @@ def import_main(argv=None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print("usage: granflow import lammps ATOMS_DUMP... --pairs PAIRS_DUMP... --out RUN_DIR "
               "[--kind TYPE=bottom|top|flowing ...] [--no-walls] [--dt DT | --log LOG] "
-              "[--pair-columns NAME=HEADER,...]\n\nformats: lammps (LAMMPS and LIGGGHTS text "
-              "dumps); 'granflow import lammps --help' lists the options.")  # fmt: skip
+              "[--pair-columns NAME=HEADER,... | --liggghts-pairs 'ID KEYWORD...'] "
+              "[--dimension 2|3]\n\nformats: lammps (LAMMPS and LIGGGHTS text dumps); "
+              "'granflow import lammps --help' lists the options.")  # fmt: skip
         return 0 if argv else 2
     if argv[0] != "lammps":
         print(f"granflow import: unknown format {argv[0]!r} (expected 'lammps')", file=sys.stderr)
@@ -71,12 +86,14 @@ def import_main(argv=None) -> int:
             meta = import_lammps(args.atoms, args.pairs, args.out, kinds=args.kind, dt=args.dt,
                                  log=args.log, pair_columns=args.pair_columns,
                                  drop_truncated=args.drop_truncated, quiet=False,
-                                 no_walls=args.no_walls)  # fmt: skip
+                                 no_walls=args.no_walls, dimension=args.dimension,
+                                 liggghts_pairs=args.liggghts_pairs)  # fmt: skip
     except InteropError as exc:
         print(f"granflow import lammps: error: {exc}", file=sys.stderr)
         return 2
     ndrop = meta["dropped"]["zero_force_pairs"]
-    print(f"granflow import lammps: {meta['n_snapshots']} snapshots, L_x = {meta['L_x']:g}, "
+    lz = f", L_z = {meta['L_z']:g} (3D)" if "L_z" in meta else ""
+    print(f"granflow import lammps: {meta['n_snapshots']} snapshots, L_x = {meta['L_x']:g}{lz}, "
           f"{ndrop} zero-force pairs dropped -> {args.out}")  # fmt: skip
     return 0
 

@@ -98,6 +98,20 @@ KIND_NAMES = {
 #: contract names of the per-contact columns, in the recipe's column order
 PAIR_NAMES = ("p", "q", "dx", "dy", "fnx", "fny", "ftx", "fty")
 PAIR_REQUIRED = ("p", "q", "fnx", "fny")
+#: the same of a 3D run, in the 3D recipe's column order
+PAIR_NAMES_3D = ("p", "q", "dx", "dy", "dz", "fnx", "fny", "fnz", "ftx", "fty", "ftz")
+PAIR_REQUIRED_3D = ("p", "q", "fnx", "fny", "fnz")
+PAIR_NAMES_BY_DIMENSION = {2: PAIR_NAMES, 3: PAIR_NAMES_3D}
+PAIR_REQUIRED_BY_DIMENSION = {2: PAIR_REQUIRED, 3: PAIR_REQUIRED_3D}
+#: the vectors of the per-contact columns: name -> its components' names in 2D and 3D
+PAIR_VECTORS = {v: (f"{v}x", f"{v}y", f"{v}z") for v in ("d", "fn", "ft")}
+#: LIGGGHTS ``compute pair/gran/local``: its keywords in the fixed order of its columns, each
+#: with its number of columns (``history``: the pair style's, after every column used here)
+LIGGGHTS_LAYOUT = (("pos", 6), ("vel", 6), ("id", 3), ("force", 3), ("force_normal", 3),
+                   ("force_tangential", 3), ("torque", 3), ("history", None),
+                   ("contactArea", 1), ("delta", 1), ("heatFlux", 1))  # fmt: skip
+#: its columns without keywords
+LIGGGHTS_DEFAULT = ("pos", "vel", "id", "force", "torque", "history", "contactArea")
 #: largest Parquet row group (rows) buffered before it is written
 ROWS_PER_GROUP = 65_536
 #: accepted mismatch of (dx, dy) of the pairs dump vs the positions, in units of r_p + r_q
@@ -188,9 +202,10 @@ def parse_pair_columns(text) -> dict[str, str] | None:
             items.append((name.strip(), header.strip()))
     out = {}
     for name, header in items:
-        if name not in PAIR_NAMES:
+        if name not in PAIR_NAMES_3D:
             raise LammpsImportError(
-                f"--pair-columns: name {name!r} unknown, expected one of {', '.join(PAIR_NAMES)}"
+                f"--pair-columns: name {name!r} unknown, expected one of {', '.join(PAIR_NAMES)} "
+                "(3D: and dz, fnz, ftz)"
             )
         if name in out:
             raise LammpsImportError(f"--pair-columns: name {name!r} given twice")
@@ -210,6 +225,86 @@ def parse_pair_columns(text) -> dict[str, str] | None:
         )
     if ("ftx" in out) != ("fty" in out) or ("dx" in out) != ("dy" in out):
         raise LammpsImportError("--pair-columns: give ftx with fty and dx with dy")
+    return out
+
+
+def check_pair_names(mapping: dict, dim: int, what="--pair-columns") -> dict:
+    """The contract names of ``mapping`` against the run's dimension: the required ones
+    (:data:`PAIR_REQUIRED_BY_DIMENSION`) present, a vector's components all or none, no z
+    component in 2D."""
+    names = PAIR_NAMES_BY_DIMENSION[dim]
+    extra = [n for n in mapping if n not in names]
+    if extra:
+        raise LammpsImportError(
+            f"{what}: {', '.join(extra)} given for a 2D run (the atoms dump's z is one value); "
+            f"expected names among {', '.join(names)}"
+        )
+    missing = [n for n in PAIR_REQUIRED_BY_DIMENSION[dim] if n not in mapping]
+    if missing:
+        raise LammpsImportError(
+            f"{what}: {', '.join(missing)} missing for a {dim}D run (required: "
+            f"{', '.join(PAIR_REQUIRED_BY_DIMENSION[dim])})"
+        )
+    for comps in PAIR_VECTORS.values():
+        given = [c in mapping for c in comps[:dim]]
+        if any(given) and not all(given):
+            raise LammpsImportError(
+                f"{what}: give {', '.join(comps[:dim])} together (a {dim}D run; given: "
+                f"{', '.join(c for c in comps[:dim] if c in mapping)})"
+            )
+    return mapping
+
+
+def parse_liggghts(text) -> tuple[str, tuple] | None:
+    """``"cpgl id force force_normal force_tangential"`` (``--liggghts-pairs``: the ID and the
+    keywords of a LIGGGHTS ``compute ID all pair/gran/local KEYWORDS``) -> ``(ID, keywords)``."""
+    if text is None:
+        return None
+    words = str(text).replace(",", " ").split()
+    if not words:
+        raise LammpsImportError("--liggghts-pairs: expected 'COMPUTE_ID [KEYWORD ...]'")
+    known = [k for k, _ in LIGGGHTS_LAYOUT]
+    bad = [w for w in words[1:] if w not in known]
+    if bad:
+        raise LammpsImportError(
+            f"--liggghts-pairs {text!r}: keyword {bad[0]!r} unknown, expected keywords of "
+            f"compute pair/gran/local ({', '.join(known)})"
+        )
+    keywords = tuple(words[1:]) or LIGGGHTS_DEFAULT
+    for need, why in (("id", "the ids of the atoms in contact"), ("force", "the force on i")):
+        if need not in keywords:
+            raise LammpsImportError(
+                f"--liggghts-pairs {text!r}: keyword {need!r} missing (expected it for {why}; "
+                f"keywords given: {' '.join(keywords)})"
+            )
+    return words[0], keywords
+
+
+def liggghts_pair_columns(spec: tuple[str, tuple], dim: int) -> dict:
+    """The ``{name: header}`` mapping of a LIGGGHTS ``compute ID all pair/gran/local
+    KEYWORDS`` dumped by ``dump local ... c_ID[1] c_ID[2] ...``: its columns lie in the fixed
+    order of :data:`LIGGGHTS_LAYOUT` whatever the keywords' order. ``id`` gives p = i and
+    q = j; ``force`` the total force on i (LIGGGHTS adds it to f[i]); with ``force_normal`` and
+    ``force_tangential`` both, those (the force on i along and across x_j - x_i) instead."""
+    cid, keywords = spec
+    start, k = {}, 1
+    for name, width in LIGGGHTS_LAYOUT:
+        if name in keywords:
+            start[name] = k
+            if width is None:  # history: nothing used lies after it
+                break
+            k += width
+    axes = "xyz"[:dim]
+
+    def col(name, i):
+        return f"c_{cid}[{start[name] + i}]"
+
+    out = {"p": col("id", 0), "q": col("id", 1)}
+    if "force_normal" in start and "force_tangential" in start:
+        out.update({f"fn{a}": col("force_normal", i) for i, a in enumerate(axes)})
+        out.update({f"ft{a}": col("force_tangential", i) for i, a in enumerate(axes)})
+    else:
+        out.update({f"fn{a}": col("force", i) for i, a in enumerate(axes)})
     return out
 
 
@@ -247,14 +342,14 @@ def dt_from_log(path) -> float:
 # ----------------------------------------------------------------------------- snapshots
 
 
-def _pick(snap, names, what):
+def _pick(snap, names, what, why=None):
     for n in names:
         if n in snap.columns:
             return n
     raise LammpsImportError(
         f"{snap.path}: line {snap.line - 1} (timestep {snap.timestep}): column {what} missing "
         f"from 'ITEM: ATOMS' (expected one of {', '.join(names)}; columns present: "
-        f"{' '.join(snap.columns)})"
+        f"{' '.join(snap.columns)})" + ("" if why is None else f"; {why}")
     )
 
 
@@ -276,13 +371,61 @@ def _as_ids(a: np.ndarray, where: str, col: str) -> np.ndarray:
     return r.astype(np.int64)
 
 
-class _Box:
-    """Facts of the first atoms snapshot every later one must share."""
+_Z_NAMES = ("z", "zu", "zs")
 
-    def __init__(self, snap):
+
+def _z_varies(snap):
+    """``(column, row)`` of the first atom whose z differs from the first atom's, or None."""
+    for cz in _Z_NAMES:
+        if cz in snap.columns:
+            z = snap.column(cz)
+            if len(z) and (z != z[0]).any():
+                return cz, int(np.flatnonzero(z != z[0])[0])
+    return None
+
+
+def _dimension(snap, dimension) -> int:
+    """The dimension of the run from its first atoms snapshot: 3 when a z column varies, else 2;
+    ``dimension`` (``--dimension``) 2 or 3 states it, and a 3D run must then have a varying z."""
+    if dimension is None:
+        return 3 if _z_varies(snap) else 2
+    if dimension not in (2, 3) or isinstance(dimension, bool):
+        raise LammpsImportError(f"--dimension {dimension!r}: expected 2 or 3")
+    if dimension == 3 and not _z_varies(snap):
+        have = [c for c in _Z_NAMES if c in snap.columns]
+        raise LammpsImportError(
+            f"{snap.path}: line {snap.line - 1} (timestep {snap.timestep}): --dimension 3 but "
+            + (f"column {have[0]!r} holds one value for every atom" if have else
+               f"no column {', '.join(_Z_NAMES)} in 'ITEM: ATOMS' ({' '.join(snap.columns)})")
+            + "; expected the z positions of a 3D run"
+        )  # fmt: skip
+    return int(dimension)
+
+
+def _why_3d(snap) -> str:
+    """Why a snapshot's run was taken as 3D, for messages."""
+    zv = _z_varies(snap)
+    if zv is None:
+        return "a 3D run (--dimension 3)"
+    cz, i = zv
+    z = snap.column(cz)
+    return (
+        f"a 3D run: column {cz!r} is {float(z[i])!r} at line {snap.line + i} where the first atom "
+        f"has {float(z[0])!r}"
+    )
+
+
+class _Box:
+    """Facts of the first atoms snapshot every later one must share: periodic in x (and in z in
+    3D) with the same extents."""
+
+    def __init__(self, snap, dim=2):
         self.flags = snap.flags
+        self.dim = dim
         self.xlo, self.xhi = snap.box[0]
         self.L_x = float(self.xhi - self.xlo)
+        self.zlo, self.zhi = snap.box[2]
+        self.L_z = float(self.zhi - self.zlo) if dim == 3 else None
         if snap.flags[0] != "pp":
             raise LammpsImportError(
                 f"{snap.path}: line {snap.start} (timestep {snap.timestep}): box boundary in x "
@@ -293,6 +436,16 @@ class _Box:
             raise LammpsImportError(
                 f"{snap.path}: timestep {snap.timestep}: box x extent {self.L_x}"
             )
+        if dim == 3 and snap.flags[2] != "pp":
+            raise LammpsImportError(
+                f"{snap.path}: line {snap.start} (timestep {snap.timestep}): box boundary in z "
+                f"is {snap.flags[2]!r}, expected periodic 'pp' in {_why_3d(snap)} (ITEM: BOX "
+                f"BOUNDS {' '.join(snap.flags)}; the 3D contract is periodic in x and z)"
+            )
+        if dim == 3 and not self.L_z > 0:
+            raise LammpsImportError(
+                f"{snap.path}: timestep {snap.timestep}: box z extent {self.L_z}, expected > 0"
+            )
 
     def check(self, snap):
         L = float(snap.box[0, 1] - snap.box[0, 0])
@@ -302,32 +455,59 @@ class _Box:
                 f"{snap.flags[0]} with extent {L!r}, expected periodic with L_x = {self.L_x!r} "
                 "as in the first snapshot"
             )
+        if self.dim == 3:
+            L = float(snap.box[2, 1] - snap.box[2, 0])
+            if snap.flags[2] != "pp" or abs(L - self.L_z) > 1e-12 * self.L_z:
+                raise LammpsImportError(
+                    f"{snap.path}: line {snap.start} (timestep {snap.timestep}): box z is "
+                    f"{snap.flags[2]} with extent {L!r}, expected periodic with L_z = "
+                    f"{self.L_z!r} as in the first snapshot"
+                )
+
+
+def _wrap(a: np.ndarray, L: float) -> np.ndarray:
+    """``a`` wrapped into [0, L)."""
+    a = np.mod(a, L)
+    a[a >= L] = 0.0  # np.mod of a tiny negative number rounds to L
+    return a
 
 
 class _Particles:
-    """One atoms snapshot in contract columns (sorted by id)."""
+    """One atoms snapshot in contract columns (sorted by id), of the box's dimension."""
 
     def __init__(self, snap, box: _Box, kinds: dict[int, str]):
         def where(i):
             return snap.where(i)
 
+        dim = box.dim
+        why = None if dim == 2 else _why_3d(snap)
         cx = _pick(snap, ("x", "xu", "xs"), "x")
         cy = _pick(snap, ("y", "yu", "ys"), "y")
         cr = _pick(snap, ("radius", "diameter"), "radius")
-        cols = {n: _pick(snap, (n,), n) for n in ("id", "type", "vx", "vy", "omegaz", "mass")}
-        self.mapping = {"id": cols["id"], "type": cols["type"], "x": cx, "y": cy,
-                        "vx": cols["vx"], "vy": cols["vy"], "omega": cols["omegaz"],
-                        "radius": cr, "mass": cols["mass"]}  # fmt: skip
-        for cz in ("z", "zu", "zs"):
-            if cz in snap.columns:
-                z = snap.column(cz)
-                if len(z) and (z != z[0]).any():
-                    i = int(np.flatnonzero(z != z[0])[0])
-                    raise LammpsImportError(
-                        f"{where(i)}: column {cz!r} is {float(z[i])!r} where the first atom "
-                        f"has {float(z[0])!r}: a 3D run (expected one z value in a snapshot of "
-                        "a 2D run)"
-                    )
+        if dim == 2:
+            cols = {n: _pick(snap, (n,), n) for n in ("id", "type", "vx", "vy", "omegaz", "mass")}
+            self.mapping = {"id": cols["id"], "type": cols["type"], "x": cx, "y": cy,
+                            "vx": cols["vx"], "vy": cols["vy"], "omega": cols["omegaz"],
+                            "radius": cr, "mass": cols["mass"]}  # fmt: skip
+        else:
+            names = ("id", "type", "vx", "vy", "vz", "omegax", "omegay", "omegaz")
+            cols = {n: _pick(snap, (n,), n, why) for n in names}
+            cols["mass"] = _pick(snap, ("mass", "density"), "mass", why)
+            cz = _pick(snap, _Z_NAMES, "z", why)
+            self.mapping = {"id": cols["id"], "type": cols["type"], "x": cx, "y": cy, "z": cz,
+                            "vx": cols["vx"], "vy": cols["vy"], "vz": cols["vz"],
+                            "omega_x": cols["omegax"], "omega_y": cols["omegay"],
+                            "omega_z": cols["omegaz"], "radius": cr,
+                            "mass": cols["mass"]}  # fmt: skip
+        zv = _z_varies(snap) if dim == 2 else None
+        if zv is not None:
+            cz, i = zv
+            z = snap.column(cz)
+            raise LammpsImportError(
+                f"{where(i)}: column {cz!r} is {float(z[i])!r} where the first atom "
+                f"has {float(z[0])!r}: a 3D run (expected one z value in a snapshot of "
+                "a 2D run)"
+            )
         for c in self.mapping.values():
             a = snap.column(c)
             bad = ~np.isfinite(a)
@@ -362,32 +542,36 @@ class _Particles:
         if cy == "ys":
             ylo, yhi = snap.box[1]
             y = ylo + y * (yhi - ylo)
-        x = np.mod(x, box.L_x)
-        x[x >= box.L_x] = 0.0  # np.mod of a tiny negative number rounds to L_x
+        x = _wrap(x, box.L_x)
         r = snap.column(cr)[order]
         if cr == "diameter":
             r = 0.5 * r
-        mass = snap.column(cols["mass"])[order]
-        for name, a in (("radius" if cr == "radius" else "diameter", r), ("mass", mass)):
+        m = snap.column(cols["mass"])[order]
+        for name, a in ((cr, r), (cols["mass"], m)):
             if (a <= 0).any():
                 i = int(order[np.flatnonzero(a <= 0)[0]])
                 raise LammpsImportError(f"{where(i)}: column {name!r} is not positive")
+        mass = m if cols["mass"] == "mass" else m * (4.0 / 3.0 * np.pi) * r**3  # density
         self.snap = snap
         self.ids = ids
         self.types = types
         self.kind = kind
         self.x, self.y, self.r = x, y, r
-        self.cols = {
-            "id": ids.astype(np.int32),
-            "kind": kind,
-            "x": x,
-            "y": y,
-            "vx": snap.column(cols["vx"])[order],
-            "vy": snap.column(cols["vy"])[order],
-            "omega": snap.column(cols["omegaz"])[order],
-            "radius": r,
-            "mass": mass,
-        }
+
+        def column(name):
+            return snap.column(cols[name])[order]
+
+        self.cols = {"id": ids.astype(np.int32), "kind": kind, "x": x, "y": y}
+        if dim == 2:
+            self.cols.update(vx=column("vx"), vy=column("vy"), omega=column("omegaz"))
+        else:
+            z = snap.column(cz)[order]
+            z = _wrap(z * box.L_z if cz == "zs" else z - box.zlo, box.L_z)
+            self.z = z
+            self.cols.update(z=z, vx=column("vx"), vy=column("vy"), vz=column("vz"),
+                             omega_x=column("omegax"), omega_y=column("omegay"),
+                             omega_z=column("omegaz"))  # fmt: skip
+        self.cols.update(radius=r, mass=mass)
 
 
 def _present(types) -> str:
@@ -430,13 +614,13 @@ def _check_kinds(parts: _Particles, kinds: dict[int, str], no_walls: bool, rigid
         )
     tol = float(parts.r.max())
     flowing = kind == schema.KIND_FLOWING
-    vx, vy = parts.cols["vx"], parts.cols["vy"]
-    spread_f = math.sqrt(float(vx[flowing].var() + vy[flowing].var()))
+    vel = [parts.cols[c] for c in ("vx", "vy", "vz") if c in parts.cols]
+    spread_f = math.sqrt(float(sum(v[flowing].var() for v in vel)))
     for name, ts in given.items():
         for t in ts:
             of_t = parts.types == t
             if of_t.any():
-                spread = math.sqrt(float(vx[of_t].var() + vy[of_t].var()))
+                spread = math.sqrt(float(sum(v[of_t].var() for v in vel)))
                 rigid.setdefault(t, (name, spread, spread_f, snap.timestep))
                 if spread <= RIGID_SPREAD * spread_f:
                     rigid[t] = None  # moves together in this snapshot: a wall
@@ -457,15 +641,17 @@ def _check_kinds(parts: _Particles, kinds: dict[int, str], no_walls: bool, rigid
             )
 
 
-def _pair_mapping(snap, pair_columns):
+def _pair_mapping(snap, pair_columns, dim=2):
+    names = PAIR_NAMES_BY_DIMENSION[dim]
     if pair_columns is None:
-        if len(snap.columns) < len(PAIR_NAMES):
+        if len(snap.columns) < len(names):
             raise LammpsImportError(
                 f"{snap.path}: line {snap.line - 1} (timestep {snap.timestep}): 'ITEM: ENTRIES' "
                 f"has {len(snap.columns)} columns ({' '.join(snap.columns)}), expected at least "
-                f"the recipe's 8 ({' '.join(PAIR_NAMES)}), or give --pair-columns"
+                f"the {'3D ' if dim == 3 else ''}recipe's {len(names)} ({' '.join(names)}), or "
+                "give --pair-columns" + ("" if dim == 2 else f" ({_why_3d_pairs})")
             )
-        return dict(zip(PAIR_NAMES, snap.columns[: len(PAIR_NAMES)], strict=True))
+        return dict(zip(names, snap.columns[: len(names)], strict=True))
     for name, header in pair_columns.items():
         if header not in snap.columns:
             raise LammpsImportError(
@@ -476,29 +662,53 @@ def _pair_mapping(snap, pair_columns):
     return dict(pair_columns)
 
 
-def _contacts(snap, parts: _Particles, mapping: dict, L_x: float):
-    """Contract columns of one pairs snapshot, and the number of zero-force rows dropped."""
+#: said of a 3D pairs dump that lacks columns
+_why_3d_pairs = "the atoms dump is 3D: its z varies"
+
+
+def _norm(comps):
+    """The length of the vector of components ``comps`` (np.hypot, as in 2D)."""
+    out = np.hypot(comps[0], comps[1])
+    for c in comps[2:]:
+        out = np.hypot(out, c)
+    return out
+
+
+def _dot(a, b):
+    """The dot product of two vectors given by their components (summed as in 2D)."""
+    out = a[0] * b[0]
+    for x, y in zip(a[1:], b[1:], strict=True):
+        out = out + x * y
+    return out
+
+
+def _contacts(snap, parts: _Particles, mapping: dict, box: _Box):
+    """Contract columns of one pairs snapshot, the number of zero-force rows dropped and the
+    overlapping / repulsive counts."""
+    dim = box.dim
+    axes = "xyz"[:dim]
 
     def col(name):
         return snap.column(mapping[name]) if name in mapping else None
 
-    fnx, fny = col("fnx"), col("fny")
-    ftx, fty = col("ftx"), col("fty")
-    fx = fnx + ftx if ftx is not None else fnx.copy()
-    fy = fny + fty if fty is not None else fny.copy()
-    allf = [fnx, fny] + ([ftx, fty] if ftx is not None else [])
-    for a, name in zip(allf, ("fnx", "fny", "ftx", "fty"), strict=False):
+    fn_cols = [col(f"fn{a}") for a in axes]
+    ft_cols = [col(f"ft{a}") for a in axes] if "ftx" in mapping else None
+    f = [a + b for a, b in zip(fn_cols, ft_cols, strict=True)] if ft_cols else \
+        [a.copy() for a in fn_cols]  # fmt: skip
+    allf = fn_cols + (ft_cols or [])
+    fnames = [f"fn{a}" for a in axes] + ([f"ft{a}" for a in axes] if ft_cols else [])
+    for a, name in zip(allf, fnames, strict=True):
         bad = ~np.isfinite(a)
         if bad.any():
             raise LammpsImportError(
                 f"{snap.where(int(np.flatnonzero(bad)[0]))}: column {mapping[name]!r} ({name}) is "
                 "not finite"
             )
-    keep = np.zeros(len(fx), bool)
+    keep = np.zeros(len(f[0]), bool)
     for a in allf:
         keep |= a != 0.0
     rows = np.flatnonzero(keep)
-    ndrop = len(fx) - len(rows)
+    ndrop = len(f[0]) - len(rows)
 
     def where(i):
         return snap.where(int(rows[i]))
@@ -534,61 +744,70 @@ def _contacts(snap, parts: _Particles, mapping: dict, L_x: float):
             "contact once: use 'newton on' or the recipe's computes)"
         )
     lx = parts.x[b] - parts.x[a]
-    lx -= L_x * np.round(lx / L_x)
+    lx -= box.L_x * np.round(lx / box.L_x)
     ly = parts.y[b] - parts.y[a]
+    l = [lx, ly]  # noqa: E741
+    if dim == 3:
+        lz = parts.z[b] - parts.z[a]
+        lz -= box.L_z * np.round(lz / box.L_z)
+        l.append(lz)
     rsum = parts.r[a] + parts.r[b]
-    fx, fy = fx[rows], fy[rows]
-    dist = np.hypot(lx, ly)
+    f = [c[rows] for c in f]
+    dist = _norm(l)
+    noun = "disks" if dim == 2 else "spheres"
     far = np.flatnonzero(~(dist <= (1.0 + DX_TOL) * rsum))
     if len(far):
         i = int(far[0])
         raise LammpsImportError(
             f"{where(i)}: contact {ip[i]}-{iq[i]} carries a force but its atoms are "
             f"{float(dist[i])!r} apart, more than r_p + r_q = {float(rsum[i])!r} (expected "
-            "touching disks; a contact across a periodic y boundary is not supported: walls "
+            f"touching {noun}; a contact across a periodic y boundary is not supported: walls "
             "of particles in y)"
         )
     names = {k: f"{k} ({mapping[k]})" for k in mapping}
     if "dx" in mapping:
         # (dx, dy) = x_p - x_q = -l; LAMMPS before 12 Jun 2025 chose the sign by atom ids
-        ddx, ddy = col("dx")[rows], col("dy")[rows]
-        off = np.minimum(np.hypot(ddx + lx, ddy + ly), np.hypot(ddx - lx, ddy - ly))
+        dd = [col(f"d{ax}")[rows] for ax in axes]
+        off = np.minimum(_norm([d + c for d, c in zip(dd, l, strict=True)]),
+                         _norm([d - c for d, c in zip(dd, l, strict=True)]))  # fmt: skip
         i = _first(~(off <= DX_TOL * rsum))
         if i is not None:
+            dcols = ", ".join(names[f"d{ax}"] for ax in axes)
             raise LammpsImportError(
-                f"{where(i)}: columns {names['dx']}, {names['dy']} = ({float(ddx[i])!r}, "
-                f"{float(ddy[i])!r}) but the atoms {ip[i]} and {iq[i]} of timestep "
-                f"{snap.timestep} are ({float(-lx[i])!r}, {float(-ly[i])!r}) apart (x_p - x_q, "
-                "minimum image; expected (dx, dy) equal to it or its negative within 1e-3 "
-                "(r_p + r_q)): wrong column or wrong snapshot"
+                f"{where(i)}: columns {dcols} = "
+                f"({', '.join(repr(float(d[i])) for d in dd)}) but the atoms {ip[i]} and "
+                f"{iq[i]} of timestep {snap.timestep} are "
+                f"({', '.join(repr(float(-c[i])) for c in l)}) apart (x_p - x_q, minimum image; "
+                f"expected ({', '.join(f'd{ax}' for ax in axes)}) equal to it or its negative "
+                "within 1e-3 (r_p + r_q)): wrong column or wrong snapshot"
             )
     with np.errstate(invalid="ignore", divide="ignore"):
-        nx, ny = lx / dist, ly / dist
-    _check_force_directions(snap, rows, col, names, nx, ny, lx, ly, rsum, ip, iq)
-    fn = -(fx * nx + fy * ny)
-    ft = fx * -ny + fy * nx
+        n = [c / dist for c in l]
+    _check_force_directions(snap, rows, col, names, n, l, rsum, ip, iq, axes)
+    fn = -_dot(f, n)
     over = rsum - dist > 0
     first_attractive = _first(over & ~(fn > 0))
     stats = (int(over.sum()), int((over & (fn > 0)).sum()),
              None if first_attractive is None else where(first_attractive))  # fmt: skip
-    return (
-        {
-            "p": ip.astype(np.int32),
-            "q": iq.astype(np.int32),
-            "fx": fx,
-            "fy": fy,
-            "lx": lx,
-            "ly": ly,
-            "fn": fn,
-            "ft": ft,
-            "overlap": rsum - dist,
-        },
-        ndrop,
-        stats,
-    )
+    out = {"p": ip.astype(np.int32), "q": iq.astype(np.int32)}
+    out.update({f"f{ax}": c for ax, c in zip(axes, f, strict=True)})
+    out.update({f"l{ax}": c for ax, c in zip(axes, l, strict=True)})
+    if dim == 2:
+        out.update(fn=fn, ft=f[0] * -n[1] + f[1] * n[0], overlap=rsum - dist)
+    else:
+        ft = [c + fn * nc for c, nc in zip(f, n, strict=True)]  # f + fn n: across the branch
+        out.update(fn=fn, ft=_norm(ft), overlap=rsum - dist, ftx=ft[0], fty=ft[1], ftz=ft[2])
+    return out, ndrop, stats
 
 
-def _check_force_directions(snap, rows, col, names, nx, ny, lx, ly, rsum, ip, iq) -> None:
+def _across(a, n):
+    """|a x n| (2D: |a_x n_y - a_y n_x|), the part of ``a`` across the unit vector ``n``."""
+    if len(a) == 2:
+        return np.abs(a[0] * n[1] - a[1] * n[0])
+    return _norm([a[1] * n[2] - a[2] * n[1], a[2] * n[0] - a[0] * n[2], a[0] * n[1] - a[1] * n[0]])
+
+
+def _check_force_directions(snap, rows, col, names, n, l, rsum, ip, iq, axes) -> None:  # noqa: E741
     """With the normal and tangential forces in separate columns, the normal force must lie
     along the branch and the tangential one across it (:data:`ANGLE_TOL`); the normal force
     must not be the branch itself (a dx, dy column mapped as fnx, fny)."""
@@ -596,30 +815,36 @@ def _check_force_directions(snap, rows, col, names, nx, ny, lx, ly, rsum, ip, iq
     def where(i):
         return snap.where(int(rows[i]))
 
-    fnx, fny = col("fnx")[rows], col("fny")[rows]
+    fnv = [col(f"fn{ax}")[rows] for ax in axes]
+    fncols = ", ".join(names[f"fn{ax}"] for ax in axes)
     if len(rows) and np.all(
-        np.minimum(np.hypot(fnx + lx, fny + ly), np.hypot(fnx - lx, fny - ly)) <= DX_TOL * rsum
-    ):
+        np.minimum(_norm([a + c for a, c in zip(fnv, l, strict=True)]),
+                   _norm([a - c for a, c in zip(fnv, l, strict=True)])) <= DX_TOL * rsum
+    ):  # fmt: skip
         raise LammpsImportError(
-            f"{where(0)}: columns {names['fnx']}, {names['fny']} equal the branch x_p - x_q of "
+            f"{where(0)}: columns {fncols} equal the branch x_p - x_q of "
             f"every contact of timestep {snap.timestep} (contact {ip[0]}-{iq[0]}: "
-            f"({float(fnx[0])!r}, {float(fny[0])!r})): they hold dx, dy; expected the force on p"
+            f"({', '.join(repr(float(a[0])) for a in fnv)})): they hold "
+            f"{', '.join(f'd{ax}' for ax in axes)}; expected the force on p"
         )
     if "ftx" not in names:
         return
-    ftx, fty = col("ftx")[rows], col("fty")[rows]
-    for (ax, ay), along, what, expect in (
-        ((fnx, fny), False, "normal", "along the branch (pair/local fx fy)"),
-        ((ftx, fty), True, "tangential", "across the branch (pair/local p1 p2)"),
+    ftv = [col(f"ft{ax}")[rows] for ax in axes]
+    ftcols = ", ".join(names[f"ft{ax}"] for ax in axes)
+    p1 = " p1 p2 p3" if len(axes) == 3 else " p1 p2"
+    fxyz = " fx fy fz" if len(axes) == 3 else " fx fy"
+    for vec, along, what, expect in (
+        (fnv, False, "normal", f"along the branch (pair/local{fxyz})"),
+        (ftv, True, "tangential", f"across the branch (pair/local{p1})"),
     ):
-        size = np.hypot(ax, ay)
-        off = np.abs(ax * nx + ay * ny) if along else np.abs(ax * ny - ay * nx)
+        size = _norm(vec)
+        off = np.abs(_dot(vec, n)) if along else _across(vec, n)
         i = _first(off > ANGLE_TOL * size)
         if i is not None:
-            cols = (names["ftx"], names["fty"]) if along else (names["fnx"], names["fny"])
+            cols = ftcols if along else fncols
             raise LammpsImportError(
-                f"{where(i)}: columns {cols[0]}, {cols[1]}: the {what} force "
-                f"({float(ax[i])!r}, {float(ay[i])!r}) of contact {ip[i]}-{iq[i]} is at "
+                f"{where(i)}: columns {cols}: the {what} force "
+                f"({', '.join(repr(float(a[i])) for a in vec)}) of contact {ip[i]}-{iq[i]} is at "
                 f"{math.degrees(math.asin(min(1.0, off[i] / size[i]))):.3g} degrees from "
                 f"{'across' if along else 'along'} the branch of the atoms' positions; expected "
                 f"it {expect} within {math.degrees(ANGLE_TOL):.2g} degrees: wrong or swapped "
@@ -679,7 +904,8 @@ def _check_target(out: Path):
 
 
 def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns=None,
-                  drop_truncated=False, quiet=True, no_walls=False) -> dict:  # fmt: skip
+                  drop_truncated=False, quiet=True, no_walls=False, dimension=None,
+                  liggghts_pairs=None) -> dict:  # fmt: skip
     """Import LAMMPS dumps into the run directory ``out``; returns its run.json as a dict.
 
     ``atoms`` / ``pairs``: paths (or glob patterns) of the per-atom and per-contact dumps;
@@ -687,7 +913,11 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
     ``dt`` (time step) and ``log`` (a LAMMPS log whose ``timestep`` command gives it);
     ``pair_columns``: ``{name: header}`` or ``"name=header,..."`` (module doc);
     ``drop_truncated``: drop a truncated last snapshot with a warning instead of refusing it;
-    ``no_walls``: accept snapshots without bottom or top wall atoms (refused by default).
+    ``no_walls``: accept snapshots without bottom or top wall atoms (refused by default);
+    ``dimension``: 2 or 3 (None: 3 when the atoms' z varies in the first snapshot);
+    ``liggghts_pairs``: ``"COMPUTE_ID [KEYWORD ...]"`` of a LIGGGHTS ``compute pair/gran/local``
+    whose columns the pairs dump holds (:func:`liggghts_pair_columns`; instead of
+    ``pair_columns``).
     """
     if isinstance(atoms, str | os.PathLike):
         atoms = [atoms]
@@ -695,6 +925,11 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
         pairs = [pairs]
     kinds = parse_kinds(kinds.items() if isinstance(kinds, dict) else kinds)  # int types
     pair_columns = parse_pair_columns(pair_columns)
+    liggghts = parse_liggghts(liggghts_pairs)
+    if liggghts is not None and pair_columns is not None:
+        raise LammpsImportError("give at most one of --pair-columns and --liggghts-pairs")
+    if dimension is not None and (isinstance(dimension, bool) or dimension not in (2, 3)):
+        raise LammpsImportError(f"--dimension {dimension!r}: expected 2 or 3")
     if (dt is None) == (log is None):
         raise LammpsImportError("give exactly one of --dt DT and --log LOG (the time step)")
     dt = check_dt(dt, "--dt") if dt is not None else dt_from_log(log)
@@ -708,8 +943,8 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
-        meta = _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet,
-                        no_walls)  # fmt: skip
+        meta = _convert(apaths, ppaths, tmp, kinds, dt, (pair_columns, liggghts, dimension),
+                        drop_truncated, quiet, no_walls)  # fmt: skip
         meta["files"]["log"] = None if log is None else {"path": str(log), "size": file_size(log)}
         write_json_atomic(tmp / schema.RUN_JSON, meta)
         os.chmod(tmp, _dir_mode())
@@ -721,8 +956,9 @@ def import_lammps(atoms, pairs, out, kinds=None, dt=None, log=None, pair_columns
     return meta
 
 
-def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet,
+def _convert(apaths, ppaths, tmp, kinds, dt, layout, drop_truncated, quiet,
              no_walls) -> dict:  # fmt: skip
+    pair_columns, liggghts, dimension = layout
     astream = snapshots(apaths, "NUMBER OF ATOMS", "ATOMS")
     pstream = snapshots(ppaths, "NUMBER OF ENTRIES", "ENTRIES")
     box = None
@@ -734,9 +970,8 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
     overlapping = [0, 0, None]  # overlapping contacts, repulsive ones, first attractive one
     seen = set()  # atom types
     rigid = {}  # wall type -> None once its atoms moved together
+    wp = wc = None
     with atomic_path(tmp / schema.PARTICLES) as fp, atomic_path(tmp / schema.CONTACTS) as fc:
-        wp = _TableWriter(fp, schema.PARTICLE_COLUMNS)
-        wc = _TableWriter(fc, schema.CONTACT_COLUMNS)
         try:
             while True:
                 sa = sp = None
@@ -755,17 +990,25 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
                 if sa is None or sp is None or sa.timestep != sp.timestep:
                     _mismatch(sa, sp, apaths, ppaths)
                 if box is None:
-                    box = _Box(sa)
+                    dim = _dimension(sa, dimension)
+                    box = _Box(sa, dim)
+                    if liggghts is not None:
+                        pair_columns = liggghts_pair_columns(liggghts, dim)
+                    if pair_columns is not None:
+                        what = "--liggghts-pairs" if liggghts is not None else "--pair-columns"
+                        check_pair_names(pair_columns, dim, what)
+                    wp = _TableWriter(fp, schema.PARTICLE_COLUMNS_BY_DIMENSION[dim])
+                    wc = _TableWriter(fc, schema.CONTACT_COLUMNS_BY_DIMENSION[dim])
                 else:
                     box.check(sa)
                 parts = _Particles(sa, box, kinds)
                 _check_kinds(parts, kinds, no_walls, rigid)
                 seen.update(np.unique(parts.types).tolist())
                 amap = amap or parts.mapping
-                pm = _pair_mapping(sp, pair_columns)
+                pm = _pair_mapping(sp, pair_columns, dim)
                 if pmap is None:
                     pmap = pm
-                cols, nd, (n_over, n_rep, attractive) = _contacts(sp, parts, pm, box.L_x)
+                cols, nd, (n_over, n_rep, attractive) = _contacts(sp, parts, pm, box)
                 ndrop += nd
                 overlapping[0] += n_over
                 overlapping[1] += n_rep
@@ -787,8 +1030,9 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
                 if nflow0 is None:
                     nflow0 = int((parts.kind == schema.KIND_FLOWING).sum())
         finally:
-            wp.close()
-            wc.close()
+            for w in (wp, wc):
+                if w is not None:
+                    w.close()
     if truncated is not None:
         msg = (
             f"granflow import lammps: dropped the truncated last snapshot (timestep "
@@ -819,7 +1063,7 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
         )
     from granflow import __version__
 
-    return {
+    meta = {
         "L_x": box.L_x,
         "N": nflow0,
         "source": "LAMMPS dump (granflow import lammps)",
@@ -838,6 +1082,12 @@ def _convert(apaths, ppaths, tmp, kinds, dt, pair_columns, drop_truncated, quiet
             "pairs": [{"path": str(p), "size": file_size(p)} for p in ppaths],
         },
     }
+    if liggghts is not None:
+        meta["mapping"]["liggghts_pairs"] = {"compute": liggghts[0], "keywords": list(liggghts[1])}
+    if box.dim == 3:  # a 2D run.json as before
+        meta = {schema.DIMENSION_KEY: 3, "L_x": box.L_x, "L_z": box.L_z, **meta}
+        meta["box"].update(zlo=box.zlo, zhi=box.zhi)
+    return meta
 
 
 def _check_repulsive(overlapping, pmap, ppaths, least=REPULSIVE_MIN, which="") -> None:
