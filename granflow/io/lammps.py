@@ -48,6 +48,42 @@ computed from the total force and the branch. A contact whose disks are farther 
 (1 + 10⁻³)(r_p + r_q) is refused (it would cross a periodic y boundary, which the contract does
 not know: walls in y are made of particles).
 
+**3D runs** (spheres, the 3D contract of :mod:`granflow.schema`): the run is 3D when a z column
+(``z``, ``zu`` or ``zs``) varies in the first atoms snapshot, or with ``dimension=3``
+(``--dimension 3``, which then requires such a column; ``--dimension 2`` refuses a varying z).
+Per atom also ``z`` (``zu``, ``zs``), ``vz``, ``omegax omegay omegaz`` and ``mass`` or
+``density`` (mass = density 4/3 pi r^3); the box must be periodic in x and z
+(``ITEM: BOX BOUNDS pp .. pp``) with the same extents in every snapshot, ``L_z = zhi - zlo``;
+z is written as ``z - zlo`` wrapped into ``[0, L_z)``. Per contact the eleven names
+:data:`PAIR_NAMES_3D` ``p q dx dy dz fnx fny fnz ftx fty ftz``, by default the first eleven
+columns, the 3D recipe::
+
+    compute pl all pair/local dx dy dz fx fy fz p1 p2 p3 cutoff radius
+    compute pp all property/local patom1 patom2 cutoff radius
+    dump d2 all local N pairs.dump c_pp[1] c_pp[2] c_pl[1] c_pl[2] c_pl[3] c_pl[4] &
+         c_pl[5] c_pl[6] c_pl[7] c_pl[8] c_pl[9]
+
+``PairGranular::single`` returns in its svector ``p1 p2 p3`` the tangential force on i (the
+``fs`` that ``compute`` adds to f[i] with the normal force), ``p4`` its magnitude, ``p5..p8``
+the rolling "force" (it exerts only torques), ``p9`` the twisting torque and ``p10..p12`` the
+x_i - x_j it used; ``fx fy fz`` of ``pair/local`` is the normal force on i along ``dx dy dz``.
+The 2D rules apply with the z components: the branch ``(lx, ly, lz) = x_q - x_p`` from the
+positions, minimum image in x and z; ``dx dy dz`` equal to minus it or it; the normal force
+along the branch, the tangential one across it; the force pushing p away from q. ``fn = -f . n``
+(n = l / |l|), ``(ftx, fty, ftz) = f + fn n`` and ``ft = |(ftx, fty, ftz)|``. A 3D run.json
+states ``dimension`` 3 and ``L_z`` (and ``zlo``, ``zhi`` in ``box``); a 2D one is as before.
+
+**LIGGGHTS** ``compute ID all pair/gran/local KEYWORDS`` (dumped by ``dump local ... c_ID[1]
+c_ID[2] ...``) writes its columns in the fixed order of :data:`LIGGGHTS_LAYOUT` whatever the
+order of the keywords: ``pos`` (x_i, x_j), ``vel``, ``id`` (i, j, a periodic flag), ``force``
+(the total force on i: LIGGGHTS adds it to f[i]), ``force_normal`` and ``force_tangential``
+(its parts along and across x_j - x_i), ``torque``, ``history``, ``contactArea``, ``delta``,
+``heatFlux``; without keywords :data:`LIGGGHTS_DEFAULT`. ``liggghts_pairs="ID KEYWORDS"``
+(``--liggghts-pairs``) maps it: p, q the two ids, the force ``force_normal`` +
+``force_tangential`` when both are there, else ``force`` (in 2D and 3D). LIGGGHTS atoms dumps
+use the LAMMPS names. Mesh walls (``fix wall/gran``) are not particles: the contract's walls
+are particles of the wall types.
+
 Memory: both dumps are streamed snapshot by snapshot into Parquet row groups of at most
 :data:`ROWS_PER_GROUP` rows. The run directory is built in a temporary directory next to the
 target and renamed onto it at the end, so a failed import leaves nothing behind; an existing
@@ -1097,7 +1133,8 @@ def _check_repulsive(overlapping, pmap, ppaths, least=REPULSIVE_MIN, which="") -
     sign, p and q swapped, x and y swapped)."""
     n, rep, where = overlapping
     if n and rep < least * n:
-        force = ", ".join(f"{k} ({pmap[k]})" for k in ("fnx", "fny", "ftx", "fty") if k in pmap)
+        force = ", ".join(f"{k} ({pmap[k]})" for k in ("fnx", "fny", "fnz", "ftx", "fty", "ftz")
+                          if k in pmap)  # fmt: skip
         raise LammpsImportError(
             f"{', '.join(map(str, ppaths))}: columns {force}: the force on p (p = {pmap['p']}) "
             f"by q (q = {pmap['q']}) pushes p away from q in only {rep} of {n} overlapping "
