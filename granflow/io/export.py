@@ -28,6 +28,17 @@ significant digits (they read back bit for bit):
     ``ForceMagnitude``, ``Fn``, ``Ft``, ``P``, ``Q``) and the time series ``particles.pvd``,
     ``contacts.pvd``.
 
+A 3D run (``dimension`` 3 in run.json, the 3D contract of :mod:`granflow.schema`) is written in
+the same files with its third dimension: ``extxyz`` with ``pos`` and ``velo`` in x, y, z,
+``omega:R:3`` (omega_x, omega_y, omega_z), ``Lattice`` L_x by the top by L_z, ``pbc="T F T"``,
+and ``contacts.dump`` with :data:`OVITO_CONTACT_COLUMNS_3D` (fn = -f . n, ft = |f_t|);
+``lammps`` with ``atoms.dump`` columns ``id type x y z vx vy vz omegax omegay omegaz radius
+mass`` (box z from 0 to L_z) and ``pairs.dump`` in the 3D recipe's layout (``c_pp[1] c_pp[2]
+c_pl[1..9]`` = p, q, dx dy dz = x_p - x_q, the normal and the tangential force on p), which
+``granflow import lammps`` reads back as the same 3D run; ``vtk`` with the points' z, 3D
+velocities, ``Omega`` a 3-vector and contact lines and forces in 3D. A 2D run's files are as
+they were, byte for byte.
+
 The files are written into a temporary directory next to ``out`` and moved into place at the
 end (:func:`granflow._io.staged_dir`), so that a failure partway (a full disk, a bad snapshot)
 leaves ``out`` as it was. ``out`` is checked first (:func:`granflow._io.check_output_dir`: not
@@ -53,6 +64,7 @@ from granflow.config import ConfigError, check_time_step
 from granflow.io.dump import InteropError
 from granflow.rundir import (
     RunDirError,
+    dimension,
     parquet_columns,
     read_params,
     read_snapshots,
@@ -62,6 +74,8 @@ from granflow.rundir import (
 FORMATS = ("extxyz", "lammps", "vtk")
 #: columns of the extxyz export's contacts.dump (OVITO maps the first two to its bond topology)
 OVITO_CONTACT_COLUMNS = "ParticleIdentifiers.A ParticleIdentifiers.B fx fy fn ft lx ly"
+#: the same of a 3D run
+OVITO_CONTACT_COLUMNS_3D = "ParticleIdentifiers.A ParticleIdentifiers.B fx fy fz fn ft lx ly lz"
 
 
 class ExportError(InteropError):
@@ -114,7 +128,19 @@ def _read(run_dir: Path, spec):
         C = read_snapshots(run_dir, schema.CONTACTS, picked)
     except RunDirError as exc:
         raise ExportError(str(exc)) from None
-    return params, float(params["L_x"]), picked, P, C
+    return params, _Cell(params), picked, P, C
+
+
+class _Cell:
+    """The periods of a run: ``L_x``, and ``L_z`` of a 3D run (``dim`` 3; None in 2D)."""
+
+    def __init__(self, params):
+        self.dim = dimension(params)
+        self.L_x = float(params["L_x"])
+        self.L_z = float(params["L_z"]) if self.dim == 3 else None
+
+    def axes(self):
+        return "xyz"[: self.dim]
 
 
 def _groups(P, C, picked):
@@ -138,6 +164,8 @@ def _groups(P, C, picked):
 
 def _normal_tangential(c: pd.DataFrame):
     """Normal and tangential parts of the force on p (vectors), from the branch."""
+    if "lz" in c.columns:
+        return _normal_tangential_3d(c)
     lx, ly = c["lx"].to_numpy(), c["ly"].to_numpy()
     fx, fy = c["fx"].to_numpy(), c["fy"].to_numpy()
     d = np.hypot(lx, ly)
@@ -145,6 +173,21 @@ def _normal_tangential(c: pd.DataFrame):
         nx, ny = np.where(d > 0, lx / d, 0.0), np.where(d > 0, ly / d, 0.0)
     fnv = fx * nx + fy * ny
     return fnv * nx, fnv * ny, fx - fnv * nx, fy - fnv * ny, -fnv, fy * nx - fx * ny
+
+
+def _normal_tangential_3d(c: pd.DataFrame):
+    """3D: the normal and tangential force vectors on p (3 components each), fn = -f . n and
+    ft = |f_t| (the 3D contract's)."""
+    lv = [c[f"l{a}"].to_numpy() for a in "xyz"]
+    f = [c[f"f{a}"].to_numpy() for a in "xyz"]
+    d = np.sqrt(lv[0] ** 2 + lv[1] ** 2 + lv[2] ** 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = [np.where(d > 0, a / d, 0.0) for a in lv]
+    fnv = f[0] * n[0] + f[1] * n[1] + f[2] * n[2]
+    normal = [fnv * a for a in n]
+    tangential = [a - b for a, b in zip(f, normal, strict=True)]
+    ft = np.sqrt(sum(a * a for a in tangential))
+    return normal, tangential, -fnv, ft
 
 
 def _write(path: Path, text: str) -> None:
@@ -168,43 +211,62 @@ def _dt(params, dt, fj):
 # ----------------------------------------------------------------------------- writers
 
 
-def _extxyz(out, L_x, P, C, picked):
+def _ids(col) -> list[str]:
+    return [str(i) for i in col.tolist()]
+
+
+def _extxyz(out, cell, P, C, picked):
     frames, local = [], []
+    L_x = cell.L_x
     for s, p, c in _groups(P, C, picked):
         ytop = float((p["y"] + p["radius"]).max())
         t = float(p["t"].iloc[0])
         n = len(p)
-        z = ["0.0"] * n
+        if cell.dim == 2:
+            z = ["0.0"] * n
+            frames.append(
+                f'{n}\nLattice="{L_x!r} 0.0 0.0 0.0 {ytop!r} 0.0 0.0 0.0 1.0" '
+                "Properties=pos:R:3:velo:R:3:radius:R:1:omega:R:1:kind:I:1:id:I:1:mass:R:1 "
+                f'Time={t!r} snapshot={s} pbc="T F F"\n'
+            )
+            frames.append(_rows(_f(p["x"]), _f(p["y"]), z, _f(p["vx"]), _f(p["vy"]), z,
+                                _f(p["radius"]), _f(p["omega"]), _ids(p["kind"]), _ids(p["id"]),
+                                _f(p["mass"])))  # fmt: skip
+            local.append(_local_header(s, len(c), cell, p, OVITO_CONTACT_COLUMNS))
+            fnx, fny, ftx, fty, fn, ft = _normal_tangential(c)
+            local.append(_rows(_ids(c["p"]), _ids(c["q"]), _f(c["fx"]), _f(c["fy"]), _f(fn),
+                               _f(ft), _f(c["lx"]), _f(c["ly"])))  # fmt: skip
+            continue
         frames.append(
-            f'{n}\nLattice="{L_x!r} 0.0 0.0 0.0 {ytop!r} 0.0 0.0 0.0 1.0" '
-            "Properties=pos:R:3:velo:R:3:radius:R:1:omega:R:1:kind:I:1:id:I:1:mass:R:1 "
-            f'Time={t!r} snapshot={s} pbc="T F F"\n'
+            f'{n}\nLattice="{L_x!r} 0.0 0.0 0.0 {ytop!r} 0.0 0.0 0.0 {cell.L_z!r}" '
+            "Properties=pos:R:3:velo:R:3:radius:R:1:omega:R:3:kind:I:1:id:I:1:mass:R:1 "
+            f'Time={t!r} snapshot={s} pbc="T F T"\n'
         )
-        frames.append(_rows(_f(p["x"]), _f(p["y"]), z, _f(p["vx"]), _f(p["vy"]), z,
-                            _f(p["radius"]), _f(p["omega"]), [str(k) for k in p["kind"].tolist()],
-                            [str(i) for i in p["id"].tolist()], _f(p["mass"])))  # fmt: skip
-        local.append(_local_header(s, len(c), L_x, p, OVITO_CONTACT_COLUMNS))
-        fnx, fny, ftx, fty, fn, ft = _normal_tangential(c)
-        local.append(_rows([str(i) for i in c["p"].tolist()], [str(i) for i in c["q"].tolist()],
-                           _f(c["fx"]), _f(c["fy"]), _f(fn), _f(ft), _f(c["lx"]),
-                           _f(c["ly"])))  # fmt: skip
+        cols = ["x", "y", "z", "vx", "vy", "vz", "radius", "omega_x", "omega_y", "omega_z"]
+        frames.append(_rows(*(_f(p[k]) for k in cols), _ids(p["kind"]), _ids(p["id"]),
+                            _f(p["mass"])))  # fmt: skip
+        local.append(_local_header(s, len(c), cell, p, OVITO_CONTACT_COLUMNS_3D))
+        _, _, fn, ft = _normal_tangential(c)
+        local.append(_rows(_ids(c["p"]), _ids(c["q"]), *(_f(c[f"f{a}"]) for a in "xyz"),
+                           _f(fn), _f(ft), *(_f(c[f"l{a}"]) for a in "xyz")))  # fmt: skip
     _write(out / "particles.extxyz", "".join(frames))
     _write(out / "contacts.dump", "".join(local))
     return [out / "particles.extxyz", out / "contacts.dump"]
 
 
-def _box(L_x, p):
+def _box(cell, p):
     ylo = float((p["y"] - p["radius"]).min())
     yhi = float((p["y"] + p["radius"]).max())
-    return f"ITEM: BOX BOUNDS pp ff pp\n0.0 {L_x!r}\n{ylo!r} {yhi!r}\n-0.5 0.5\n"
+    z = "-0.5 0.5" if cell.dim == 2 else f"0.0 {cell.L_z!r}"
+    return f"ITEM: BOX BOUNDS pp ff pp\n0.0 {cell.L_x!r}\n{ylo!r} {yhi!r}\n{z}\n"
 
 
-def _local_header(step, n, L_x, p, columns):
+def _local_header(step, n, cell, p, columns):
     head = f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ENTRIES\n{n}\n"
-    return f"{head}{_box(L_x, p)}ITEM: ENTRIES {columns}\n"
+    return f"{head}{_box(cell, p)}ITEM: ENTRIES {columns}\n"
 
 
-def _lammps(out, L_x, P, C, picked, dt):
+def _lammps(out, cell, P, C, picked, dt):
     atoms, pairs = [], []
     for _s, p, c in _groups(P, C, picked):
         t = float(p["t"].iloc[0])
@@ -220,19 +282,28 @@ def _lammps(out, L_x, P, C, picked, dt):
                 "(give --dt with the run's time step)"
             )
         n = len(p)
-        z = ["0.0"] * n
-        atoms.append(f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\n{_box(L_x, p)}"
-                     "ITEM: ATOMS id type x y z vx vy vz omegaz radius mass\n")  # fmt: skip
-        atoms.append(_rows([str(i) for i in p["id"].tolist()],
-                           [str(k + 1) for k in p["kind"].tolist()], _f(p["x"]), _f(p["y"]), z,
-                           _f(p["vx"]), _f(p["vy"]), z, _f(p["omega"]), _f(p["radius"]),
-                           _f(p["mass"])))  # fmt: skip
-        fnx, fny, ftx, fty, _, _ = _normal_tangential(c)
-        pairs.append(_local_header(step, len(c), L_x, p, "c_pp[1] c_pp[2] " + " ".join(
-            f"c_pl[{k}]" for k in range(1, 7))))  # fmt: skip
-        pairs.append(_rows([str(i) for i in c["p"].tolist()], [str(i) for i in c["q"].tolist()],
-                           _f(-c["lx"].to_numpy()), _f(-c["ly"].to_numpy()), _f(fnx), _f(fny),
-                           _f(ftx), _f(fty)))  # fmt: skip
+        head = f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\n{_box(cell, p)}"
+        ids = (_ids(p["id"]), [str(k + 1) for k in p["kind"].tolist()])
+        if cell.dim == 2:
+            z = ["0.0"] * n
+            atoms.append(f"{head}ITEM: ATOMS id type x y z vx vy vz omegaz radius mass\n")
+            atoms.append(_rows(*ids, _f(p["x"]), _f(p["y"]), z, _f(p["vx"]), _f(p["vy"]), z,
+                               _f(p["omega"]), _f(p["radius"]), _f(p["mass"])))  # fmt: skip
+            fnx, fny, ftx, fty, _, _ = _normal_tangential(c)
+            normal, tangential = [fnx, fny], [ftx, fty]
+        else:
+            atoms.append(f"{head}ITEM: ATOMS id type x y z vx vy vz omegax omegay omegaz radius "
+                         "mass\n")  # fmt: skip
+            cols = ["x", "y", "z", "vx", "vy", "vz", "omega_x", "omega_y", "omega_z", "radius",
+                    "mass"]  # fmt: skip
+            atoms.append(_rows(*ids, *(_f(p[k]) for k in cols)))
+            normal, tangential, _, _ = _normal_tangential(c)
+        ncol = 3 * len(cell.axes())
+        pairs.append(_local_header(step, len(c), cell, p, "c_pp[1] c_pp[2] " + " ".join(
+            f"c_pl[{k}]" for k in range(1, ncol + 1))))  # fmt: skip
+        pairs.append(_rows(_ids(c["p"]), _ids(c["q"]),
+                           *(_f(-c[f"l{a}"].to_numpy()) for a in cell.axes()),
+                           *(_f(v) for v in normal), *(_f(v) for v in tangential)))  # fmt: skip
     _write(out / "atoms.dump", "".join(atoms))
     _write(out / "pairs.dump", "".join(pairs))
     return [out / "atoms.dump", out / "pairs.dump"]
@@ -271,21 +342,26 @@ def _pvd(entries):
             f"{rows}  </Collection>\n</VTKFile>\n")  # fmt: skip
 
 
-def _vtk(out, L_x, P, C, picked):
+def _vtk(out, cell, P, C, picked):
     written, pe, ce = [], [], []
     for s, p, c in _groups(P, C, picked):
         t = float(p["t"].iloc[0])
         n = len(p)
-        z = ["0.0"] * n
+        z = ["0.0"] * n if cell.dim == 2 else _f(p["z"])
+        vz = ["0.0"] * n if cell.dim == 2 else _f(p["vz"])
         pts = _inter(_f(p["x"]), _f(p["y"]), z)
         idx = [str(i) for i in range(n)]
+        if cell.dim == 2:
+            omega = _array("Omega", _f(p["omega"]))
+        else:
+            omega = _array("Omega", _inter(*(_f(p[f"omega_{a}"]) for a in "xyz")), ncomp=3)
         arrays = [
             _array("Radius", _f(p["radius"])),
-            _array("Velocity", _inter(_f(p["vx"]), _f(p["vy"]), z), ncomp=3),
-            _array("Omega", _f(p["omega"])),
+            _array("Velocity", _inter(_f(p["vx"]), _f(p["vy"]), vz), ncomp=3),
+            omega,
             _array("Mass", _f(p["mass"])),
-            _array("Kind", [str(k) for k in p["kind"].tolist()], "Int8"),
-            _array("Id", [str(i) for i in p["id"].tolist()], "Int32"),
+            _array("Kind", _ids(p["kind"]), "Int8"),
+            _array("Id", _ids(p["id"]), "Int32"),
         ]
         name = f"particles_{s:05d}.vtp"
         _write(out / name, _piece(n, pts, n, 0, idx, [str(i + 1) for i in range(n)],
@@ -294,21 +370,28 @@ def _vtk(out, L_x, P, C, picked):
         written.append(out / name)
         # contacts: each a line from x_p to x_p + l
         rows = np.searchsorted(p["id"].to_numpy(), c["p"].to_numpy())
-        x0 = p["x"].to_numpy()[rows] if len(c) else np.empty(0)
-        y0 = p["y"].to_numpy()[rows] if len(c) else np.empty(0)
-        x1, y1 = x0 + c["lx"].to_numpy(), y0 + c["ly"].to_numpy()
+        start = [p[a].to_numpy()[rows] if len(c) else np.empty(0) for a in cell.axes()]
+        end = [a + c[f"l{k}"].to_numpy() for a, k in zip(start, cell.axes(), strict=True)]
         m = len(c)
         zz = ["0.0"] * m
-        cpts = _inter(_f(x0), _f(y0), zz, _f(x1), _f(y1), zz)
-        _, _, _, _, fn, ft = _normal_tangential(c)
-        fx, fy = c["fx"].to_numpy(), c["fy"].to_numpy()
+        force = [c[f"f{a}"].to_numpy() for a in cell.axes()]
+        if cell.dim == 2:
+            cpts = _inter(_f(start[0]), _f(start[1]), zz, _f(end[0]), _f(end[1]), zz)
+            _, _, _, _, fn, ft = _normal_tangential(c)
+            fvec = _inter(_f(force[0]), _f(force[1]), zz)
+            fmag = np.hypot(force[0], force[1])
+        else:
+            cpts = _inter(*(_f(a) for a in start), *(_f(a) for a in end))
+            _, _, fn, ft = _normal_tangential(c)
+            fvec = _inter(*(_f(a) for a in force))
+            fmag = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
         carr = [
-            _array("Force", _inter(_f(fx), _f(fy), zz), ncomp=3),
-            _array("ForceMagnitude", _f(np.hypot(fx, fy))),
+            _array("Force", fvec, ncomp=3),
+            _array("ForceMagnitude", _f(fmag)),
             _array("Fn", _f(fn)),
             _array("Ft", _f(ft)),
-            _array("P", [str(i) for i in c["p"].tolist()], "Int32"),
-            _array("Q", [str(i) for i in c["q"].tolist()], "Int32"),
+            _array("P", _ids(c["p"]), "Int32"),
+            _array("Q", _ids(c["q"]), "Int32"),
         ]
         name = f"contacts_{s:05d}.vtp"
         offsets = [str(2 * i + 2) for i in range(m)]
@@ -330,7 +413,7 @@ def export(run_dir, fmt: str, out, snapshots=None, dt=None) -> list[Path]:
         out = check_output_dir(out, "--out")
     except OutputPathError as exc:
         raise ExportError(str(exc)) from None
-    params, L_x, picked, P, C = _read(run_dir, snapshots)
+    params, cell, picked, P, C = _read(run_dir, snapshots)
     step = None
     if fmt == "lammps":
         step = _dt(params, dt, run_dir / schema.RUN_JSON)
@@ -342,11 +425,11 @@ def export(run_dir, fmt: str, out, snapshots=None, dt=None) -> list[Path]:
     try:
         with staged_dir(out) as tmp:
             if fmt == "extxyz":
-                files = _extxyz(tmp, L_x, P, C, picked)
+                files = _extxyz(tmp, cell, P, C, picked)
             elif fmt == "vtk":
-                files = _vtk(tmp, L_x, P, C, picked)
+                files = _vtk(tmp, cell, P, C, picked)
             else:
-                files = _lammps(tmp, L_x, P, C, picked, step)
+                files = _lammps(tmp, cell, P, C, picked, step)
     except OutputPathError as exc:
         raise ExportError(f"--out: {exc}") from None
     return [out / f.name for f in files]
