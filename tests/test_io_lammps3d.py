@@ -299,11 +299,23 @@ def test_dimension_option(tmp_path, capsys):
     fa, fp = make(tmp_path)
     run_import(fa, fp, tmp_path / "run", dimension=3)
     assert read_run(tmp_path / "run", dimensions=BOTH).dimension == 3
+    # a first snapshot flat in z is a 3D run when --dimension 3 says so
+    first_flat = tmp_path / "first_flat"
+    first_flat.mkdir()
+    flat_rows = [r[:4] + [0.0] + r[5:] for r in atoms_rows()]
+    fa1, fp1 = first_flat / "a.dump", first_flat / "p.dump"
+    write_dump(fa1, [(0, ACOLS, flat_rows, BOX), (100, ACOLS, atoms_rows(), BOX)])
+    write_dump(fp1, [(0, PCOLS, [], BOX), (100, PCOLS, pair_rows(atoms_rows()), BOX)], local=True)
+    with pytest.raises(LammpsImportError, match="timestep 100.*a 3D run.*--dimension"):
+        run_import(fa1, fp1, first_flat / "run2")
+    meta = run_import(fa1, fp1, first_flat / "run", dimension=3)
+    assert meta["dimension"] == 3 and meta["n_snapshots"] == 2
+    # flat in every snapshot: a 2D run
     flat = tmp_path / "flat"
     flat.mkdir()
-    fa2, fp2 = make(flat, arows=lambda s: [r[:4] + [0.0] + r[5:] for r in atoms_rows()])
+    fa2, fp2 = make(flat, arows=lambda s: flat_rows, prows=lambda rows: [])
     err = _cli(flat, fa2, fp2, capsys, "--dimension", "3")
-    assert "--dimension 3 but column 'z' holds one value" in err
+    assert "--dimension 3 but column z holds one value for all atoms in every snapshot" in err
     with pytest.raises(LammpsImportError, match="--dimension 4"):
         run_import(fa, fp, tmp_path / "run4", dimension=4)
 

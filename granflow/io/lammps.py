@@ -422,20 +422,23 @@ def _z_varies(snap):
 
 def _dimension(snap, dimension) -> int:
     """The dimension of the run from its first atoms snapshot: 3 when a z column varies, else 2;
-    ``dimension`` (``--dimension``) 2 or 3 states it, and a 3D run must then have a varying z."""
+    ``dimension`` (``--dimension``) 2 or 3 states it (a 3D run whose first snapshot is flat in
+    z; :func:`_check_z_varied` refuses one flat in every snapshot)."""
     if dimension is None:
         return 3 if _z_varies(snap) else 2
     if dimension not in (2, 3) or isinstance(dimension, bool):
         raise LammpsImportError(f"--dimension {dimension!r}: expected 2 or 3")
-    if dimension == 3 and not _z_varies(snap):
-        have = [c for c in _Z_NAMES if c in snap.columns]
-        raise LammpsImportError(
-            f"{snap.path}: line {snap.line - 1} (timestep {snap.timestep}): --dimension 3 but "
-            + (f"column {have[0]!r} holds one value for every atom" if have else
-               f"no column {', '.join(_Z_NAMES)} in 'ITEM: ATOMS' ({' '.join(snap.columns)})")
-            + "; expected the z positions of a 3D run"
-        )  # fmt: skip
     return int(dimension)
+
+
+def _check_z_varied(varied: bool, apaths) -> None:
+    """A 3D run (``--dimension 3``) whose z is one value in every snapshot is a 2D run."""
+    if not varied:
+        raise LammpsImportError(
+            f"{', '.join(map(str, apaths))}: --dimension 3 but column z holds one value for "
+            "all atoms in every snapshot; expected the z positions of a 3D run (a 2D run: "
+            "drop --dimension 3)"
+        )
 
 
 def _why_3d(snap) -> str:
@@ -542,7 +545,7 @@ class _Particles:
             raise LammpsImportError(
                 f"{where(i)}: column {cz!r} is {float(z[i])!r} where the first atom "
                 f"has {float(z[0])!r}: a 3D run (expected one z value in a snapshot of "
-                "a 2D run)"
+                "a 2D run; the dimension is that of the first snapshot's z, or --dimension)"
             )
         for c in self.mapping.values():
             a = snap.column(c)
@@ -1005,6 +1008,7 @@ def _convert(apaths, ppaths, tmp, kinds, dt, layout, drop_truncated, quiet,
     truncated = None
     overlapping = [0, 0, None]  # overlapping contacts, repulsive ones, first attractive one
     seen = set()  # atom types
+    z_varied = False
     rigid = {}  # wall type -> None once its atoms moved together
     wp = wc = None
     with atomic_path(tmp / schema.PARTICLES) as fp, atomic_path(tmp / schema.CONTACTS) as fc:
@@ -1038,6 +1042,7 @@ def _convert(apaths, ppaths, tmp, kinds, dt, layout, drop_truncated, quiet,
                 else:
                     box.check(sa)
                 parts = _Particles(sa, box, kinds)
+                z_varied = z_varied or (dim == 3 and _z_varies(sa) is not None)
                 _check_kinds(parts, kinds, no_walls, rigid)
                 seen.update(np.unique(parts.types).tolist())
                 amap = amap or parts.mapping
@@ -1080,6 +1085,8 @@ def _convert(apaths, ppaths, tmp, kinds, dt, layout, drop_truncated, quiet,
     if not timesteps:
         raise LammpsImportError(f"{apaths[0]}: no complete snapshot (expected at least one)")
     _check_repulsive(overlapping, pmap, ppaths)
+    if box.dim == 3:
+        _check_z_varied(z_varied, apaths)
     loose = {t: v for t, v in rigid.items() if v is not None}
     if loose:
         t, (name, spread, spread_f, ts) = next(iter(loose.items()))
