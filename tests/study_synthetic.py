@@ -67,6 +67,11 @@ def synthetic_profiles(
             f["power_k"] = f["gamma_k"] * (1 + k_mismatch)
             f["balance_k"] = np.zeros(n)
             f["E_mean"] = 0.5 * f["rho"] * f["vx"] ** 2
+            conversion = f["gamma_k"] + f["gamma_gamma"]
+            f["D"] = 0.9 * conversion
+            f["D_n"], f["D_slip"] = 0.3 * f["D"], 0.7 * f["D"]
+            f["gamma_minus_D"] = conversion - f["D"]
+            f["E_el"] = f["E_el_t"] = np.full(n, 0.01)
             df = pd.DataFrame({"y": y, "window": w, "kernel": "heaviside", "method": method})
             for name in FIELDS:
                 df[name] = f[name]

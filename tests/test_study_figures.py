@@ -96,6 +96,7 @@ def test_profile_figures_plot_the_profile_table(tables, tmp_path):
         + [f"T_{ij}" for ij in ("xx", "xy", "yx", "yy")],
         "fig5_fluxes": ["qk_x", "qk_y", "qc_x", "qc_y"],
         "fig6_powers": ["power_c", "gamma_gamma", "power_k", "gamma_k"],
+        "fig10_cascade": ["power_c", "power_k", "D_n", "D_t", "D_slip", "D", "gamma_minus_D"],
     }
     assert set(expected) == set(figures.PROFILE_FIGURES)
     for name, func in figures.PROFILE_FIGURES.items():
@@ -106,6 +107,25 @@ def test_profile_figures_plot_the_profile_table(tables, tmp_path):
     fig = figures.fig_powers(prof, 10.0, window=2.0)
     _, div_q = _curves(fig.axes[1])[figures.LABELS["div_q"]]
     np.testing.assert_allclose(div_q, p["balance_k"] - p["power_k"] + p["gamma_k"])
+    # fig. 10's derived curves: the total stress power, the flux term, the conversion rate
+    curves = {}
+    for ax in figures.fig_cascade(prof, 10.0, window=2.0).axes:
+        curves.update(_curves(ax))
+    for label, expected_curve in (
+        ("stress_power", p["power_c"] + p["power_k"]),
+        ("minus_div_q", p["gamma_k"] - p["balance_k"] - p["power_k"]),
+        ("conversion", p["gamma_k"] + p["gamma_gamma"]),
+    ):
+        np.testing.assert_allclose(curves[figures.LABELS[label]][1], expected_curve)
+    assert (p["D"] > 0).any()
+
+
+def test_the_cascade_figure_of_runs_without_energy_terms_says_so(tables):
+    prof = tables[0].drop(columns=[c for c in tables[0].columns if c.startswith(("D", "E_el"))
+                                   or c.startswith("gamma_minus_D")])  # fmt: skip
+    fig = figures.fig_cascade(prof, 10.0, window=2.0)
+    assert not _curves(fig.axes[2])
+    assert "no contact energy terms" in fig.axes[2].texts[0].get_text()
 
 
 def test_energy_scale_figure(tables, tmp_path):

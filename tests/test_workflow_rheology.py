@@ -52,8 +52,25 @@ def test_mu_grows_and_nu_falls_with_I(rheology):
     assert run_fits["mu_jop", "mu_2"] > run_fits["mu_jop", "mu_s"] > 0
 
 
+def test_dissipation_shares_per_run_and_their_figure(rheology):
+    table, _, _, res = rheology
+    runs = table[table.stat == "run"]
+    for name in ("slip_share", "collision_share"):
+        assert ((runs[name] > 0) & (runs[name] < 1)).all(), name
+        assert (runs[f"{name}_se"] > 0).all(), name
+    # gamma_t = 0: sliding and collisions are the whole dissipation (a ratio of the same means)
+    np.testing.assert_allclose(runs.slip_share + runs.collision_share, 1.0, rtol=0, atol=1e-12)
+    from granflow.study.figures import fig_rheology_dissipation
+
+    fig = fig_rheology_dissipation(table)
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    means = table[table.stat == "mean"].sort_values("I")
+    np.testing.assert_allclose(lines["sliding, seed mean"].get_ydata(), means.slip_share)
+    np.testing.assert_allclose(lines["collisions, seed mean"].get_xdata(), means.I)
+
+
 def test_figures_exist(rheology):
     res = rheology[3]
-    for name in ("rheology_mu_I", "rheology_nu_I"):
+    for name in ("rheology_mu_I", "rheology_nu_I", "rheology_dissipation_I"):
         for ext in ("png", "pdf"):
             assert (res / f"figures/{name}.{ext}").stat().st_size > 1000

@@ -40,6 +40,14 @@ LABELS = {
     "power_k": r"$\mathbf{T}^{k\dagger}:\nabla\bar v$",
     "gamma_k": r"$\gamma^k$",
     "div_q": r"$\partial_y(q^k_y+q^c_y)$",
+    "minus_div_q": r"$-\partial_y(q^k_y+q^c_y)$",
+    "stress_power": r"$(\mathbf{T}^{c\dagger}+\mathbf{T}^{k\dagger}):\nabla\bar v$",
+    "conversion": r"$\gamma^k+\gamma^\gamma$",
+    "D": r"$D$",
+    "D_n": r"$D_n$ (collisions)",
+    "D_t": r"$D_t$ (tangential dashpot)",
+    "D_slip": r"$D_{slip}$ (sliding)",
+    "gamma_minus_D": r"$\gamma^k+\gamma^\gamma-D$",
 }
 LABELS["Tc_asym"] = r"$T^c_{xy} - T^c_{yx}$"
 LABELS["mT_yy"] = r"$-T_{yy}$"
@@ -314,11 +322,38 @@ def fig_checks(checks, checks_spec=None):
 
 
 #: figure name -> (function, what it needs); the workflow's figure rule dispatches on this
+def fig_cascade(profiles, v_top, window=2.0):
+    """Fig. 10: the energy cascade. (a) the power the mean flow loses to the grains' stresses
+    (T^c:grad v, T^k:grad v, their sum); (b) the fluctuating energy carried away,
+    -d(q^k_y + q^c_y)/dy, and the paper's conversion rate gamma^k + gamma^gamma; (c) where the
+    DEM finally dissipates it: collisions D_n, the tangential dashpot D_t, sliding D_slip and
+    their sum D, with the conversion rate left over, gamma^k + gamma^gamma - D (runs without the
+    contacts' energy terms: panel (c) says so)."""
+    prof = select(profiles, V_top=v_top, window=window, method="artoni").copy()
+    prof["stress_power"] = prof["power_c"] + prof["power_k"]
+    prof["minus_div_q"] = prof["gamma_k"] - prof["balance_k"] - prof["power_k"]
+    prof["conversion"] = prof["gamma_k"] + prof["gamma_gamma"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    _profiles_panel(axes[0], prof, ["power_c", "power_k", "stress_power"], U_POWER,
+                    "mean flow loses")  # fmt: skip
+    _profiles_panel(axes[1], prof, ["minus_div_q", "conversion"], U_POWER, "transport, conversion")
+    if "D" in prof.columns and prof["D"].notna().any():
+        _profiles_panel(axes[2], prof, ["D_n", "D_t", "D_slip", "D", "gamma_minus_D"], U_POWER,
+                        "dissipated")  # fmt: skip
+    else:
+        axes[2].text(0.5, 0.5, "no contact energy terms in these runs\n(imported or older run)",
+                     ha="center", va="center", transform=axes[2].transAxes)  # fmt: skip
+        axes[2].set_xlabel(Y_LABEL)
+    _title(fig, v_top, window)
+    return fig
+
+
 PROFILE_FIGURES = {
     "fig2_velocity_density": fig_velocity_density,
     "fig4_stress": fig_stress,
     "fig5_fluxes": fig_fluxes,
     "fig6_powers": fig_powers,
+    "fig10_cascade": fig_cascade,
 }
 
 
@@ -378,4 +413,30 @@ def fig_rheology_nu(table: pd.DataFrame, fits: pd.DataFrame):
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
     _rheology_axes(ax, table, fits, "nu", r"$\nu$", ("nu_linear", "nu_max", "a"))
     ax.set_title(r"solid fraction $\nu(I)$ (errors $\pm 1\sigma$)")
+    return fig
+
+
+def fig_rheology_dissipation(table: pd.DataFrame):
+    """The bulk's shares of the DEM's dissipation against I: sliding (the frictional channel)
+    and collisions (the normal dashpot), per run and seed mean (runs without the contacts'
+    energy terms: the figure says so)."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    if "slip_share" not in table.columns or table["slip_share"].isna().all():
+        ax.text(0.5, 0.5, "no contact energy terms in these runs", ha="center", va="center",
+                transform=ax.transAxes)  # fmt: skip
+        return fig
+    runs = table[table["stat"] == "run"]
+    means = table[table["stat"] == "mean"].sort_values("I")
+    for field, colour, name in (("slip_share", "C3", "sliding"),
+                                ("collision_share", "C0", "collisions")):  # fmt: skip
+        ax.errorbar(runs["I"], runs[field], xerr=runs["I_se"], yerr=runs[f"{field}_se"],
+                    fmt="o", ms=4, mfc="none", color=colour, capsize=2,
+                    label=f"{name}, runs")  # fmt: skip
+        ax.plot(means["I"], means[field], "-", color=colour, lw=1, label=f"{name}, seed mean")
+    ax.set_xscale("log")
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xlabel(r"$I = \dot\gamma d / \sqrt{P/\rho_s}$")
+    ax.set_ylabel(r"share of the dissipation $D$ (bulk)")
+    ax.set_title(r"where the energy goes: $D_{slip}/D$, $D_n/D$ (errors $\pm 1\sigma$)")
+    ax.legend(fontsize=7)
     return fig

@@ -188,6 +188,8 @@ def build_figure(name: str, v_top: float, outputs, analysis: dict, **inputs) -> 
         table, fits = pd.read_parquet(inputs["table"]), pd.read_parquet(inputs["fits"])
         draw = figures.fig_rheology_mu if name == "rheology_mu_I" else figures.fig_rheology_nu
         fig = draw(table, fits)
+    elif name == "rheology_dissipation_I":
+        fig = figures.fig_rheology_dissipation(pd.read_parquet(inputs["table"]))
     elif name == "checks_summary":
         fig = figures.fig_checks(pd.read_parquet(inputs["checks"]))
     elif name in figures.PROFILE_FIGURES:

@@ -13,7 +13,11 @@ Definitions (units: mean diameter :math:`d = 1`, mass of a disk of diameter :mat
   (:data:`DA_CRUZ` converts their laws to this module's :math:`I`);
 * granular temperature :math:`T_g = \varepsilon/\rho = \tfrac12\langle|\tilde{\vec v}|^2\rangle`
   (2D, per unit mass; ``eps`` is :math:`\rho\varepsilon_T` of the paper's Eq. (15)) and
-  :math:`\theta = \rho_s T_g / P`.
+  :math:`\theta = \rho_s T_g / P`;
+* shares of the DEM's own dissipation in the bulk (runs with the contacts' energy terms):
+  ``slip_share`` :math:`\langle D_{slip}\rangle / \langle D\rangle` (Coulomb sliding, the
+  frictional channel) and ``collision_share`` :math:`\langle D_n\rangle / \langle D\rangle`
+  (the normal dashpot), :mod:`granflow.cg.fields`.
 
 **Per run** (``stat = run``): the bulk region means (farther than ``bulk_margin`` from both
 walls) of the per-snapshot series of :func:`granflow.study.series.region_series`, each quantity
@@ -64,6 +68,9 @@ DA_CRUZ = {
 
 #: the quantities of every row (each with ``<name>_se``)
 QUANTITIES = ["I", "mu", "nu", "P_over_P0", "gdot", "T_g", "theta"]
+#: the bulk's shares of the DEM's dissipation (runs with the contacts' energy terms): sliding,
+#: D_slip / D, and collisions, D_n / D (:mod:`granflow.cg.fields`)
+ENERGY_QUANTITIES = ["slip_share", "collision_share"]
 #: per-run wall and protocol quantities (with ``_se`` where they have one)
 WALL_QUANTITIES = ["P_wall", "mu_wall", "H_drift"]
 TABLE_KEYS = ["V_top", "seed", "stat", "y"]
@@ -122,7 +129,12 @@ def run_rheology(series: pd.DataFrame, ts: pd.DataFrame, window: float, method: 
     columns = {c: bulk[c].to_numpy(dtype=float) for c in SERIES_COLUMNS}
     row = {"V_top": v_top, "seed": int(bulk["seed"].iloc[0]), "stat": "run", "y": np.nan,
            "n_snapshots": len(bulk), "y_top": float(bulk["y_top"].iloc[0])}  # fmt: skip
-    for name, fn in _bulk_functions(sign, p0).items():
+    functions = _bulk_functions(sign, p0)
+    if "D" in bulk.columns:
+        columns.update({c: bulk[c].to_numpy(dtype=float) for c in ("D", "D_n", "D_slip")})
+        functions["slip_share"] = lambda m: m["D_slip"] / m["D"]
+        functions["collision_share"] = lambda m: m["D_n"] / m["D"]
+    for name, fn in functions.items():
         value, lin = stats.combine(fn, columns)
         row[name] = value
         row[f"{name}_se"] = stats.series_error(lin)[0]
@@ -188,7 +200,7 @@ def seed_means(runs: pd.DataFrame) -> pd.DataFrame:
         n = len(grp)
         row = {"V_top": v_top, "seed": -1, "stat": "mean", "y": np.nan, "n_seeds": n,
                "y_top": grp["y_top"].mean()}  # fmt: skip
-        for name in QUANTITIES + WALL_QUANTITIES + ["strain", "t_production"]:
+        for name in QUANTITIES + ENERGY_QUANTITIES + WALL_QUANTITIES + ["strain", "t_production"]:
             if name not in grp.columns:
                 continue
             row[name] = grp[name].mean()
@@ -205,7 +217,8 @@ def rheology_table(runs: list[dict], local: list[pd.DataFrame]) -> pd.DataFrame:
     parts = [run_rows, seed_means(run_rows)] + [df for df in local if len(df)]
     table = pd.concat(parts, ignore_index=True)
     first = ["V_top", "seed", "stat", "y"]
-    value_cols = [c for q in QUANTITIES + WALL_QUANTITIES for c in (q, f"{q}_se") if c in table]
+    value_cols = [c for q in QUANTITIES + ENERGY_QUANTITIES + WALL_QUANTITIES
+                  for c in (q, f"{q}_se") if c in table]  # fmt: skip
     rest = [c for c in table.columns if c not in first + value_cols]
     return table[first + value_cols + rest]
 

@@ -23,6 +23,7 @@ FIGURES = [
     "fig7_layering",
     "fig8_shear_balance",
     "fig9_tc_tcs",
+    "fig10_cascade",
 ]
 
 
@@ -249,7 +250,7 @@ def all_runs(pattern):
     return expand(pattern, R=R, V=V_TOPS, seed=SEEDS)
 
 
-RHEOLOGY_FIGURES = ["rheology_mu_I", "rheology_nu_I"]
+RHEOLOGY_FIGURES = ["rheology_mu_I", "rheology_nu_I", "rheology_dissipation_I"]
 
 
 def all_outputs():

@@ -139,6 +139,20 @@ rule figures:
             subcategory="V_top = {V}",
             labels={"figure": "9 T^c vs T^c*", "format": "pdf"},
         ),
+        fig10_cascade_png=report(
+            f"{R}/figures/fig10_cascade_V{{V}}.png",
+            caption="../report/fig10_cascade.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "10 energy cascade", "format": "png"},
+        ),
+        fig10_cascade_pdf=report(
+            f"{R}/figures/fig10_cascade_V{{V}}.pdf",
+            caption="../report/fig10_cascade.rst",
+            category="Figures",
+            subcategory="V_top = {V}",
+            labels={"figure": "10 energy cascade", "format": "pdf"},
+        ),
     params:
         names=FIGURES,
         run_dir=lambda wildcards, input: str(Path(input.run).parent),

@@ -70,6 +70,18 @@ rule rheology_figures:
             category="Rheology",
             labels={"figure": "nu(I)", "format": "pdf"},
         ),
+        rheology_dissipation_I_png=report(
+            f"{R}/figures/rheology_dissipation_I.png",
+            caption="../report/rheology.rst",
+            category="Rheology",
+            labels={"figure": "dissipation shares(I)", "format": "png"},
+        ),
+        rheology_dissipation_I_pdf=report(
+            f"{R}/figures/rheology_dissipation_I.pdf",
+            caption="../report/rheology.rst",
+            category="Rheology",
+            labels={"figure": "dissipation shares(I)", "format": "pdf"},
+        ),
     params:
         names=RHEOLOGY_FIGURES,
     log:
