@@ -254,6 +254,22 @@ def test_wall_summary_normal_power_of_a_moving_wall():
     assert wall_summary(ts.assign(H=40.0), 30.0, 1.0)["normal_power"] == 0.0
 
 
+def test_wall_summary_reads_the_ledgers_dissipation_rate():
+    """Cumulative ledger columns growing at 3, 1 and 0.5 per time unit (plus an opening term
+    the snapshots do not see): 4.5 per time over a cell of length 30 is 0.15 per length; a
+    timeseries without the ledger has no rate."""
+    from granflow.study.dissipation import wall_summary
+
+    t = np.arange(100.0, 110.0, 0.01)
+    ts = pd.DataFrame({"t": t, "F_shear_top": -9.0, "P_w": 1.0, "H": 40.0, "ke_trans": 5.0,
+                       "ke_rot": 1.0, "diss_normal": 50 + 3.0 * t, "diss_tangential": 1.0 * t,
+                       "diss_slip": 7 + 0.5 * t, "diss_open": 2.0 * t})  # fmt: skip
+    out = wall_summary(ts, 30.0, 1.0)
+    assert out["dissipation_rate"] == pytest.approx(0.15, rel=1e-12)
+    assert out["dissipation_rate_se"] == pytest.approx(0.0, abs=1e-9)
+    assert "dissipation_rate" not in wall_summary(ts.drop(columns="diss_slip"), 30.0, 1.0)
+
+
 def test_a_bottom_wall_that_carries_less_shear_fails_its_own_check():
     """The grains' x momentum still changing: the bottom wall takes 10 % less shear force
     than the top one; the bulk T_yx matches the top wall and misses the bottom one by

@@ -120,7 +120,9 @@ has no status):
     the snapshots against the ledger's dissipation rate over the production (the same terms
     summed every step, :func:`wall_summary`): the snapshots sample the ledger's integrand,
     which holds by construction up to the sampling and the sliding term's moving-limit part
-    (granflow.dem.contact): a consistency test of the snapshot columns.
+    (granflow.dem.contact): a consistency test of the snapshot columns. The ledger is the
+    exact time mean of what the snapshots sample, so the error is the snapshots' own.
+    ``dissipation_rate`` (measure): the ledger's rate, its error that of a steady mean.
 
 The DEM's own dissipation (measures; runs with the contacts' energy terms, i.e. granflow's
 simulator since 2026-12-20; imported LAMMPS runs have none of them):
@@ -159,6 +161,9 @@ GROUP = ["V_top", "seed", "window", "method", "kernel"]
 TENSOR = ("xx", "xy", "yx", "yy")
 ZONES = ("bottom", "top")
 RUN_METHOD = "-"  # method of the per-run rows (energy budget, wall forces)
+#: the ledger's dissipation channels that a snapshot's contact energy terms also see (not the
+#: spring energy discarded when a contact opens, ``diss_open``)
+LEDGER_DISSIPATED = ("diss_normal", "diss_tangential", "diss_slip")
 
 
 @dataclass(frozen=True)
@@ -297,7 +302,10 @@ def wall_summary(ts: pd.DataFrame, L_x: float, v_top: float,
     L_x), ``normal_power`` (-P_w dH/dt, the work of the wall's vertical motion on the grains
     per time and length, trapezoidal between the rows), and ``ke_rate``, the rate of change of
     the kinetic energy (translational + rotational) per length, from the means of the two
-    halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; each with ``<name>_se``.
+    halves of the production, ``(<E>_2 - <E>_1) / (L_x T/2)``; with the simulator's energy
+    ledger (:data:`LEDGER_DISSIPATED` columns) also ``dissipation_rate``, the energy the
+    contacts dissipated over the production per time and length (the cumulative columns'
+    change; its error the blocking error of the row-to-row rate); each with ``<name>_se``.
 
     Errors are blocking errors, except with the production's wall ``law``
     (:class:`PressureLaw`): then <P_w>'s error is its boundary term's, and each wall force x is
@@ -337,6 +345,11 @@ def wall_summary(ts: pd.DataFrame, L_x: float, v_top: float,
         out["normal_power_se"] = stats.series_error(normal)[0]
     else:
         out["normal_power"], out["normal_power_se"] = 0.0, np.nan
+    if all(c in ts for c in LEDGER_DISSIPATED) and len(t) > 1:
+        # the energy ledger: dissipated by the contacts over the production, per time and length
+        d = ts[list(LEDGER_DISSIPATED)].sum(axis=1).to_numpy()
+        out["dissipation_rate"] = float((d[-1] - d[0]) / (L_x * (t[-1] - t[0])))
+        out["dissipation_rate_se"] = stats.series_error(np.diff(d) / np.diff(t) / L_x)[0]
     e = (ts["ke_trans"] + ts["ke_rot"]).to_numpy() / L_x
     half = len(e) // 2
     span = 0.5 * (t[-1] - t[0]) if len(t) > 1 else np.nan
@@ -534,12 +547,13 @@ def _run_checks(R: dict, v_top: float, wall: dict) -> list[dict]:
         value, x = stats.combine(lambda m: m["d"] / m["cp"] - 1.0, both)
         rows.append(_row("dissipated_vs_contact_power", value, x))
         if "dissipation_rate" in wall:  # the run's energy ledger (DEM timeseries)
-            ref, ref_se = wall["dissipation_rate"], wall["dissipation_rate_se"]
+            # the ledger is the exact time mean over the production that the snapshots
+            # sample: the error is the snapshots' sampling error alone
+            ref = wall["dissipation_rate"]
             x = a["dissipated"] / L_x
-            x_se = stats.series_error(x)[0]
-            mean = float(x.mean())
-            se = np.hypot(x_se / ref, mean * ref_se / ref**2)
-            rows.append(_row("dissipation_ledger", mean / ref - 1.0, se=se))
+            rows.append(_row("dissipation_ledger", float(x.mean()) / ref - 1.0,
+                             se=stats.series_error(x)[0] / abs(ref)))  # fmt: skip
+            rows.append(_row("dissipation_rate", ref, se=wall["dissipation_rate_se"]))
     rows.append(_row("wall_power_snap", -a["F_top_x"].mean() * v_top / L_x,
                      -a["F_top_x"] * v_top / L_x))  # fmt: skip
     for name in ("wall_power", "normal_power", "tau_wall", "tau_wall_bottom", "P_wall"):
