@@ -184,18 +184,25 @@ def synthetic_series(
 
 
 def synthetic_walls(v_top=10.0, mu=0.3, pressure=1.0, se_rel=1e-3, bottom=1.0,
-                    n_snapshots=256, L_x=60.0, elastic=0.04) -> dict:  # fmt: skip
+                    n_snapshots=256, L_x=60.0, elastic=0.04,
+                    ledger_closure=2e-4) -> dict:  # fmt: skip
     """The :func:`granflow.study.dissipation.wall_summary` of :func:`synthetic_series`; the
     bottom wall's shear stress is ``bottom`` times the top wall's (1: a steady state); with
     the bulk momentum terms of a steady flow (no momentum stored or carried by the mean
     flow: the bulk's contact stress carries the wall's); its energy ledger dissipates the
-    ``1 - elastic`` of the wall power that :func:`synthetic_series` has as ``dissipated``."""
+    ``1 - elastic`` of the wall power that :func:`synthetic_series` has as ``dissipated``, and
+    its run.json ledger closes to ``ledger_closure`` of the work in."""
     tau = mu * pressure
     out = {"tau_wall": tau, "tau_wall_bottom": bottom * tau, "P_wall": pressure,
            "wall_power": tau * v_top, "ke_rate": 0.0,
            "dissipation_rate": tau * v_top * (1.0 - elastic)}  # fmt: skip
     out.update({f"{k}_se": se_rel * abs(v) for k, v in list(out.items())})
     out["ke_rate_se"] = se_rel * out["wall_power"]
+    work = tau * v_top * L_x * 500.0
+    out["ledger"] = {"work_in": work, "dissipated": 0.9995 * work,
+                     "closure": ledger_closure * work,
+                     "diss_normal": 0.3 * work, "diss_tangential": 0.0, "diss_slip": 0.6 * work,
+                     "diss_open": 0.0995 * work}  # fmt: skip
     out["L_x"] = L_x
     out["momentum"] = pd.DataFrame({"snapshot": np.arange(n_snapshots),
                                     "t": 100.0 + 0.5 * np.arange(n_snapshots),

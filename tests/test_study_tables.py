@@ -151,6 +151,11 @@ def test_checks_recover_synthetic_values(checks):
     np.testing.assert_allclose(d["value"], -0.04, atol=0.005)
     ledger = _get(checks, "dissipation_ledger", RUN_METHOD)
     assert len(ledger) and (ledger["status"] == "pass").all()
+    closure = _get(checks, "energy_ledger", RUN_METHOD, stat="run")
+    np.testing.assert_allclose(closure["value"], 2e-4, rtol=1e-12)
+    assert (closure["status"] == "pass").all()
+    np.testing.assert_allclose(_get(checks, "ledger_slip_share", RUN_METHOD)["value"],
+                               0.6 / 0.9995, rtol=1e-12)  # fmt: skip
 
 
 def test_the_shear_check_uses_T_yx():
@@ -252,6 +257,12 @@ def test_wall_summary_normal_power_of_a_moving_wall():
     assert out["normal_power"] == pytest.approx(-0.012)
     assert out["wall_power"] == pytest.approx(0.3)
     assert wall_summary(ts.assign(H=40.0), 30.0, 1.0)["normal_power"] == 0.0
+
+
+def test_an_energy_ledger_that_does_not_close_fails():
+    c = _checks(walls_kw={"ledger_closure": 0.03})
+    closure = _get(c, "energy_ledger", RUN_METHOD, stat="run")
+    assert (closure["status"] == "fail").all()
 
 
 def test_wall_summary_reads_the_ledgers_dissipation_rate():

@@ -123,6 +123,15 @@ has no status):
     (granflow.dem.contact): a consistency test of the snapshot columns. The ledger is the
     exact time mean of what the snapshots sample, so the error is the snapshots' own.
     ``dissipation_rate`` (measure): the ledger's rate, its error that of a steady mean.
+``energy_ledger`` (identity, per run, tolerance 1 %): the simulator's energy ledger over the
+    production (run.json ``energy_ledger.production``, granflow.dem.ledger): (work in -
+    dissipated - change of kinetic and elastic energy) / max(work in, dissipated), exact (no
+    error). The DEM's conservation test: it closes to the integrator's first-order error (8e-4
+    at dt = 1e-4, docs/dem.md); the simulator's own verdict (``closes``) scales its tolerance
+    with dt, this check holds the paper's dt = 1e-4 to 1 %. Measures
+    ``ledger_<channel>_share``: the ledger's dissipation by channel (``normal``,
+    ``tangential``, ``slip``, ``open``: the spring energy discarded when a contact opens) over
+    its total.
 
 The DEM's own dissipation (measures; runs with the contacts' energy terms, i.e. granflow's
 simulator since 2026-12-20; imported LAMMPS runs have none of them):
@@ -205,6 +214,7 @@ CHECKS = {
     "babic_gamma_k": Check("identity", 0.0, 0.05),
     "babic_Tk_xy": Check("identity", 0.0, 0.05),
     "dissipation_ledger": Check("identity", 0.0, 0.05),
+    "energy_ledger": Check("identity", 0.0, 0.01),
 }
 
 COLUMNS = GROUP + [
@@ -559,6 +569,21 @@ def _run_checks(R: dict, v_top: float, wall: dict) -> list[dict]:
     for name in ("wall_power", "normal_power", "tau_wall", "tau_wall_bottom", "P_wall"):
         if name in wall:
             rows.append(_row(name, wall[name], se=wall[f"{name}_se"]))
+    if "ledger" in wall:  # the simulator's energy ledger over the production (run.json)
+        rows += _ledger_rows(wall["ledger"])
+    return rows
+
+
+def _ledger_rows(ledger: dict) -> list[dict]:
+    """``energy_ledger`` (the closure over the turnover, exact: no error) and the shares of
+    the ledger's dissipation by channel over the production."""
+    turnover = max(abs(ledger["work_in"]), ledger["dissipated"])
+    if not turnover > 0:
+        return []
+    rows = [_row("energy_ledger", ledger["closure"] / turnover, se=0.0)]
+    for channel in ("normal", "tangential", "slip", "open"):
+        share = ledger[f"diss_{channel}"] / ledger["dissipated"]
+        rows.append(_row(f"ledger_{channel}_share", share, se=0.0))
     return rows
 
 

@@ -95,8 +95,9 @@ def build_series(run_dir, profile_path, out, analysis: dict) -> pd.DataFrame:
 
 
 def _wall(run_dir, regions: Regions | None = None) -> tuple[tuple, dict]:
-    """``(V_top, seed)`` and the run's :func:`wall_summary`; with ``regions`` also its bulk
-    momentum terms (``momentum``, :mod:`granflow.study.momentum`)."""
+    """``(V_top, seed)`` and the run's :func:`wall_summary`, with the production's energy
+    ledger of run.json (``ledger``) where the simulator wrote one; with ``regions`` also its
+    bulk momentum terms (``momentum``, :mod:`granflow.study.momentum`)."""
     params = read_params(run_dir)
     par = params.get("parameters", {})
     v_top = float(par.get("V_top", params.get("V_top")))
@@ -104,6 +105,9 @@ def _wall(run_dir, regions: Regions | None = None) -> tuple[tuple, dict]:
     ts = read_timeseries(run_dir)
     L_x = float(params["L_x"])
     wall = wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
+    ledger = params.get("energy_ledger", {}).get("production")
+    if ledger is not None:
+        wall["ledger"] = ledger
     if regions is not None:
         mom = run_bulk_momentum(run_dir, L_x, regions)
         wall["momentum"], wall["L_x"] = mom, L_x
