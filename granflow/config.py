@@ -673,8 +673,8 @@ MEMORY_PER_DISK = 600
 #: a snapshot held until the next checkpoint (its particle rows and ~2 contact rows per disk),
 #: plus half again for pandas' concatenation there
 MEMORY_PER_DISK_SNAPSHOT = 320
-#: a timeseries row (8 float64 columns, TS_COLUMNS), twice: the rows and their stacked copy
-MEMORY_PER_TIMESERIES_ROW = 128
+#: a timeseries row (18 float64 columns, TS_COLUMNS), twice: the rows and their stacked copy
+MEMORY_PER_TIMESERIES_ROW = 288
 #: an upper bound of the simulator's speed (particle-steps per second; twice its 2-thread speed
 #: in docs/performance.md): how many snapshots at most accumulate between two checkpoints
 MAX_PARTICLE_STEPS_PER_S = 1e8

@@ -82,7 +82,24 @@ TIMESERIES_COLUMNS = {
     "n_contacts": "int64",
     "F_shear_top": "float64",
     "F_shear_bottom": "float64",
+    # the energy ledger (docs/dem.md, "The energy ledger"), in P0 d^2 (energy per unit depth):
+    # cumulative since the start of the run, summed every step with the integrator's own
+    # forces and velocities; absent from runs written before 2026-12-20
+    "work_top_shear": "float64",  # work of the top wall on the grains, x (shear) part
+    "work_top_normal": "float64",  # y part: the load's work P0 L_x (-dH) less the wall damping
+    "work_bottom": "float64",  # the bottom wall's (0: it does not move)
+    "diss_normal": "float64",  # normal dashpot, sum of gamma_n v_n^2 dt
+    "diss_tangential": "float64",  # tangential dashpot, sum of gamma_t v_t^2 dt
+    "diss_slip": "float64",  # Coulomb truncation, sum of k_t (xi' - xi)(xi + xi_old) / 2
+    "diss_open": "float64",  # spring energy k_t xi^2 / 2 discarded when a contact opens
+    "elastic_normal": "float64",  # stored now: sum of k_n delta^2 / 2
+    "elastic_tangential": "float64",  # stored now: sum of k_t xi^2 / 2
 }
+
+#: the energy ledger's columns of the timeseries, and its closure (granflow.dem.ledger)
+LEDGER_WORK = ("work_top_shear", "work_top_normal", "work_bottom")
+LEDGER_DISSIPATION = ("diss_normal", "diss_tangential", "diss_slip", "diss_open")
+LEDGER_STORED = ("ke_trans", "ke_rot", "elastic_normal", "elastic_tangential")
 
 RUN_JSON = "run.json"
 PARTICLES = "particles.parquet"

@@ -89,7 +89,25 @@ import numpy as np
 
 from granflow._numba import jit
 from granflow.dem.geometry import _min_image
-from granflow.dem.state import FT, FX, FY, GAMMA_N, HIST, OM, TQ, VX, VY, R, X, Y
+from granflow.dem.state import (
+    DASH,
+    E_DN,
+    E_DT,
+    E_OPEN,
+    E_SLIP,
+    FT,
+    FX,
+    FY,
+    GAMMA_N,
+    HIST,
+    OM,
+    TQ,
+    VX,
+    VY,
+    R,
+    X,
+    Y,
+)
 
 #: entries per block of the vectorised contact law (block buffers stay in L1)
 PAIR_BLOCK = 256
@@ -149,13 +167,18 @@ def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
 
 
 @jit
-def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
+def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, edn, edt, esl, eop,
+                 par):  # fmt: skip
     """The law above on a block of pairs (1D arrays of equal length).
 
     Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``rmin = min(r_i, r_j)``,
     ``dvx, dvy`` (v_i - v_j), ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n); ``hist``
-    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t).
-    Branch-free (out of contact everything is multiplied by 0), so LLVM vectorises the loop.
+    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t), and
+    the entry's ledger terms (module docstring, "The energy ledger"): ``edn`` v_n (gamma_n
+    v_n + the last evaluation's ``dash``) / 2, ``dash`` then set to gamma_n v_n,
+    ``edt`` gamma_t v_t^2, ``esl`` the truncation's k_t (xi' - xi)(xi + xi_old) / 2, ``eop``
+    the opening's k_t xi_old^2 / 2. Branch-free (out of contact everything is multiplied by
+    0), so LLVM vectorises the loop.
     ``par``: the :data:`granflow.dem.state.PARAMS` record. Returns the number of contacts
     whose overlap exceeds ``overlap_limit * rmin``.
     """
@@ -181,25 +204,34 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
         nbad += 1 if delta > ovlim * rmin[c] else 0
         vn = dvx[c] * nx + dvy[c] * ny
         vt = dvy[c] * nx - dvx[c] * ny + wsum[c]
+        fd = gn[c] * vn * on
         fn = (kn * delta + gn[c] * vn) * on
-        xi = (hist[c] + vt * dt) * on
+        xo = hist[c]
+        xi = (xo + vt * dt) * on
         ftrial = -kt * xi - gt * vt * on
         lim = mu * abs(fn)
         f = min(max(ftrial, -lim), lim)
-        hist[c] = xi if f == ftrial else -(f + gt * vt) * ikt
+        xn = xi if f == ftrial else -(f + gt * vt) * ikt
+        hist[c] = xn
         fx[c] = -fn * nx - f * ny
         fy[c] = -fn * ny + f * nx
         ft[c] = f
+        edn[c] = 0.5 * (dash[c] + fd) * vn
+        dash[c] = fd
+        edt[c] = gt * vt * vt * on
+        esl[c] = 0.5 * kt * (xi - xn) * (xn + xo)
+        eop[c] = 0.5 * kt * xo * xo * (1.0 - on)
     return nbad
 
 
 @jit
 def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
     """Contact law of the list entries b0 <= k < b1 (at most ``PAIR_BLOCK``): the two disks'
-    geometry and velocities gathered into the rows of ``buf`` (shape (7, PAIR_BLOCK)), then
-    :func:`_contact_law` on them, writing ``EH`` and ``PF``. Returns the number of overlaps
-    above the limit. Plain arrays, not the list's namedtuple: the call is made once per block,
-    and numba reference-counts every array it passes."""
+    geometry and velocities gathered into the rows 0-6 of ``buf`` (shape (11, PAIR_BLOCK)),
+    then :func:`_contact_law` on them, writing ``EH``, ``PF`` and the ledger terms into rows
+    7-10 of ``buf`` (:data:`granflow.dem.state.E_DN` ... in that order). Returns the number
+    of overlaps above the limit. Plain arrays, not the list's namedtuple: the call is made
+    once per block, and numba reference-counts every array it passes."""
     L = par[0].L_x
     half = 0.5 * L
     bdx = buf[0]
@@ -227,15 +259,18 @@ def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
         bw[c] = P[i, OM] * ri + P[j, OM] * rj
     return _contact_law(
         bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
-        EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+        EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], EH[DASH, b0:b1], PF[0, b0:b1], PF[1, b0:b1],
+        PF[2, b0:b1],
+        buf[7, :nk], buf[8, :nk], buf[9, :nk], buf[10, :nk], par,
     )  # fmt: skip
 
 
 @jit
-def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
+def _scatter_block(b0, b1, rend, F, nbi, nbr, PF, buf, E):
     """Add the forces of the entries b0 <= k < b1 to ``F`` in increasing ``k``: to the first
     disk always, to the second when it is below ``rend`` (Newton's third law). The tangential
-    forces go to ``F[:, FT]``; the torque is formed from their sum (:func:`_complete_forces`)."""
+    forces go to ``F[:, FT]``; the torque is formed from their sum (:func:`_complete_forces`).
+    The entries' ledger terms (rows 7-10 of ``buf``) are added to their row's ``E[i]``."""
     bi = nbi[b0:b1]
     bj = nbr[b0:b1]
     px = PF[0, b0:b1]
@@ -250,6 +285,10 @@ def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
         F[i, FX] += fx
         F[i, FY] += fy
         F[i, FT] += ft
+        E[i, E_DN] += buf[7, c]
+        E[i, E_DT] += buf[8, c]
+        E[i, E_SLIP] += buf[9, c]
+        E[i, E_OPEN] += buf[10, c]
         if j < rend:
             F[j, FX] -= fx
             F[j, FY] -= fy
@@ -257,35 +296,42 @@ def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
 
 
 @jit
-def _zero_forces(i0, i1, F):
-    """F[i] = 0 for the disks i0 <= i < i1 (before a range's force pass)."""
+def _zero_forces(i0, i1, F, E):
+    """F[i] = 0 and the ledger terms E[i] = 0 for the disks i0 <= i < i1 (before a range's
+    force pass)."""
     for i in range(i0, i1):
         F[i, FX] = 0.0
         F[i, FY] = 0.0
         F[i, TQ] = 0.0
         F[i, FT] = 0.0
+        E[i, E_DN] = 0.0
+        E[i, E_DT] = 0.0
+        E[i, E_SLIP] = 0.0
+        E[i, E_OPEN] = 0.0
 
 
 @jit
-def _range_forces(i0, i1, P, F, par, nl):
+def _range_forces(i0, i1, P, F, par, nl, E):
     """Forces of the rows i0 <= i < i1: zero ``F`` of those disks, the contact law of their
     list entries in blocks of ``PAIR_BLOCK`` (:func:`_law_block`), each block's forces added
     right after it to the disks below ``i1`` (:func:`_scatter_block`). With one range over all
     disks these are the complete force sums; a range writes only its own disks and entries.
-    Returns the number of overlaps above the limit."""
-    _zero_forces(i0, i1, F)
+    ``E`` (shape (n, LEDGER_ROWS)): row ``i`` gets the sum of its entries' ledger terms, in
+    increasing ``k`` (so the same for any split into ranges). Returns the number of overlaps
+    above the limit."""
+    _zero_forces(i0, i1, F, E)
     nbi = nl.nbi
     nbr = nl.nbr
     EH = nl.EH
     PF = nl.PF
     k0 = nl.rstart[i0]
     k1 = nl.rstart[i1]
-    buf = np.empty((7, PAIR_BLOCK))
+    buf = np.empty((11, PAIR_BLOCK))
     nbad = 0
     for b0 in range(k0, k1, PAIR_BLOCK):
         b1 = min(b0 + PAIR_BLOCK, k1)
         nbad += _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
-        _scatter_block(b0, b1, i1, F, nbi, nbr, PF)
+        _scatter_block(b0, b1, i1, F, nbi, nbr, PF, buf, E)
     return nbad
 
 

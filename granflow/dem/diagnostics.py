@@ -14,10 +14,17 @@ from granflow._numba import jit
 from granflow.dem.contact import _energy_terms
 from granflow.dem.geometry import _min_image
 from granflow.dem.state import GAMMA_N, HIST, OM, VX, VY, R, X, Y
+from granflow.dem.wall import _wall_forces, _wall_interval_work
 
 #: columns of the float output of :func:`_contacts`
 CONTACT_FLOAT_COLUMNS = ("fx", "fy", "lx", "ly", "fn", "ft", "overlap", "power_n", "power_t",
                          "power_slip", "energy_n", "energy_t")  # fmt: skip
+
+#: the energy ledger's timeseries columns (granflow.schema.TIMESERIES_COLUMNS says what they
+#: are): cumulative wall work and dissipation by channel, instantaneous elastic energy
+LEDGER_COLUMNS = ("work_top_shear", "work_top_normal", "work_bottom", "diss_normal",
+                  "diss_tangential", "diss_slip", "diss_open", "elastic_normal",
+                  "elastic_tangential")  # fmt: skip
 
 #: timeseries columns written by _sample
 TS_COLUMNS = (
@@ -30,6 +37,7 @@ TS_COLUMNS = (
     "n_contacts",
     "F_shear_top",
     "F_shear_bottom",
+    *LEDGER_COLUMNS,
 )
 
 
@@ -99,6 +107,42 @@ def _sample(row, disks, par, wall, nl, ctr):
     row[6] = _count_contacts(P, par, nl)
     row[7] = ftop
     row[8] = fbot
+    # the ledger: the wall work up to the last moved interval plus the interval ending now
+    fxw, fyw = _wall_forces(disks.it0, P.shape[0], nl)
+    wx, wy = _wall_interval_work(fxw, fyw, top, par[0].dt)
+    c = ctr[0]
+    row[9] = top.work_x + wx
+    row[10] = top.work_y + wy
+    row[11] = 0.0  # the bottom wall does not move
+    row[12] = c.diss_n
+    row[13] = c.diss_t
+    row[14] = c.diss_slip
+    row[15] = c.diss_open
+    row[16], row[17] = _elastic_energy(P, par, nl)
+
+
+@jit
+def _elastic_energy(P, par, nl):
+    """Energy stored in the springs of the list entries: (sum k_n delta^2 / 2 over the
+    overlapping pairs, sum k_t xi^2 / 2 over the stored springs)."""
+    n = P.shape[0]
+    L = par[0].L_x
+    half = 0.5 * L
+    kn = par[0].k_n
+    kt = par[0].k_t
+    rstart = nl.rstart
+    nbr = nl.nbr
+    EH = nl.EH
+    en = 0.0
+    et = 0.0
+    for i in range(n):
+        for k in range(rstart[i], rstart[i + 1]):
+            _dx, _dy, rs, r2 = _separation(P, i, nbr[k], L, half)
+            if r2 < rs * rs:
+                d = rs - math.sqrt(r2)
+                en += 0.5 * kn * d * d
+            et += 0.5 * kt * EH[HIST, k] * EH[HIST, k]
+    return en, et
 
 
 @jit

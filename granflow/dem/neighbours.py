@@ -24,6 +24,7 @@ from granflow._numba import jit
 from granflow.dem.contact import _gamma_n
 from granflow.dem.geometry import _min_image
 from granflow.dem.state import (
+    DASH,
     ERR_EXTENT,
     ERR_ROW_OVERFLOW,
     GAMMA_N,
@@ -158,8 +159,9 @@ def _rows_range(c0, c1, nf, P, par, cstart, citems, ncx, ncy, W, tmp, row_len):
 
 @jit
 def _fill_range(i0, i1, disks, par, nl, bs):
-    """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and the
-    pair's gamma_n (:func:`granflow.dem.contact._gamma_n`, kept per entry for the law).
+    """Entries of rows i0 <= i < i1 from ``bs.tmp``: j, i, the carried-over spring and
+    dashpot force (``EH[DASH]``) and the pair's gamma_n
+    (:func:`granflow.dem.contact._gamma_n`, kept per entry for the law).
 
     The old list is in the slots before the re-sort (``perm[new slot] = old slot``): the pair's
     old entry is in the old row of the smaller old slot."""
@@ -187,11 +189,14 @@ def _fill_range(i0, i1, disks, par, nl, bs):
             orow = min(oi, oj)
             ocol = max(oi, oj)
             h = 0.0
+            fd = 0.0
             for ko in range(old_start[orow], old_start[orow + 1]):
                 if old_nbr[ko] == ocol:
-                    h = old_hist[ko]
+                    h = old_hist[0, ko]
+                    fd = old_hist[1, ko]
                     break
             EH[HIST, k] = h
+            EH[DASH, k] = fd
             EH[GAMMA_N, k] = _gamma_n(i, j, nf, mass, par)
 
 
@@ -239,7 +244,8 @@ def _rebuild_begin(disks, par, nl, bs):
         bs.old_start[i] = rstart[i]
     for k in range(rstart[n]):
         bs.old_nbr[k] = nl.nbr[k]
-        bs.old_hist[k] = nl.EH[HIST, k]
+        bs.old_hist[0, k] = nl.EH[HIST, k]
+        bs.old_hist[1, k] = nl.EH[DASH, k]
     return OK, cstart, ncx, ncy
 
 

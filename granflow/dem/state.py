@@ -19,8 +19,10 @@ whose centre is closer than ``r_i + r_j + skin`` (wall-wall pairs left out; at m
 row). Per-entry data are columns (contiguous in ``k``, so the contact law vectorises):
 ``EH`` (the entry's history and damping) ``[HIST, k]`` the tangential spring,
 ``[GAMMA_N, k]`` the pair's gamma_n (:func:`granflow.dem.contact._gamma_n`, set at the list
-build); after each force evaluation ``PF`` (the pair forces) ``[:, k] = (fx, fy, ft)``, the
-force on ``i`` by ``j`` and its tangential component. The transpose ``tidx[a]``,
+build), ``[DASH, k]`` the normal dashpot force gamma_n v_n of the last force evaluation (for
+the energy ledger's trapezoid, carried over at a build like the spring); after each force
+evaluation ``PF`` (the pair forces) ``[:, k] = (fx, fy, ft)``, the force on ``i`` by ``j`` and
+its tangential component. The transpose ``tidx[a]``,
 ``tstart[j] <= a < tstart[j+1]``, lists the entries whose second disk is ``j``, in increasing
 ``k``. ``xref, yref``: positions at the last build.
 
@@ -35,7 +37,8 @@ those with an entry in a row of an earlier range (:mod:`granflow.dem.parallel.ra
 
 Records (one-element structured arrays, fields by name): :data:`PARAMS` (model parameters,
 and the top wall's law with its parameters: the one place it is held), :data:`WALL` (the top
-wall's state), :data:`COUNTERS` (steps, list builds, the step of an error).
+wall's state and the ledger's wall work), :data:`COUNTERS` (steps, list builds, the step of
+an error, the ledger's contact channels).
 """
 
 from collections import namedtuple
@@ -50,12 +53,16 @@ State = namedtuple("State", "disks par wall ctr nl rg")
 #: buffers of a call: list-build workspace, synchronisation (``sync``, reductions and
 #: force-done flags ``red``, ``out`` = (status, steps, rows) of a parallel call) and the step
 #: profile ``prof`` (cycles per thread and phase; empty: no profile)
-Work = namedtuple("Work", "bs sync red out prof")
+Work = namedtuple("Work", "bs sync red out prof esum")
 
 # columns of P and F, rows of EH and PF
 X, Y, VX, VY, OM, R, IM, II = range(8)
 FX, FY, TQ, FT = range(4)
-HIST, GAMMA_N = 0, 1
+HIST, GAMMA_N, DASH = 0, 1, 2
+#: per-row ledger terms of a force evaluation (``Work.esum``): gamma_n v_n^2, gamma_t v_t^2
+#: (powers), the Coulomb truncation's and the opening's discarded spring energy
+E_DN, E_DT, E_SLIP, E_OPEN = range(4)
+LEDGER_ROWS = 4
 
 f8 = np.float64
 PARAMS = np.dtype([
@@ -78,8 +85,17 @@ WALL = np.dtype([
     ("P_bar", f8),  # WallLaw.PREPARATION: running mean of P_w
     # sums over the steps since the last timeseries row (the row holds their means):
     ("P_w_sum", f8), ("F_top_sum", f8), ("F_bottom_sum", f8), ("n_sum", f8),
+    # the energy ledger's wall work (granflow.dem.wall._wall_update): cumulative work of the
+    # top wall on the grains in x and y up to the last moved interval, the grains' force on
+    # the top wall at the last counted force evaluation and the V_top of the last move
+    ("work_x", f8), ("work_y", f8), ("led_fx", f8), ("led_fy", f8), ("led_vx", f8),
 ])  # fmt: skip
-COUNTERS = np.dtype([("step", np.int64), ("builds", np.int64), ("error_step", np.int64)])
+COUNTERS = np.dtype([
+    ("step", np.int64), ("builds", np.int64), ("error_step", np.int64),
+    # the energy ledger's contact channels, cumulative (granflow.dem.step._add_ledger): normal
+    # and tangential dashpot, Coulomb truncation, spring energy discarded at opening
+    ("diss_n", f8), ("diss_t", f8), ("diss_slip", f8), ("diss_open", f8),
+])  # fmt: skip
 
 # status codes of the step sequence
 OK = 0

@@ -51,6 +51,10 @@ from granflow.dem.parallel.sync import (
     _sum_over_threads,
 )
 from granflow.dem.state import (
+    E_DN,
+    E_DT,
+    E_OPEN,
+    E_SLIP,
     ERR_NAN,
     ERR_OVERLAP,
     OK,
@@ -60,6 +64,7 @@ from granflow.dem.state import (
     State,
     Work,
 )
+from granflow.dem.wall import _wall_forces
 
 #: the phases of the step profile (rows of ``prof``)
 PHASES = ("kick+drift", "list build", "forces", "completion+kicks+drift", "waiting",
@@ -136,9 +141,10 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
                 break
         # 3. contact forces of this thread's force range
         if nth == 1:
-            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl)
+            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl, work.esum[0])
         else:
-            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl)
+            E = work.esum[step & 1]
+            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl, E)
             _forces_done(t, step, red)
         c0 = _tick(prof, t, 2, c0)
         # 4. completion, second half kick (and the next first half kick and drift): the flowing
@@ -180,6 +186,7 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
         done += 1
         if t == 0:
             ctr.step = step
+            _add_ledger(counters, work.esum[step & 1 if nth > 1 else 0], par[0].dt)
         need_kd = not drift
         if sample and rows < ts.shape[0]:
             if t == 0:
@@ -194,13 +201,45 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
 
 
 @jit
+def _add_ledger(counters, E, dt):
+    """Add the last force evaluation's ledger terms to the counters' cumulative channels: the
+    rows' sums ``E`` (:func:`granflow.dem.contact._range_forces`) summed in row order, the
+    dashpot powers times ``dt``. One thread, after every range's forces: the same sums for
+    any number of threads."""
+    dn = 0.0
+    dt_ = 0.0
+    sl = 0.0
+    op = 0.0
+    for i in range(E.shape[0]):
+        dn += E[i, E_DN]
+        dt_ += E[i, E_DT]
+        sl += E[i, E_SLIP]
+        op += E[i, E_OPEN]
+    ctr = counters[0]
+    ctr.diss_n = ctr.diss_n + dn * dt
+    ctr.diss_t = ctr.diss_t + dt_ * dt
+    ctr.diss_slip = ctr.diss_slip + sl
+    ctr.diss_open = ctr.diss_open + op
+
+
+@jit
+def _start_ledger(disks, wall, nl):
+    """The grains' force on the top wall at the initial state: the start of the wall's first
+    ledger interval (:func:`granflow.dem.wall._wall_interval_work`)."""
+    top = wall[0]
+    top.led_fx, top.led_fy = _wall_forces(disks.it0, disks.P.shape[0], nl)
+
+
+@jit
 def _init_forces(state, work):
     """Build the list and compute F_0 at the initial state (no kick); a status code."""
     disks = state.disks
     st = _build_list(disks, state.par, state.nl, state.rg, work.bs)
     if st != OK:
         return st
-    nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, state.par, state.nl)
+    nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, state.par, state.nl,
+                         work.esum[0])  # fmt: skip
+    _start_ledger(disks, state.wall, state.nl)
     _complete_forces(0, disks.P.shape[0], disks.F, disks.P, state.nl, state.rg.bnd, 0, 0)
     if nbad > 0:
         return ERR_OVERLAP
@@ -224,7 +263,7 @@ def _advance_par(nth, nsteps, ts_every, state, work, ts):
     frng, bnd, bstart = state.rg
     par, wall, ctr = state.par, state.wall, state.ctr
     citems, perm, row_len, tmp, old_start, old_nbr, old_hist = work.bs
-    sync, red, out, prof = work.sync, work.red, work.out, work.prof
+    sync, red, out, prof, esum = work.sync, work.red, work.out, work.prof, work.esum
     for t in prange(nth):
         if _check_in(sync, nth, CHECKIN_SPINS):
             st = State(
@@ -233,7 +272,7 @@ def _advance_par(nth, nsteps, ts_every, state, work, ts):
                 Ranges(frng, bnd, bstart),
             )  # fmt: skip
             bs = BuildSpace(citems, perm, row_len, tmp, old_start, old_nbr, old_hist)
-            wk = Work(bs, sync, red, out, prof)
+            wk = Work(bs, sync, red, out, prof, esum)
             status, done, rows = _advance(t, nth, nsteps, ts_every, st, wk, ts)
             if t == 0:
                 out[0] = status

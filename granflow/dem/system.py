@@ -93,6 +93,8 @@ class System:
             arr = np.ascontiguousarray(state[name]).copy()
             if name in _RECORDS and arr.dtype != _RECORDS[name]:
                 arr = S.as_record(_RECORDS[name], arr)
+            if name == "EH" and arr.shape[0] < 3:  # saved before the ledger: no DASH row
+                arr = np.concatenate([arr, np.zeros((3 - arr.shape[0], arr.shape[1]))])
             setattr(self, name, arr)
         nf, nb, W = (int(v) for v in state["meta"])
         self.nf, self.nb, self.it0, self.n, self.W = nf, nb, nf + nb, self.P.shape[0], W
@@ -159,7 +161,7 @@ class System:
         a.rstart = np.zeros(n + 1, np.int64)
         a.nbr = np.zeros(cap, np.int32)
         a.nbi = np.zeros(cap, np.int32)
-        a.EH = np.zeros((2, cap))
+        a.EH = np.zeros((3, cap))
         a.PF = np.zeros((3, cap))
         a.tstart = np.zeros(n + 1, np.int64)
         a.tidx = np.zeros(cap, np.int64)
@@ -194,7 +196,7 @@ class System:
             bs = BuildSpace(
                 citems=np.empty(n, i64), perm=np.empty(n, i64), row_len=np.empty(n, i64),
                 tmp=np.empty(n * self.W, np.int32), old_start=np.empty(n + 1, i64),
-                old_nbr=np.empty(cap, np.int32), old_hist=np.empty(cap),
+                old_nbr=np.empty(cap, np.int32), old_hist=np.empty((2, cap)),
             )  # fmt: skip
             self._build_space = bs
         return S.Work(
@@ -203,6 +205,7 @@ class System:
             np.zeros(nth * RED_STRIDE if nth > 1 else 1, np.int64),
             np.array([S.NOT_RUN, 0, 0], np.int64),
             np.zeros((0, len(PHASES)), np.int64) if prof is None else prof,
+            np.zeros((2, n, S.LEDGER_ROWS)),
         )
 
     # ------------------------------------------------------------------ disk data by id

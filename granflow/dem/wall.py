@@ -2,7 +2,9 @@
 
 Contract: :func:`_wall_forces` sums the list forces on a range of wall disks;
 :func:`_wall_update` records P_w and the shear force in the :data:`granflow.dem.state.WALL`
-record, adds them and the bottom wall's shear force to the record's sums (every step: the
+record, adds the work of the top wall on the grains over the interval it moved last to the
+energy ledger (:func:`_wall_interval_work`: docs/dem.md, "The energy ledger"), adds P_w, the
+shear force and the bottom wall's shear force to the record's sums (every step: the
 timeseries rows hold their means over the steps since the last row, so a wall force that is
 non-zero only during collisions is averaged over every step, not sampled at the rows), and
 moves the wall over one step by one of the :class:`WallLaw` laws (the ``wall_law`` field of the
@@ -65,6 +67,27 @@ def _wall_forces(i0, i1, nl):
     return sx, sy
 
 
+@jit(inline="always")
+def _wall_interval_work(fxw, fyw, top, dt):
+    """The top wall's work on the grains over the interval it last moved (x part, y part):
+    minus the trapezoid of the grains' force on it (``led_fx, led_fy`` at the interval's
+    start, ``fxw, fyw`` at its end) times its displacement ``(led_vx, vH) dt``."""
+    wx = -0.5 * dt * top.led_vx * (top.led_fx + fxw)
+    wy = -0.5 * dt * top.vH * (top.led_fy + fyw)
+    return wx, wy
+
+
+@jit(inline="always")
+def _ledger_wall(fxw, fyw, top, dt):
+    """Add the last moved interval's wall work to the ledger (:func:`_wall_interval_work`);
+    ``fxw, fyw`` become the start of the next interval."""
+    wx, wy = _wall_interval_work(fxw, fyw, top, dt)
+    top.work_x = top.work_x + wx
+    top.work_y = top.work_y + wy
+    top.led_fx = fxw
+    top.led_fy = fyw
+
+
 @jit
 def _wall_update(fxw, fyw, fxb, wall, par):
     """Record P_w = fyw / L_x and the shear force fxw (top wall), add them and the bottom
@@ -81,6 +104,7 @@ def _wall_update(fxw, fyw, fxb, wall, par):
     top.F_top_sum = top.F_top_sum + fxw
     top.F_bottom_sum = top.F_bottom_sum + fxb
     top.n_sum = top.n_sum + 1.0
+    _ledger_wall(fxw, fyw, top, dt)
     law = p.wall_law
     if law == _PAPER:
         vh = (pw - p.P0) * p.L_over_g_p
@@ -92,6 +116,7 @@ def _wall_update(fxw, fyw, fxb, wall, par):
         vh = (pbar - p.P0) * p.L_over_g_p + (pw - pbar) * p.L_over_g_fast
     top.vH = vh
     top.H = top.H + vh * dt
+    top.led_vx = p.V_top
     sh = top.shift + p.V_top * dt
     if sh >= L:
         sh -= L
