@@ -255,6 +255,7 @@ def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: 
             "n_snapshots": snap_done,
             "drift": info.get("production_drift"),
         },
+        "energy_ledger": info.get("energy_ledger"),
         "snapshot_times": info["snapshot_times"],
         "timeseries_interval": timeseries_interval,
         "neighbour_list_builds": s.n_builds,

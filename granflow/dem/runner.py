@@ -97,6 +97,7 @@ from granflow.config import make_config, run_memory_estimate
 from granflow.dem import checkpoint
 from granflow.dem.checkpoint import CHECKPOINT_DIR
 from granflow.dem.diagnostics import TS_COLUMNS
+from granflow.dem.ledger import closure
 from granflow.dem.outdir import existing_run
 from granflow.dem.parallel.governor import ThreadGovernor
 from granflow.dem.protocol import (
@@ -588,6 +589,23 @@ class _Runner:
         if stop_req.signum:
             raise Interrupted(stop_req.signum, self.sim.step, self.ckdir)
 
+    def _energy_ledger(self, ts_prod: np.ndarray) -> dict:
+        """The ledger's closure over the preparation's rows, the production's and the whole
+        run (:func:`granflow.dem.ledger.closure`); a warning on stderr where it does not
+        close (the outputs are kept, run.json says ``closes: false``)."""
+        ts_prep = _stack(self.ts_prep)
+        parts = {"preparation": ts_prep, "production": ts_prod,
+                 "run": np.concatenate([ts_prep, ts_prod])}  # fmt: skip
+        out = {name: closure(ts, self.dt) for name, ts in parts.items()}
+        for name, c in out.items():
+            if c is not None and not c["closes"]:
+                print(f"granflow simulate: warning: {self.out}: the energy ledger of the {name} "
+                      f"does not close: work in - dissipated - change of stored energy = "
+                      f"{c['closure']:.4g}, {100 * c['closure_rel_turnover']:.3g} % of the "
+                      f"turnover (tolerance {100 * c['tolerance_rel_turnover']:.3g} %; "
+                      "run.json energy_ledger)", file=sys.stderr)  # fmt: skip
+        return out
+
     def finish(self) -> Path:
         out = self.out
         parts = [self.ckdir / p for p, _ in self.chunks] + [p for p, _ in self.pending]
@@ -603,6 +621,7 @@ class _Runner:
                 how = f"E changes by {100 * drift['ke_drift']:+.1f} % over the production"
             print(f"granflow simulate: warning: the production is not steady: {how} "
                   "(run.json production.drift)", file=sys.stderr)  # fmt: skip
+        self.info["energy_ledger"] = self._energy_ledger(ts_prod)
         names = (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, PREP_TIMESERIES,
                  schema.RUN_JSON)  # fmt: skip
         # every file under a temporary name, renamed together, run.json last: a failure (a full
