@@ -81,6 +81,48 @@ with: the two differ by :math:`O(dt)`); :math:`F_n, F_t` are the table's, :math:
 stored spring, :math:`\delta` the overlap. Not counted here (left for the energy ledger):
 the spring energy :math:`E_t` that is discarded when a contact opens (the spring is reset
 to 0), and the moving limit's :math:`k_t \xi \dot\xi` above.
+
+The energy ledger (every step; docs/dem.md, "The energy ledger"). Velocity Verlet gives
+:math:`v_{n \pm 1/2} = v_n \pm F_n dt / 2m` and :math:`x_n = x_{n-1} + v_{n-1/2} dt`, so over
+the step from :math:`n-1` to :math:`n`, exactly,
+
+.. math::
+
+    \tfrac12 m (v_n^2 - v_{n-1}^2) = dt\,\tfrac12 (F_{n-1} + F_n) \cdot v_{n-1/2}
+    + \tfrac{dt^2}{8m} (|F_n|^2 - |F_{n-1}|^2),
+
+the trapezoid of the force against the velocity the positions moved with (the last term does not
+accumulate), and likewise for the rotation. Split over the contacts, contact ``c`` does the work
+:math:`dt\,\frac12 (f_{c,n-1} + f_{c,n}) \cdot g_{n-1/2}` on its pair (``g`` = the relative
+velocity with the rotations, whose normal and tangential parts are the ``v_n``, ``v_t`` the law
+evaluates at step ``n``). Term by term, with :math:`\xi_{\rm old}` the stored spring before the
+step, :math:`\xi' = \xi_{\rm old} + v_t dt` the trial and :math:`\xi` the spring after it:
+
+* normal spring: :math:`dt\,k_n \frac12(\delta_{n-1} + \delta_n) v_n` is
+  :math:`k_n (\delta_n^2 - \delta_{n-1}^2)/2` up to :math:`O(dt^3)` a step (the elastic energy
+  at the rows);
+* normal dashpot: :math:`D_n = dt\,v_n \frac12 (\gamma_n v_{n,{\rm old}} + \gamma_n v_n)`,
+  the force of the last evaluation kept per entry (``EH[DASH]``; 0 on the first step of a
+  contact); the power at the force's own half-step velocity, :math:`\gamma_n v_n^2`, would
+  miss by :math:`\gamma_n dt / 2 m_{\rm eff}` of a collision's loss;
+* tangential dashpot: :math:`D_t = dt\,\gamma_t v_t^2` (left point, first order; 0 for the
+  default :math:`\gamma_t = 0`);
+* tangential spring and truncation: :math:`dt\,k_t v_t \frac12 (\xi_{\rm old} + \xi)
+  = k_t (\xi^2 - \xi_{\rm old}^2)/2 + D_{\rm slip}` with
+  :math:`D_{\rm slip} = k_t (\xi' - \xi)(\xi + \xi_{\rm old}) / 2`, exactly: 0 while the contact
+  sticks (:math:`\xi = \xi'`), :math:`\mu F_n v_t dt` in steady sliding. The spring-energy
+  difference :math:`k_t (\xi'^2 - \xi^2)/2` (the energy of the trial spring less that of the
+  truncated one) is larger by :math:`k_t (\xi' - \xi)(\xi' - \xi_{\rm old})/2`, i.e. by
+  :math:`v_t dt / 2 \xi` relative in steady sliding: it is not the work the integrator does;
+* opening: when the pair separates the stored spring is reset, :math:`D_{\rm open} = k_t
+  \xi_{\rm old}^2 / 2`.
+
+So work in = :math:`D_n + D_t + D_{\rm slip} + D_{\rm open}` + Δ(kinetic + elastic) to the
+remainders: the rotation of the contact frame over a step (the old force is paired with the
+new normal and tangent, :math:`O(dt^2)` a step, first order over a run) and the left-point
+:math:`D_t`. The terms of each entry come out of :func:`_contact_law`; each row's sum is formed
+in :func:`_scatter_block` (in increasing entry index), and the rows' sums over the rows in
+order (:func:`granflow.dem.step._add_ledger`): the same for any split into ranges.
 """
 
 import math
