@@ -120,9 +120,9 @@ step, :math:`\xi' = \xi_{\rm old} + v_t dt` the trial and :math:`\xi` the spring
 So work in = :math:`D_n + D_t + D_{\rm slip} + D_{\rm open}` + Δ(kinetic + elastic) to the
 remainders: the rotation of the contact frame over a step (the old force is paired with the
 new normal and tangent, :math:`O(dt^2)` a step, first order over a run) and the left-point
-:math:`D_t`. The terms of each entry come out of :func:`_contact_law`; each row's sum is formed
-in :func:`_scatter_block` (in increasing entry index), and the rows' sums over the rows in
-order (:func:`granflow.dem.step._add_ledger`): the same for any split into ranges.
+:math:`D_t`. The terms of each entry come out of :func:`_contact_law`, summed
+as integers (:data:`LEDGER_UNIT`) per range in :func:`_range_forces`, and over the ranges
+(:func:`granflow.dem.step._add_ledger`): the same bits for any split into ranges.
 """
 
 import math
@@ -142,6 +142,7 @@ from granflow.dem.state import (
     FY,
     GAMMA_N,
     HIST,
+    LEDGER_ROWS,
     OM,
     TQ,
     VX,
@@ -178,6 +179,17 @@ def _gamma_n(i, j, nf, mass, par):
     return par[0].damping * math.sqrt(par[0].k_n * meff)
 
 
+#: the energy ledger's quantum: each entry's term of a step is summed as an integer multiple of
+#: it (integer sums are exact and associative: the same for any order and number of threads),
+#: 2^-40 P0 d^2 = 9.1e-13, for terms below 2^11 P0 d^2 per entry and step
+LEDGER_UNIT = 2.0**-40
+_INV_UNIT = 2.0**40
+#: ``x / LEDGER_UNIT + _ROUNDER`` is rounded to an integer k by the addition, and its bits are
+#: those of ``_ROUNDER`` plus k (|k| < 2^51): vectorisable, no float-to-integer conversion
+_ROUNDER = 1.5 * 2.0**52
+_ROUNDER_BITS = np.array([_ROUNDER]).view(np.int64)[0]
+
+
 #: relative tolerance of "at the Coulomb limit" for a snapshot's contact: the law sets
 #: ``|F_t| = mu |F_n|`` exactly, the table's ``F_n`` is recomputed from the force vector
 SLIP_TOL = 1e-9
@@ -209,18 +221,18 @@ def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
 
 
 @jit
-def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, edn, edt, esl, eop,
+def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, q0, q1, q2, q3,
                  par):  # fmt: skip
     """The law above on a block of pairs (1D arrays of equal length).
 
     Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``rmin = min(r_i, r_j)``,
     ``dvx, dvy`` (v_i - v_j), ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n); ``hist``
     (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t), and
-    the entry's ledger terms (module docstring, "The energy ledger"): ``edn`` v_n (gamma_n
-    v_n + the last evaluation's ``dash``) / 2, ``dash`` then set to gamma_n v_n,
-    ``edt`` gamma_t v_t^2, ``esl`` the truncation's k_t (xi' - xi)(xi + xi_old) / 2, ``eop``
-    the opening's k_t xi_old^2 / 2. Branch-free (out of contact everything is multiplied by
-    0), so LLVM vectorises the loop.
+    the entries' ledger terms ``q0 .. q3`` (module docstring, "The energy ledger"), each in
+    units of :data:`LEDGER_UNIT` plus :data:`_ROUNDER`: dt v_n (gamma_n v_n + the last
+    evaluation's ``dash``) / 2 (``dash`` then set to gamma_n v_n), dt gamma_t v_t^2, the
+    truncation's k_t (xi' - xi)(xi + xi_old) / 2 and the opening's k_t xi_old^2 / 2.
+    Branch-free (out of contact everything is multiplied by 0), so LLVM vectorises the loop.
     ``par``: the :data:`granflow.dem.state.PARAMS` record. Returns the number of contacts
     whose overlap exceeds ``overlap_limit * rmin``.
     """
@@ -233,6 +245,9 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, e
     ovlim = p.overlap_limit
     ikt = 1.0 / kt if kt > 0.0 else 0.0
     nbad = 0
+    qh = 0.5 * dt * _INV_UNIT
+    qgt = gt * dt * _INV_UNIT
+    qkt = 0.5 * kt * _INV_UNIT
     for c in range(dx.shape[0]):
         ex = dx[c]
         ey = dy[c]
@@ -258,22 +273,23 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, e
         fx[c] = -fn * nx - f * ny
         fy[c] = -fn * ny + f * nx
         ft[c] = f
-        edn[c] = 0.5 * (dash[c] + fd) * vn
+        q0[c] = qh * (dash[c] + fd) * vn + _ROUNDER
         dash[c] = fd
-        edt[c] = gt * vt * vt * on
-        esl[c] = 0.5 * kt * (xi - xn) * (xn + xo)
-        eop[c] = 0.5 * kt * xo * xo * (1.0 - on)
+        q1[c] = qgt * vt * vt * on + _ROUNDER
+        q2[c] = qkt * (xi - xn) * (xn + xo) + _ROUNDER
+        q3[c] = qkt * xo * xo * (1.0 - on) + _ROUNDER
     return nbad
 
 
 @jit
-def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
+def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q):
     """Contact law of the list entries b0 <= k < b1 (at most ``PAIR_BLOCK``): the two disks'
-    geometry and velocities gathered into the rows 0-6 of ``buf`` (shape (11, PAIR_BLOCK)),
-    then :func:`_contact_law` on them, writing ``EH``, ``PF`` and the ledger terms into rows
-    7-10 of ``buf`` (:data:`granflow.dem.state.E_DN` ... in that order). Returns the number
-    of overlaps above the limit. Plain arrays, not the list's namedtuple: the call is made
-    once per block, and numba reference-counts every array it passes."""
+    geometry and velocities gathered into the rows of ``buf`` (shape (7, PAIR_BLOCK)), then
+    :func:`_contact_law` on them, writing ``EH``, ``PF`` and the entries' ledger terms into
+    ``q`` (shape (LEDGER_ROWS, PAIR_BLOCK)). Returns the number of overlaps above the limit
+    and the block's four ledger sums in units of :data:`LEDGER_UNIT` (int64). Plain arrays,
+    not the list's namedtuple: the call is made once per block, and numba reference-counts
+    every array it passes."""
     L = par[0].L_x
     half = 0.5 * L
     bdx = buf[0]
@@ -299,20 +315,34 @@ def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
         bvx[c] = P[i, VX] - P[j, VX]
         bvy[c] = P[i, VY] - P[j, VY]
         bw[c] = P[i, OM] * ri + P[j, OM] * rj
-    return _contact_law(
+    nbad = _contact_law(
         bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
         EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], EH[DASH, b0:b1], PF[0, b0:b1], PF[1, b0:b1],
-        PF[2, b0:b1],
-        buf[7, :nk], buf[8, :nk], buf[9, :nk], buf[10, :nk], par,
+        PF[2, b0:b1], q[E_DN, :nk], q[E_DT, :nk], q[E_SLIP, :nk], q[E_OPEN, :nk], par,
     )  # fmt: skip
+    qi = q.view(np.int64)
+    i0 = qi[E_DN]
+    i1 = qi[E_DT]
+    i2 = qi[E_SLIP]
+    i3 = qi[E_OPEN]
+    s0 = 0
+    s1 = 0
+    s2 = 0
+    s3 = 0
+    for c in range(nk):
+        s0 += i0[c]
+        s1 += i1[c]
+        s2 += i2[c]
+        s3 += i3[c]
+    off = nk * _ROUNDER_BITS
+    return nbad, s0 - off, s1 - off, s2 - off, s3 - off
 
 
 @jit
-def _scatter_block(b0, b1, rend, F, nbi, nbr, PF, buf, E):
+def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
     """Add the forces of the entries b0 <= k < b1 to ``F`` in increasing ``k``: to the first
     disk always, to the second when it is below ``rend`` (Newton's third law). The tangential
-    forces go to ``F[:, FT]``; the torque is formed from their sum (:func:`_complete_forces`).
-    The entries' ledger terms (rows 7-10 of ``buf``) are added to their row's ``E[i]``."""
+    forces go to ``F[:, FT]``; the torque is formed from their sum (:func:`_complete_forces`)."""
     bi = nbi[b0:b1]
     bj = nbr[b0:b1]
     px = PF[0, b0:b1]
@@ -327,10 +357,6 @@ def _scatter_block(b0, b1, rend, F, nbi, nbr, PF, buf, E):
         F[i, FX] += fx
         F[i, FY] += fy
         F[i, FT] += ft
-        E[i, E_DN] += buf[7, c]
-        E[i, E_DT] += buf[8, c]
-        E[i, E_SLIP] += buf[9, c]
-        E[i, E_OPEN] += buf[10, c]
         if j < rend:
             F[j, FX] -= fx
             F[j, FY] -= fy
@@ -338,42 +364,51 @@ def _scatter_block(b0, b1, rend, F, nbi, nbr, PF, buf, E):
 
 
 @jit
-def _zero_forces(i0, i1, F, E):
-    """F[i] = 0 and the ledger terms E[i] = 0 for the disks i0 <= i < i1 (before a range's
-    force pass)."""
+def _zero_forces(i0, i1, F):
+    """F[i] = 0 for the disks i0 <= i < i1 (before a range's force pass)."""
     for i in range(i0, i1):
         F[i, FX] = 0.0
         F[i, FY] = 0.0
         F[i, TQ] = 0.0
         F[i, FT] = 0.0
-        E[i, E_DN] = 0.0
-        E[i, E_DT] = 0.0
-        E[i, E_SLIP] = 0.0
-        E[i, E_OPEN] = 0.0
 
 
 @jit
-def _range_forces(i0, i1, P, F, par, nl, E):
+def _range_forces(i0, i1, P, F, par, nl, led):
     """Forces of the rows i0 <= i < i1: zero ``F`` of those disks, the contact law of their
     list entries in blocks of ``PAIR_BLOCK`` (:func:`_law_block`), each block's forces added
     right after it to the disks below ``i1`` (:func:`_scatter_block`). With one range over all
     disks these are the complete force sums; a range writes only its own disks and entries.
-    ``E`` (shape (n, LEDGER_ROWS)): row ``i`` gets the sum of its entries' ledger terms, in
-    increasing ``k`` (so the same for any split into ranges). Returns the number of overlaps
-    above the limit."""
-    _zero_forces(i0, i1, F, E)
+    ``led`` (int64, :data:`granflow.dem.state.LEDGER_ROWS`) gets the range's ledger sums:
+    integers, so the same in any order and for any split into ranges. Returns the number of
+    overlaps above the limit."""
+    _zero_forces(i0, i1, F)
     nbi = nl.nbi
     nbr = nl.nbr
     EH = nl.EH
     PF = nl.PF
     k0 = nl.rstart[i0]
     k1 = nl.rstart[i1]
-    buf = np.empty((11, PAIR_BLOCK))
+    buf = np.empty((7, PAIR_BLOCK))
+    q = np.empty((LEDGER_ROWS, PAIR_BLOCK))
     nbad = 0
+    qn = 0
+    qt = 0
+    qs = 0
+    qo = 0
     for b0 in range(k0, k1, PAIR_BLOCK):
         b1 = min(b0 + PAIR_BLOCK, k1)
-        nbad += _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
-        _scatter_block(b0, b1, i1, F, nbi, nbr, PF, buf, E)
+        nb, a, b, c, d = _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q)
+        nbad += nb
+        qn += a
+        qt += b
+        qs += c
+        qo += d
+        _scatter_block(b0, b1, i1, F, nbi, nbr, PF)
+    led[E_DN] = qn
+    led[E_DT] = qt
+    led[E_SLIP] = qs
+    led[E_OPEN] = qo
     return nbad
 
 

@@ -52,15 +52,17 @@ Ranges = namedtuple("Ranges", "frng bnd bstart")
 State = namedtuple("State", "disks par wall ctr nl rg")
 #: buffers of a call: list-build workspace, synchronisation (``sync``, reductions and
 #: force-done flags ``red``, ``out`` = (status, steps, rows) of a parallel call) and the step
-#: profile ``prof`` (cycles per thread and phase; empty: no profile)
+#: profile ``prof`` (cycles per thread and phase; empty: no profile); ``esum``, int64 (2,
+#: threads, LEDGER_ROWS): each thread's energy-ledger sums of its last force evaluation, one
+#: slot per step parity (:func:`granflow.dem.contact._range_forces`)
 Work = namedtuple("Work", "bs sync red out prof esum")
 
 # columns of P and F, rows of EH and PF
 X, Y, VX, VY, OM, R, IM, II = range(8)
 FX, FY, TQ, FT = range(4)
 HIST, GAMMA_N, DASH = 0, 1, 2
-#: per-row ledger terms of a force evaluation (``Work.esum``): gamma_n v_n^2, gamma_t v_t^2
-#: (powers), the Coulomb truncation's and the opening's discarded spring energy
+#: a range's ledger sums of a force evaluation (``Work.esum``): the normal and tangential
+#: dashpot powers, the Coulomb truncation's and the opening's discarded spring energy
 E_DN, E_DT, E_SLIP, E_OPEN = range(4)
 LEDGER_ROWS = 4
 

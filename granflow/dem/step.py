@@ -37,7 +37,7 @@ for one spin barrier (docs/performance.md has the measurements).
 from numba import prange
 
 from granflow._numba import jit, pjit
-from granflow.dem.contact import _complete_forces, _range_forces
+from granflow.dem.contact import LEDGER_UNIT, _complete_forces, _range_forces
 from granflow.dem.diagnostics import _sample
 from granflow.dem.integrate import _finish_range, _move_range, _move_wall
 from granflow.dem.neighbours import BuildSpace, _rebuild
@@ -141,10 +141,10 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
                 break
         # 3. contact forces of this thread's force range
         if nth == 1:
-            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl, work.esum[0])
+            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl, work.esum[0, 0])
         else:
-            E = work.esum[step & 1]
-            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl, E)
+            led = work.esum[step & 1, t]
+            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl, led)
             _forces_done(t, step, red)
         c0 = _tick(prof, t, 2, c0)
         # 4. completion, second half kick (and the next first half kick and drift): the flowing
@@ -186,7 +186,7 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
         done += 1
         if t == 0:
             ctr.step = step
-            _add_ledger(counters, work.esum[step & 1 if nth > 1 else 0], par[0].dt)
+            _add_ledger(counters, work.esum[step & 1 if nth > 1 else 0, :nth])
         need_kd = not drift
         if sample and rows < ts.shape[0]:
             if t == 0:
@@ -201,25 +201,25 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
 
 
 @jit
-def _add_ledger(counters, E, dt):
+def _add_ledger(counters, led):
     """Add the last force evaluation's ledger terms to the counters' cumulative channels: the
-    rows' sums ``E`` (:func:`granflow.dem.contact._range_forces`) summed in row order, the
-    dashpot powers times ``dt``. One thread, after every range's forces: the same sums for
-    any number of threads."""
-    dn = 0.0
-    dt_ = 0.0
-    sl = 0.0
-    op = 0.0
-    for i in range(E.shape[0]):
-        dn += E[i, E_DN]
-        dt_ += E[i, E_DT]
-        sl += E[i, E_SLIP]
-        op += E[i, E_OPEN]
+    ranges' integer sums ``led[t]`` (:func:`granflow.dem.contact._range_forces`) added up,
+    times :data:`granflow.dem.contact.LEDGER_UNIT`. One
+    thread, after every range's forces; integers: the same for any number of threads."""
+    qn = 0
+    qt = 0
+    qs = 0
+    qo = 0
+    for t in range(led.shape[0]):
+        qn += led[t, E_DN]
+        qt += led[t, E_DT]
+        qs += led[t, E_SLIP]
+        qo += led[t, E_OPEN]
     ctr = counters[0]
-    ctr.diss_n = ctr.diss_n + dn * dt
-    ctr.diss_t = ctr.diss_t + dt_ * dt
-    ctr.diss_slip = ctr.diss_slip + sl
-    ctr.diss_open = ctr.diss_open + op
+    ctr.diss_n = ctr.diss_n + qn * LEDGER_UNIT
+    ctr.diss_t = ctr.diss_t + qt * LEDGER_UNIT
+    ctr.diss_slip = ctr.diss_slip + qs * LEDGER_UNIT
+    ctr.diss_open = ctr.diss_open + qo * LEDGER_UNIT
 
 
 @jit
@@ -238,7 +238,7 @@ def _init_forces(state, work):
     if st != OK:
         return st
     nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, state.par, state.nl,
-                         work.esum[0])  # fmt: skip
+                         work.esum[0, 0])  # fmt: skip
     _start_ledger(disks, state.wall, state.nl)
     _complete_forces(0, disks.P.shape[0], disks.F, disks.P, state.nl, state.rg.bnd, 0, 0)
     if nbad > 0:

@@ -205,7 +205,7 @@ class System:
             np.zeros(nth * RED_STRIDE if nth > 1 else 1, np.int64),
             np.array([S.NOT_RUN, 0, 0], np.int64),
             np.zeros((0, len(PHASES)), np.int64) if prof is None else prof,
-            np.zeros((2, n, S.LEDGER_ROWS)),
+            np.zeros((2, nth, S.LEDGER_ROWS), np.int64),
         )
 
     # ------------------------------------------------------------------ disk data by id
