@@ -181,9 +181,10 @@ def _gamma_n(i, j, nf, mass, par):
 
 #: the energy ledger's quantum: each entry's term of a step is summed as an integer multiple of
 #: it (integer sums are exact and associative: the same for any order and number of threads),
-#: 2^-40 P0 d^2 = 9.1e-13, for terms below 2^11 P0 d^2 per entry and step
-LEDGER_UNIT = 2.0**-40
-_INV_UNIT = 2.0**40
+#: 2^-36 P0 d^2 = 1.5e-11 (rounded to nearest: unbiased), for terms below 2^15 P0 d^2 per
+#: entry and step (the normal dashpot's ~0.02 m v_n^2 at the defaults: v_n below ~10^3)
+LEDGER_UNIT = 2.0**-36
+_INV_UNIT = 2.0**36
 #: ``x / LEDGER_UNIT + _ROUNDER`` is rounded to an integer k by the addition, and its bits are
 #: those of ``_ROUNDER`` plus k (|k| < 2^51): vectorisable, no float-to-integer conversion
 _ROUNDER = 1.5 * 2.0**52
