@@ -81,6 +81,48 @@ with: the two differ by :math:`O(dt)`); :math:`F_n, F_t` are the table's, :math:
 stored spring, :math:`\delta` the overlap. Not counted here (left for the energy ledger):
 the spring energy :math:`E_t` that is discarded when a contact opens (the spring is reset
 to 0), and the moving limit's :math:`k_t \xi \dot\xi` above.
+
+The energy ledger (every step; docs/dem.md, "The energy ledger"). Velocity Verlet gives
+:math:`v_{n \pm 1/2} = v_n \pm F_n dt / 2m` and :math:`x_n = x_{n-1} + v_{n-1/2} dt`, so over
+the step from :math:`n-1` to :math:`n`, exactly,
+
+.. math::
+
+    \tfrac12 m (v_n^2 - v_{n-1}^2) = dt\,\tfrac12 (F_{n-1} + F_n) \cdot v_{n-1/2}
+    + \tfrac{dt^2}{8m} (|F_n|^2 - |F_{n-1}|^2),
+
+the trapezoid of the force against the velocity the positions moved with (the last term does not
+accumulate), and likewise for the rotation. Split over the contacts, contact ``c`` does the work
+:math:`dt\,\frac12 (f_{c,n-1} + f_{c,n}) \cdot g_{n-1/2}` on its pair (``g`` = the relative
+velocity with the rotations, whose normal and tangential parts are the ``v_n``, ``v_t`` the law
+evaluates at step ``n``). Term by term, with :math:`\xi_{\rm old}` the stored spring before the
+step, :math:`\xi' = \xi_{\rm old} + v_t dt` the trial and :math:`\xi` the spring after it:
+
+* normal spring: :math:`dt\,k_n \frac12(\delta_{n-1} + \delta_n) v_n` is
+  :math:`k_n (\delta_n^2 - \delta_{n-1}^2)/2` up to :math:`O(dt^3)` a step (the elastic energy
+  at the rows);
+* normal dashpot: :math:`D_n = dt\,v_n \frac12 (\gamma_n v_{n,{\rm old}} + \gamma_n v_n)`,
+  the force of the last evaluation kept per entry (``EH[DASH]``; 0 on the first step of a
+  contact); the power at the force's own half-step velocity, :math:`\gamma_n v_n^2`, would
+  miss by :math:`\gamma_n dt / 2 m_{\rm eff}` of a collision's loss;
+* tangential dashpot: :math:`D_t = dt\,\gamma_t v_t^2` (left point, first order; 0 for the
+  default :math:`\gamma_t = 0`);
+* tangential spring and truncation: :math:`dt\,k_t v_t \frac12 (\xi_{\rm old} + \xi)
+  = k_t (\xi^2 - \xi_{\rm old}^2)/2 + D_{\rm slip}` with
+  :math:`D_{\rm slip} = k_t (\xi' - \xi)(\xi + \xi_{\rm old}) / 2`, exactly: 0 while the contact
+  sticks (:math:`\xi = \xi'`), :math:`\mu F_n v_t dt` in steady sliding. The spring-energy
+  difference :math:`k_t (\xi'^2 - \xi^2)/2` (the energy of the trial spring less that of the
+  truncated one) is larger by :math:`k_t (\xi' - \xi)(\xi' - \xi_{\rm old})/2`, i.e. by
+  :math:`v_t dt / 2 \xi` relative in steady sliding: it is not the work the integrator does;
+* opening: when the pair separates the stored spring is reset, :math:`D_{\rm open} = k_t
+  \xi_{\rm old}^2 / 2`.
+
+So work in = :math:`D_n + D_t + D_{\rm slip} + D_{\rm open}` + Δ(kinetic + elastic) to the
+remainders: the rotation of the contact frame over a step (the old force is paired with the
+new normal and tangent, :math:`O(dt^2)` a step, first order over a run) and the left-point
+:math:`D_t`. The terms of each entry come out of :func:`_contact_law`, summed
+as integers (:data:`LEDGER_UNIT`) per range in :func:`_range_forces`, and over the ranges
+(:func:`granflow.dem.step._add_ledger`): the same bits for any split into ranges.
 """
 
 import math
@@ -89,7 +131,26 @@ import numpy as np
 
 from granflow._numba import jit
 from granflow.dem.geometry import _min_image
-from granflow.dem.state import FT, FX, FY, GAMMA_N, HIST, OM, TQ, VX, VY, R, X, Y
+from granflow.dem.state import (
+    DASH,
+    E_DN,
+    E_DT,
+    E_OPEN,
+    E_SLIP,
+    FT,
+    FX,
+    FY,
+    GAMMA_N,
+    HIST,
+    LEDGER_ROWS,
+    OM,
+    TQ,
+    VX,
+    VY,
+    R,
+    X,
+    Y,
+)
 
 #: entries per block of the vectorised contact law (block buffers stay in L1)
 PAIR_BLOCK = 256
@@ -116,6 +177,18 @@ def _gamma_n(i, j, nf, mass, par):
         mj = mass[j]
         meff = mi * mj / (mi + mj)
     return par[0].damping * math.sqrt(par[0].k_n * meff)
+
+
+#: the energy ledger's quantum: each entry's term of a step is summed as an integer multiple of
+#: it (integer sums are exact and associative: the same for any order and number of threads),
+#: 2^-36 P0 d^2 = 1.5e-11 (rounded to nearest: unbiased), for terms below 2^15 P0 d^2 per
+#: entry and step (the normal dashpot's ~0.02 m v_n^2 at the defaults: v_n below ~10^3)
+LEDGER_UNIT = 2.0**-36
+_INV_UNIT = 2.0**36
+#: ``x / LEDGER_UNIT + _ROUNDER`` is rounded to an integer k by the addition, and its bits are
+#: those of ``_ROUNDER`` plus k (|k| < 2^51): vectorisable, no float-to-integer conversion
+_ROUNDER = 1.5 * 2.0**52
+_ROUNDER_BITS = np.array([_ROUNDER]).view(np.int64)[0]
 
 
 #: relative tolerance of "at the Coulomb limit" for a snapshot's contact: the law sets
@@ -149,12 +222,17 @@ def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
 
 
 @jit
-def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
+def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, q0, q1, q2, q3,
+                 par):  # fmt: skip
     """The law above on a block of pairs (1D arrays of equal length).
 
     Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``rmin = min(r_i, r_j)``,
     ``dvx, dvy`` (v_i - v_j), ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n); ``hist``
-    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t).
+    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t), and
+    the entries' ledger terms ``q0 .. q3`` (module docstring, "The energy ledger"), each in
+    units of :data:`LEDGER_UNIT` plus :data:`_ROUNDER`: dt v_n (gamma_n v_n + the last
+    evaluation's ``dash``) / 2 (``dash`` then set to gamma_n v_n), dt gamma_t v_t^2, the
+    truncation's k_t (xi' - xi)(xi + xi_old) / 2 and the opening's k_t xi_old^2 / 2.
     Branch-free (out of contact everything is multiplied by 0), so LLVM vectorises the loop.
     ``par``: the :data:`granflow.dem.state.PARAMS` record. Returns the number of contacts
     whose overlap exceeds ``overlap_limit * rmin``.
@@ -168,6 +246,9 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
     ovlim = p.overlap_limit
     ikt = 1.0 / kt if kt > 0.0 else 0.0
     nbad = 0
+    qh = 0.5 * dt * _INV_UNIT
+    qgt = gt * dt * _INV_UNIT
+    qkt = 0.5 * kt * _INV_UNIT
     for c in range(dx.shape[0]):
         ex = dx[c]
         ey = dy[c]
@@ -181,25 +262,35 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, fx, fy, ft, par):
         nbad += 1 if delta > ovlim * rmin[c] else 0
         vn = dvx[c] * nx + dvy[c] * ny
         vt = dvy[c] * nx - dvx[c] * ny + wsum[c]
+        fd = gn[c] * vn * on
         fn = (kn * delta + gn[c] * vn) * on
-        xi = (hist[c] + vt * dt) * on
+        xo = hist[c]
+        xi = (xo + vt * dt) * on
         ftrial = -kt * xi - gt * vt * on
         lim = mu * abs(fn)
         f = min(max(ftrial, -lim), lim)
-        hist[c] = xi if f == ftrial else -(f + gt * vt) * ikt
+        xn = xi if f == ftrial else -(f + gt * vt) * ikt
+        hist[c] = xn
         fx[c] = -fn * nx - f * ny
         fy[c] = -fn * ny + f * nx
         ft[c] = f
+        q0[c] = qh * (dash[c] + fd) * vn + _ROUNDER
+        dash[c] = fd
+        q1[c] = qgt * vt * vt * on + _ROUNDER
+        q2[c] = qkt * (xi - xn) * (xn + xo) + _ROUNDER
+        q3[c] = qkt * xo * xo * (1.0 - on) + _ROUNDER
     return nbad
 
 
 @jit
-def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
+def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q):
     """Contact law of the list entries b0 <= k < b1 (at most ``PAIR_BLOCK``): the two disks'
     geometry and velocities gathered into the rows of ``buf`` (shape (7, PAIR_BLOCK)), then
-    :func:`_contact_law` on them, writing ``EH`` and ``PF``. Returns the number of overlaps
-    above the limit. Plain arrays, not the list's namedtuple: the call is made once per block,
-    and numba reference-counts every array it passes."""
+    :func:`_contact_law` on them, writing ``EH``, ``PF`` and the entries' ledger terms into
+    ``q`` (shape (LEDGER_ROWS, PAIR_BLOCK)). Returns the number of overlaps above the limit
+    and the block's four ledger sums in units of :data:`LEDGER_UNIT` (int64). Plain arrays,
+    not the list's namedtuple: the call is made once per block, and numba reference-counts
+    every array it passes."""
     L = par[0].L_x
     half = 0.5 * L
     bdx = buf[0]
@@ -225,10 +316,27 @@ def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
         bvx[c] = P[i, VX] - P[j, VX]
         bvy[c] = P[i, VY] - P[j, VY]
         bw[c] = P[i, OM] * ri + P[j, OM] * rj
-    return _contact_law(
+    nbad = _contact_law(
         bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
-        EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], PF[0, b0:b1], PF[1, b0:b1], PF[2, b0:b1], par,
+        EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], EH[DASH, b0:b1], PF[0, b0:b1], PF[1, b0:b1],
+        PF[2, b0:b1], q[E_DN, :nk], q[E_DT, :nk], q[E_SLIP, :nk], q[E_OPEN, :nk], par,
     )  # fmt: skip
+    qi = q.view(np.int64)
+    i0 = qi[E_DN]
+    i1 = qi[E_DT]
+    i2 = qi[E_SLIP]
+    i3 = qi[E_OPEN]
+    s0 = 0
+    s1 = 0
+    s2 = 0
+    s3 = 0
+    for c in range(nk):
+        s0 += i0[c]
+        s1 += i1[c]
+        s2 += i2[c]
+        s3 += i3[c]
+    off = nk * _ROUNDER_BITS
+    return nbad, s0 - off, s1 - off, s2 - off, s3 - off
 
 
 @jit
@@ -267,12 +375,14 @@ def _zero_forces(i0, i1, F):
 
 
 @jit
-def _range_forces(i0, i1, P, F, par, nl):
+def _range_forces(i0, i1, P, F, par, nl, led):
     """Forces of the rows i0 <= i < i1: zero ``F`` of those disks, the contact law of their
     list entries in blocks of ``PAIR_BLOCK`` (:func:`_law_block`), each block's forces added
     right after it to the disks below ``i1`` (:func:`_scatter_block`). With one range over all
     disks these are the complete force sums; a range writes only its own disks and entries.
-    Returns the number of overlaps above the limit."""
+    ``led`` (int64, :data:`granflow.dem.state.LEDGER_ROWS`) gets the range's ledger sums:
+    integers, so the same in any order and for any split into ranges. Returns the number of
+    overlaps above the limit."""
     _zero_forces(i0, i1, F)
     nbi = nl.nbi
     nbr = nl.nbr
@@ -281,11 +391,25 @@ def _range_forces(i0, i1, P, F, par, nl):
     k0 = nl.rstart[i0]
     k1 = nl.rstart[i1]
     buf = np.empty((7, PAIR_BLOCK))
+    q = np.empty((LEDGER_ROWS, PAIR_BLOCK))
     nbad = 0
+    qn = 0
+    qt = 0
+    qs = 0
+    qo = 0
     for b0 in range(k0, k1, PAIR_BLOCK):
         b1 = min(b0 + PAIR_BLOCK, k1)
-        nbad += _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
+        nb, a, b, c, d = _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q)
+        nbad += nb
+        qn += a
+        qt += b
+        qs += c
+        qo += d
         _scatter_block(b0, b1, i1, F, nbi, nbr, PF)
+    led[E_DN] = qn
+    led[E_DT] = qt
+    led[E_SLIP] = qs
+    led[E_OPEN] = qo
     return nbad
 
 

@@ -37,7 +37,7 @@ for one spin barrier (docs/performance.md has the measurements).
 from numba import prange
 
 from granflow._numba import jit, pjit
-from granflow.dem.contact import _complete_forces, _range_forces
+from granflow.dem.contact import LEDGER_UNIT, _complete_forces, _range_forces
 from granflow.dem.diagnostics import _sample
 from granflow.dem.integrate import _finish_range, _move_range, _move_wall
 from granflow.dem.neighbours import BuildSpace, _rebuild
@@ -51,6 +51,10 @@ from granflow.dem.parallel.sync import (
     _sum_over_threads,
 )
 from granflow.dem.state import (
+    E_DN,
+    E_DT,
+    E_OPEN,
+    E_SLIP,
     ERR_NAN,
     ERR_OVERLAP,
     OK,
@@ -60,6 +64,7 @@ from granflow.dem.state import (
     State,
     Work,
 )
+from granflow.dem.wall import _wall_forces
 
 #: the phases of the step profile (rows of ``prof``)
 PHASES = ("kick+drift", "list build", "forces", "completion+kicks+drift", "waiting",
@@ -136,9 +141,10 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
                 break
         # 3. contact forces of this thread's force range
         if nth == 1:
-            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl)
+            nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, par, nl, work.esum[0, 0])
         else:
-            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl)
+            led = work.esum[step & 1, t]
+            nbad = _range_forces(frng[t], frng[t + 1], disks.P, disks.F, par, nl, led)
             _forces_done(t, step, red)
         c0 = _tick(prof, t, 2, c0)
         # 4. completion, second half kick (and the next first half kick and drift): the flowing
@@ -180,6 +186,7 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
         done += 1
         if t == 0:
             ctr.step = step
+            _add_ledger(counters, work.esum[step & 1 if nth > 1 else 0, :nth])
         need_kd = not drift
         if sample and rows < ts.shape[0]:
             if t == 0:
@@ -194,13 +201,45 @@ def _advance(t, nth, nsteps, ts_every, state, work, ts):
 
 
 @jit
+def _add_ledger(counters, led):
+    """Add the last force evaluation's ledger terms to the counters' cumulative channels: the
+    ranges' integer sums ``led[t]`` (:func:`granflow.dem.contact._range_forces`) added up,
+    times :data:`granflow.dem.contact.LEDGER_UNIT`. One
+    thread, after every range's forces; integers: the same for any number of threads."""
+    qn = 0
+    qt = 0
+    qs = 0
+    qo = 0
+    for t in range(led.shape[0]):
+        qn += led[t, E_DN]
+        qt += led[t, E_DT]
+        qs += led[t, E_SLIP]
+        qo += led[t, E_OPEN]
+    ctr = counters[0]
+    ctr.diss_n = ctr.diss_n + qn * LEDGER_UNIT
+    ctr.diss_t = ctr.diss_t + qt * LEDGER_UNIT
+    ctr.diss_slip = ctr.diss_slip + qs * LEDGER_UNIT
+    ctr.diss_open = ctr.diss_open + qo * LEDGER_UNIT
+
+
+@jit
+def _start_ledger(disks, wall, nl):
+    """The grains' force on the top wall at the initial state: the start of the wall's first
+    ledger interval (:func:`granflow.dem.wall._wall_interval_work`)."""
+    top = wall[0]
+    top.led_fx, top.led_fy = _wall_forces(disks.it0, disks.P.shape[0], nl)
+
+
+@jit
 def _init_forces(state, work):
     """Build the list and compute F_0 at the initial state (no kick); a status code."""
     disks = state.disks
     st = _build_list(disks, state.par, state.nl, state.rg, work.bs)
     if st != OK:
         return st
-    nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, state.par, state.nl)
+    nbad = _range_forces(0, disks.P.shape[0], disks.P, disks.F, state.par, state.nl,
+                         work.esum[0, 0])  # fmt: skip
+    _start_ledger(disks, state.wall, state.nl)
     _complete_forces(0, disks.P.shape[0], disks.F, disks.P, state.nl, state.rg.bnd, 0, 0)
     if nbad > 0:
         return ERR_OVERLAP
@@ -224,7 +263,7 @@ def _advance_par(nth, nsteps, ts_every, state, work, ts):
     frng, bnd, bstart = state.rg
     par, wall, ctr = state.par, state.wall, state.ctr
     citems, perm, row_len, tmp, old_start, old_nbr, old_hist = work.bs
-    sync, red, out, prof = work.sync, work.red, work.out, work.prof
+    sync, red, out, prof, esum = work.sync, work.red, work.out, work.prof, work.esum
     for t in prange(nth):
         if _check_in(sync, nth, CHECKIN_SPINS):
             st = State(
@@ -233,7 +272,7 @@ def _advance_par(nth, nsteps, ts_every, state, work, ts):
                 Ranges(frng, bnd, bstart),
             )  # fmt: skip
             bs = BuildSpace(citems, perm, row_len, tmp, old_start, old_nbr, old_hist)
-            wk = Work(bs, sync, red, out, prof)
+            wk = Work(bs, sync, red, out, prof, esum)
             status, done, rows = _advance(t, nth, nsteps, ts_every, st, wk, ts)
             if t == 0:
                 out[0] = status
