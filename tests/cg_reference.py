@@ -9,7 +9,19 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+
+
+def assert_agrees(got, ref, names, rtol=1e-12):
+    """Every field ``names`` of the table rows ``got`` equals the reference lists ``ref``."""
+    assert np.allclose(got.y, ref["y"], atol=1e-9)
+    for name in names:
+        a = got[name].to_numpy()
+        b = np.asarray(ref[name], dtype=float)
+        scale = np.nanmax(np.abs(b)) + 1e-300
+        ok = np.isclose(a, b, rtol=rtol, atol=rtol * scale, equal_nan=True)
+        assert ok.all(), (name, np.nanmax(np.abs(a - b)) / scale)
 
 
 def _phi(u, W, kernel):

@@ -41,8 +41,10 @@ def _wall(L_x, L_z, spacing=1.0):
 
 
 def sphere_run(path, n=80, L_x=6.0, L_z=5.0, H=8.0, n_snapshots=3, gamma_dot=1.0, seed=1,
-               V_top=None):  # fmt: skip
-    """Write the synthetic 3D run (module doc) to ``path``; returns its path."""
+               V_top=None, sigma=(0.3, 0.2, 0.2), gamma_dot_z=0.0):  # fmt: skip
+    """Write the synthetic 3D run (module doc) to ``path``; returns its path. ``sigma``: the
+    noise's standard deviation per component; ``gamma_dot_z``: a shear rate of vz in y too (the
+    top wall then moves at ``gamma_dot_z * H`` in z)."""
     rng = np.random.default_rng(seed)
     V_top = gamma_dot * H if V_top is None else V_top
     wx, wz = _wall(L_x, L_z)
@@ -55,9 +57,13 @@ def sphere_run(path, n=80, L_x=6.0, L_z=5.0, H=8.0, n_snapshots=3, gamma_dot=1.0
         x = np.concatenate([rng.uniform(0, L_x, n), wx, wx])
         z = np.concatenate([rng.uniform(0, L_z, n), wz, wz])
         y = np.concatenate([rng.uniform(0.6, H - 0.6, n), np.zeros(nw), np.full(nw, H)])
-        vx = np.where(kind == 0, gamma_dot * y + rng.normal(0, 0.3, len(r)), 0.0)
+        vx = np.where(kind == 0, gamma_dot * y + rng.normal(0, sigma[0], len(r)), 0.0)
         vx[kind == 2] = V_top
-        noise = rng.normal(0, 0.2, (2, len(r))) * (kind == 0)
+        noise = np.stack([rng.normal(0, sigma[1], len(r)), rng.normal(0, sigma[2], len(r))])
+        noise *= kind == 0
+        if gamma_dot_z:
+            noise[1] += np.where(kind == 0, gamma_dot_z * y, 0.0)
+            noise[1][kind == 2] = gamma_dot_z * H
         P.append(pd.DataFrame({
             "snapshot": s, "t": 0.25 * s, "id": ids, "kind": kind, "x": x, "y": y, "z": z,
             "vx": vx, "vy": noise[0], "vz": noise[1],

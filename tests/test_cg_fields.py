@@ -10,7 +10,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from cg_reference import reference  # noqa: E402
+from cg_reference import assert_agrees, reference  # noqa: E402
 from cg_synthetic import shear_run, write_run  # noqa: E402
 
 from granflow.cg import FIELDS, average  # noqa: E402
@@ -130,14 +130,7 @@ def test_kernels_agree_with_naive_reference(tmp_path, kernel):
     for W in (1.0, 2.0):
         for method in ("babic", "artoni"):
             got = df[(df.window == W) & (df.method == method)]
-            ref = reference(run, W, method, kernel)
-            assert np.allclose(got.y, ref["y"], atol=1e-9)
-            for name in FIELDS:
-                a = got[name].to_numpy()
-                b = np.asarray(ref[name], dtype=float)
-                scale = np.nanmax(np.abs(b)) + 1e-300
-                ok = np.isclose(a, b, rtol=1e-12, atol=1e-12 * scale, equal_nan=True)
-                assert ok.all(), (name, W, method, np.nanmax(np.abs(a - b)) / scale)
+            assert_agrees(got, reference(run, W, method, kernel), FIELDS)
 
 
 def test_output_table_columns(shear_profiles):

@@ -106,7 +106,8 @@ def average_main(argv=None) -> int:
 
     return _write(
         "average",
-        lambda: average(read_run(args.run_dir), windows=args.window, methods=args.method,
+        lambda: average(read_run(args.run_dir, dimensions=(2, 3)), windows=args.window,
+                        methods=args.method,
                         kernel=args.kernel, dy=args.dy),
         args,
     )  # fmt: skip

@@ -118,13 +118,29 @@ FIELDS = (
 ENERGY_FIELDS = ("D", "D_n", "D_t", "D_slip", "E_el", "E_el_t", "gamma_minus_D")
 
 
+def _tensor(prefix, axes, pairs=None):
+    return tuple(f"{prefix}_{i}{j}" for i in axes for j in axes if pairs is None or i <= j)
+
+
+#: the field columns of :func:`average` for a 3D run: the 2D names extended to z (docs/cg.md)
+FIELDS_3D = (
+    "rho", "nu", "vx", "vy", "vz", "dvx_dy", "dvz_dy", "Xy", "Dy",
+    *_tensor("Tc", "xyz"), *_tensor("Tcs", "xyz"), *_tensor("Tk", "xyz", "sym"),
+    "Tg_xx", "Tg_xz", "Tg_zz", *_tensor("T", "xyz"),
+    "Tc_asym", "Tc_asym_xz", "Tc_asym_yz", *_tensor("dTcs", "xyz"),
+    "E_mean", "E_gamma", "eps", "qk_x", "qk_y", "qk_z", "qc_x", "qc_y", "qc_z",
+    "gamma_k", "gamma_gamma", "power_c", "power_k", "balance_k",
+)  # fmt: skip
+
+
 #: the energy argument of the kernels for a run without the energy columns
 NO_ENERGY = ContactEnergy(*(np.zeros(0) for _ in ContactEnergy._fields))
 
 
 def fields_of(a: dict) -> tuple:
-    """The field names :func:`derive` gives for the sums ``a``."""
-    return FIELDS + ENERGY_FIELDS if "D_n" in a else FIELDS
+    """The field names :func:`derive` gives for the sums ``a`` (3D if they have ``pz``)."""
+    base = FIELDS_3D if "pz" in a else FIELDS
+    return base + ENERGY_FIELDS if "D_n" in a else base
 
 
 def ddy(f: np.ndarray, dy: float) -> np.ndarray:
@@ -141,34 +157,57 @@ def ddy(f: np.ndarray, dy: float) -> np.ndarray:
 
 def derive(a: dict, dy: float, method: str = "artoni") -> dict:
     """All fields from the (time-averaged) sums ``a`` (real or complex arrays, last axis y) of
-    the fluctuation ``method``."""
+    the fluctuation ``method``. One set of formulas for both dimensions: a 3D run (sums with
+    ``pz``) adds the z terms to each, a 2D run is the plane z = 0 (its fields the 2D names)."""
+    three = "pz" in a
+    ax = "xyz" if three else "xy"
     m0, m2 = a["m0"], a["m2"]
     with np.errstate(divide="ignore", invalid="ignore"):
         vx = a["px"] / m0
         vy = a["py"] / m0
         g = ddy(vx, dy)
         f = {"rho": m0, "nu": a["area"], "vx": vx, "vy": vy, "dvx_dy": g}
+        if three:
+            f["vz"] = a["pz"] / m0
+            gz = f["dvz_dy"] = ddy(f["vz"], dy)
         f["Xy"] = a["m1"] / m0
         f["Dy"] = np.sqrt(m2 / m0)
-        for name in K.C1:
-            f[name] = a[name]
-        f["Tk_xx"], f["Tk_xy"], f["Tk_yy"] = -a["Kxx"], -a["Kxy"], -a["Kyy"]
+        for i in ax:
+            for j in ax:
+                f[f"Tc_{i}{j}"] = a[f"Tc_{i}{j}"]
+                f[f"Tcs_{i}{j}"] = a[f"Tcs_{i}{j}"]
+                if i <= j:
+                    f[f"Tk_{i}{j}"] = -a[f"K{i}{j}"]
         f["Tg_xx"] = -m2 * g * g
-        f["T_xx"] = f["Tc_xx"] + f["Tk_xx"]
-        f["T_xy"] = f["Tc_xy"] + f["Tk_xy"]
-        f["T_yx"] = f["Tc_yx"] + f["Tk_xy"]
-        f["T_yy"] = f["Tc_yy"] + f["Tk_yy"]
+        if three:
+            f["Tg_xz"] = -m2 * g * gz
+            f["Tg_zz"] = -m2 * gz * gz
+        for i in ax:
+            for j in ax:
+                f[f"T_{i}{j}"] = f[f"Tc_{i}{j}"] + f[f"Tk_{min(i, j)}{max(i, j)}"]
+                f[f"dTcs_{i}{j}"] = f[f"Tc_{i}{j}"] - f[f"Tcs_{i}{j}"]
         f["Tc_asym"] = f["Tc_xy"] - f["Tc_yx"]
-        for c in ("xx", "xy", "yx", "yy"):
-            f[f"dTcs_{c}"] = f[f"Tc_{c}"] - f[f"Tcs_{c}"]
-        f["E_mean"] = 0.5 * (a["px"] * a["px"] + a["py"] * a["py"]) / m0
+        e = a["px"] * a["px"] + a["py"] * a["py"]
+        ksum = a["Kxx"] + a["Kyy"]
         f["E_gamma"] = 0.5 * m2 * g * g
-        f["eps"] = 0.5 * (a["Kxx"] + a["Kyy"])
-        for name in ("qk_x", "qk_y", "qc_x", "qc_y", "gamma_k"):
-            f[name] = a[name]
         f["gamma_gamma"] = f["Tcs_yx"] * g
         f["power_c"] = f["Tc_yx"] * g
         f["power_k"] = f["Tk_xy"] * g
+        if three:
+            f["Tc_asym_xz"] = f["Tc_xz"] - f["Tc_zx"]
+            f["Tc_asym_yz"] = f["Tc_yz"] - f["Tc_zy"]
+            e = e + a["pz"] * a["pz"]
+            ksum = ksum + a["Kzz"]
+            f["E_gamma"] = f["E_gamma"] + 0.5 * m2 * gz * gz
+            f["gamma_gamma"] = f["gamma_gamma"] + f["Tcs_yz"] * gz
+            f["power_c"] = f["power_c"] + f["Tc_yz"] * gz
+            f["power_k"] = f["power_k"] + f["Tk_yz"] * gz
+        f["E_mean"] = 0.5 * e / m0
+        f["eps"] = 0.5 * ksum
+        for i in ax:
+            f[f"qk_{i}"] = a[f"qk_{i}"]
+            f[f"qc_{i}"] = a[f"qc_{i}"]
+        f["gamma_k"] = a["gamma_k"]
         f["balance_k"] = f["power_k"] + ddy(a["qk_y"] + a["qc_y"], dy) - a["gamma_k"]
         if "D_n" in a:
             f["D_n"], f["D_t"], f["D_slip"] = a["D_n"], a["D_t"], a["D_slip"]
@@ -198,30 +237,33 @@ def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     code = kernel_code(kernel)
     y0, ny = grid(run, dy)
     S = run.n_snapshots
-    inv_lx = 1.0 / run.L_x
+    dim3 = run.dimension == 3
+    inv_a = 1.0 / (run.L_x * run.L_z) if dim3 else 1.0 / run.L_x
+    P1, C1, P2, C2 = K.columns(run.dimension)
     nbuf = K.buffer_size(run.arrays.ly, float(W), dy)
-    outp = K.zeros(S, ny, len(K.P1))
-    outc = K.zeros(S, ny, len(K.C1))
+    outp = K.zeros(S, ny, len(P1))
+    outc = K.zeros(S, ny, len(C1))
     energy = run.energy if run.energy is not None else NO_ENERGY
     oute = K.zeros(S, ny, len(K.E1) if run.energy is not None else 0)
-    K._pass1(run.arrays, energy, y0, dy, float(W), code, inv_lx, nbuf, outp, outc, oute)
-    base = {n: outp[:, :, j] for j, n in enumerate(K.P1)}
-    base.update({n: outc[:, :, j] for j, n in enumerate(K.C1)})
+    K._pass1(run.arrays, energy, y0, dy, float(W), code, inv_a, nbuf, dim3, outp, outc, oute)
+    base = {n: outp[:, :, j] for j, n in enumerate(P1)}
+    base.update({n: outc[:, :, j] for j, n in enumerate(C1)})
     m0 = base["m0"].mean(axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        vbx = _fill_nearest(base["px"].mean(axis=0) / m0)
-        vby = _fill_nearest(base["py"].mean(axis=0) / m0)
+        vb = [_fill_nearest(base[p].mean(axis=0) / m0) for p in ("px", "py", "pz") if p in base]
+    vbz = vb[2] if dim3 else vb[0]  # not read in 2D
     energy = {n: oute[:, :, j] for j, n in enumerate(K.E1) if oute.shape[2]}
     result = {}
     for method in methods:
         mcode = K.METHODS[method]
-        out2 = K.zeros(S, ny, len(K.P2))
-        outc2 = K.zeros(S, ny, len(K.C2))
-        K._pass2(run.arrays, y0, dy, float(W), code, inv_lx, nbuf, vbx, vby, mcode, out2, outc2)
+        out2 = K.zeros(S, ny, len(P2))
+        outc2 = K.zeros(S, ny, len(C2))
+        K._pass2(run.arrays, y0, dy, float(W), code, inv_a, nbuf, vb[0], vb[1], vbz, mcode, dim3,
+                 out2, outc2)  # fmt: skip
         d = dict(base)
         d.update(energy)
-        d.update({n: out2[:, :, j] for j, n in enumerate(K.P2)})
-        d.update({n: outc2[:, :, j] for j, n in enumerate(K.C2)})
+        d.update({n: out2[:, :, j] for j, n in enumerate(P2)})
+        d.update({n: outc2[:, :, j] for j, n in enumerate(C2)})
         result[method] = d
     return result
 
@@ -244,15 +286,18 @@ def fields_with_errors(series: dict, dy: float, method: str) -> tuple[dict, dict
     return values, se, level
 
 
-def bytes_per_grid_point(n_methods: int, energy: bool = False) -> int:
+def bytes_per_grid_point(n_methods: int, energy: bool = False, dimension: int = 2) -> int:
     """Memory of :func:`average` per grid point and snapshot, for one window: the kernels' sums
-    (14 + 8 per method, float64; 5 more with the contacts' energy terms) and the complex-step
-    error propagation of one method (~100 complex arrays, ~10 more for the energy fields);
-    measured 910-950 B with 2 methods (S = 64, ny = 4001 and 8001)."""
-    n_sums = len(K.P1) + len(K.C1) + n_methods * (len(K.P2) + len(K.C2))
+    (14 + 8 per method, float64; 5 more with the contacts' energy terms; 3D: 26 + 13 per method)
+    and the complex-step error propagation of one method (~100 complex arrays, ~10 more for the
+    energy fields; 3D ~2.5 times more: its fields); measured 910-950 B with 2 methods (2D,
+    S = 64, ny = 4001 and 8001)."""
+    P1, C1, P2, C2 = K.columns(dimension)
+    n_sums = len(P1) + len(C1) + n_methods * (len(P2) + len(C2))
+    extra = 0 if dimension == 2 else 1200
     if energy:
-        return 8 * (n_sums + len(K.E1)) + 960
-    return 8 * n_sums + 800
+        return 8 * (n_sums + len(K.E1)) + 960 + extra
+    return 8 * n_sums + 800 + extra
 
 
 def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heaviside",
@@ -281,8 +326,8 @@ def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heavisi
     check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)
-    check_grid_memory(run, dy, bytes_per_grid_point(len(methods), run.energy is not None),
-                      "the averaging")  # fmt: skip
+    check_grid_memory(run, dy, bytes_per_grid_point(len(methods), run.energy is not None,
+                                                    run.dimension), "the averaging")  # fmt: skip
     y0, ny = grid(run, dy)
     y = np.round(y0 + np.arange(ny) * dy, 10)
     frames = []

@@ -19,11 +19,12 @@ flowing disks (``kind`` 0), then averaged over snapshots (blocking errors ``<nam
 import numpy as np
 import pandas as pd
 
+from granflow import schema
 from granflow.cg import kernels as K
 from granflow.cg.blocking import block_se
 from granflow.cg.fields import NO_ENERGY
 from granflow.cg.grid import check_grid_memory, check_run, check_slice_width, check_window, grid
-from granflow.rundir import with_run_parameters
+from granflow.rundir import RunDirError, with_run_parameters
 
 LAYERING_FIELDS = ("nu_line", "nu_slice", "nu_window")
 
@@ -32,6 +33,11 @@ def layering(run, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
     """Solid fraction on lines, slices and windows of a :class:`~granflow.rundir.Run`; one row
     per grid point (see module doc)."""
     check_run(run)
+    if run.dimension != 2:
+        raise RunDirError(
+            f"{run.path / schema.RUN_JSON}: key 'dimension' = {run.dimension}: the layering "
+            "(chords and disk slabs) handles 2D runs only; expected a 2D run directory"
+        )
     dy, slice_width, window = float(dy), float(slice_width), float(window)
     check_window(run, window, dy)
     check_slice_width(run, slice_width, dy)
@@ -48,7 +54,7 @@ def layering(run, dy=0.1, slice_width=1.0, window=1.0) -> pd.DataFrame:
                                      cq=empty_i, fx=empty_f, fy=empty_f, lx=empty_f,
                                      ly=empty_f)  # fmt: skip
     K._pass1(disks_only, NO_ENERGY, y0, dy, window, 0, 1.0 / run.L_x,
-             K.buffer_size(empty_f, window, dy), outp, K.zeros(S, ny, len(K.C1)),
+             K.buffer_size(empty_f, window, dy), False, outp, K.zeros(S, ny, len(K.C1)),
              K.zeros(S, ny, 0))  # fmt: skip
     series = {
         "nu_line": out[:, :, 0] / run.L_x,
