@@ -289,9 +289,10 @@ def read_timeseries(run_dir) -> pd.DataFrame:
     return _read_parquet(_table_file(Path(run_dir), schema.TIMESERIES))
 
 
-def _read_table(path: Path, name: str, dim: int) -> pd.DataFrame:
+def _read_table(path: Path, name: str, dim: int, labels=None) -> pd.DataFrame:
     f = _table_file(path, name)
-    df = _read_parquet(f)
+    filters = None if labels is None else [("snapshot", "in", [int(s) for s in labels])]
+    df = _read_parquet(f, filters=filters)
     columns, required = _TABLES[dim][name]
     for col in required:
         if col not in df.columns:
@@ -597,12 +598,13 @@ def _check_duplicate_contacts(C, rows, n_rows, fc) -> None:
         )
 
 
-def read_run(run_dir, dimensions=(schema.DIMENSION_DEFAULT,)) -> Run:
+def read_run(run_dir, dimensions=(schema.DIMENSION_DEFAULT,), snapshots=None) -> Run:
     """Read ``run_dir`` and validate it against :mod:`granflow.schema`; see the module doc.
 
     ``dimensions``: the dimensions the caller handles (default 2D only: a 3D run raises
     :class:`RunDirError` unless 3 is among them, so that a reader written for disks never
-    averages spheres as disks)."""
+    averages spheres as disks). ``snapshots``: read and validate only these snapshot labels
+    (None: all; a reader streaming a large run by snapshot chunks, :mod:`granflow.cg.stream`)."""
     path = Path(run_dir)
     params = read_params(path)
     dim = dimension(params)
@@ -615,8 +617,8 @@ def read_run(run_dir, dimensions=(schema.DIMENSION_DEFAULT,)) -> Run:
         )
     fp = path / schema.PARTICLES
     fc = path / schema.CONTACTS
-    P = _read_table(path, schema.PARTICLES, dim)
-    C = _read_table(path, schema.CONTACTS, dim)
+    P = _read_table(path, schema.PARTICLES, dim, snapshots)
+    C = _read_table(path, schema.CONTACTS, dim, snapshots)
     if len(P) == 0:
         raise _no_rows(fp)
     _check_finite(P, fp, schema.PARTICLE_COLUMNS_BY_DIMENSION[dim])

@@ -25,14 +25,23 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
+def _int_at_least(lowest: int):
+    """An argparse type: an integer >= ``lowest``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < lowest:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {lowest}, got {text!r}")
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1)
+_nonnegative_int = _int_at_least(0)
 
 
 def _average_parser() -> argparse.ArgumentParser:
@@ -50,6 +59,10 @@ def _average_parser() -> argparse.ArgumentParser:
                     help="grid spacing (d); default 0.1")  # fmt: skip
     ap.add_argument("--threads", type=_positive_int, default=None,
                     help="numba threads (default: all)")  # fmt: skip
+    ap.add_argument("--chunk-snapshots", type=_nonnegative_int, default=None,
+                    help="read the run this many snapshots at a time (two sweeps, bounded "
+                         "memory); default: all at once when it fits in 2 GB, else chunks "
+                         "that do; 0: all at once")  # fmt: skip
     ap.add_argument("--out", required=True, help="output Parquet file")
     return ap
 
@@ -102,11 +115,11 @@ def average_main(argv=None) -> int:
     """Entry point of ``granflow average``; returns the exit code."""
     args = _average_parser().parse_args(argv)
     from granflow.cg.fields import average
-    from granflow.rundir import read_run
+    from granflow.cg.stream import open_run
 
     return _write(
         "average",
-        lambda: average(read_run(args.run_dir, dimensions=(2, 3)), windows=args.window,
+        lambda: average(open_run(args.run_dir, (2, 3), args.chunk_snapshots), windows=args.window,
                         methods=args.method,
                         kernel=args.kernel, dy=args.dy),
         args,

@@ -234,38 +234,67 @@ def _fill_nearest(v: np.ndarray) -> np.ndarray:
 
 def sums(run: Run, W: float, kernel: str, dy: float, methods) -> dict:
     """Per-snapshot sums on the grid for one window: ``{method: {name: (S, ny) array}}``."""
+    return window_sums(lambda: [(run, 0)], run, [W], kernel, dy, methods)[float(W)]
+
+
+def window_sums(chunks, run, windows, kernel: str, dy: float, methods) -> dict:
+    """Per-snapshot sums of every window: ``{W: {method: {name: (S, ny) array}}}``, in two
+    sweeps over ``chunks()`` (an iterable of ``(Run, index of its first snapshot)`` covering
+    the snapshots of ``run`` in order: one in-memory run, or :class:`granflow.cg.stream.
+    SnapshotChunks`): pass 1 of every window, then pass 2 against its time-averaged profile.
+    A snapshot's sums do not depend on the chunk that holds it."""
     code = kernel_code(kernel)
     y0, ny = grid(run, dy)
     S = run.n_snapshots
     dim3 = run.dimension == 3
     inv_a = 1.0 / (run.L_x * run.L_z) if dim3 else 1.0 / run.L_x
     P1, C1, P2, C2 = K.columns(run.dimension)
-    nbuf = K.buffer_size(run.arrays.ly, float(W), dy)
-    outp = K.zeros(S, ny, len(P1))
-    outc = K.zeros(S, ny, len(C1))
-    energy = run.energy if run.energy is not None else NO_ENERGY
-    oute = K.zeros(S, ny, len(K.E1) if run.energy is not None else 0)
-    K._pass1(run.arrays, energy, y0, dy, float(W), code, inv_a, nbuf, dim3, outp, outc, oute)
-    base = {n: outp[:, :, j] for j, n in enumerate(P1)}
-    base.update({n: outc[:, :, j] for j, n in enumerate(C1)})
-    m0 = base["m0"].mean(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vb = [_fill_nearest(base[p].mean(axis=0) / m0) for p in ("px", "py", "pz") if p in base]
-    vbz = vb[2] if dim3 else vb[0]  # not read in 2D
-    energy = {n: oute[:, :, j] for j, n in enumerate(K.E1) if oute.shape[2]}
+    n_e = len(K.E1) if _has_energy(run) else 0
+    windows = [float(W) for W in windows]
+    out1 = {W: (K.zeros(S, ny, len(P1)), K.zeros(S, ny, len(C1)), K.zeros(S, ny, n_e))
+            for W in windows}  # fmt: skip
+    for part, s0 in chunks():
+        s1 = s0 + part.n_snapshots
+        energy = part.energy if n_e else NO_ENERGY
+        for W in windows:
+            nbuf = K.buffer_size(part.arrays.ly, W, dy)
+            outp, outc, oute = (o[s0:s1] for o in out1[W])
+            K._pass1(part.arrays, energy, y0, dy, W, code, inv_a, nbuf, dim3, outp, outc, oute)
+    vbar, base = {}, {}
+    for W in windows:
+        outp, outc, oute = out1[W]
+        b = {n: outp[:, :, j] for j, n in enumerate(P1)}
+        b.update({n: outc[:, :, j] for j, n in enumerate(C1)})
+        b.update({n: oute[:, :, j] for j, n in enumerate(K.E1) if n_e})
+        base[W] = b
+        m0 = b["m0"].mean(axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vb = [_fill_nearest(b[p].mean(axis=0) / m0) for p in ("px", "py", "pz") if p in b]
+        vbar[W] = (vb[0], vb[1], vb[2] if dim3 else vb[0])  # vbz not read in 2D
+    out2 = {(W, m): (K.zeros(S, ny, len(P2)), K.zeros(S, ny, len(C2)))
+            for W in windows for m in methods}  # fmt: skip
+    for part, s0 in chunks():
+        s1 = s0 + part.n_snapshots
+        for W in windows:
+            nbuf = K.buffer_size(part.arrays.ly, W, dy)
+            for method in methods:
+                o2, oc2 = (o[s0:s1] for o in out2[W, method])
+                K._pass2(part.arrays, y0, dy, W, code, inv_a, nbuf, *vbar[W], K.METHODS[method],
+                         dim3, o2, oc2)  # fmt: skip
     result = {}
-    for method in methods:
-        mcode = K.METHODS[method]
-        out2 = K.zeros(S, ny, len(P2))
-        outc2 = K.zeros(S, ny, len(C2))
-        K._pass2(run.arrays, y0, dy, float(W), code, inv_a, nbuf, vb[0], vb[1], vbz, mcode, dim3,
-                 out2, outc2)  # fmt: skip
-        d = dict(base)
-        d.update(energy)
-        d.update({n: out2[:, :, j] for j, n in enumerate(P2)})
-        d.update({n: outc2[:, :, j] for j, n in enumerate(C2)})
-        result[method] = d
+    for W in windows:
+        result[W] = {}
+        for method in methods:
+            o2, oc2 = out2[W, method]
+            d = dict(base[W])
+            d.update({n: o2[:, :, j] for j, n in enumerate(P2)})
+            d.update({n: oc2[:, :, j] for j, n in enumerate(C2)})
+            result[W][method] = d
     return result
+
+
+def _has_energy(run) -> bool:
+    return run.energy is not None
 
 
 def linearised(series: dict, dy: float, method: str) -> tuple[dict, dict]:
@@ -307,14 +336,17 @@ def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heavisi
     Parameters
     ----------
     run : :class:`~granflow.rundir.Run`
-        A run directory read and validated by :func:`granflow.rundir.read_run`.
+        A run directory read and validated by :func:`granflow.rundir.read_run`, or a
+        :class:`granflow.cg.stream.SnapshotChunks` (a large run read by snapshot chunks, in two
+        sweeps: the same table in bounded memory).
     windows : full widths W of the weighting function (units of d).
     methods : ``"babic"`` and/or ``"artoni"`` (fluctuation decomposition of pass 2).
     kernel : ``"heaviside"`` (default), ``"lucy"`` or ``"gaussian"``.
     dy : grid spacing.
 
     Returns a DataFrame with columns ``y, window, kernel, method, n_snapshots``, the
-    :data:`FIELDS`, their ``<name>_se`` and the scalar run parameters of run.json.
+    :data:`FIELDS` (3D: :data:`FIELDS_3D`), their ``<name>_se`` and the scalar run parameters of
+    run.json.
     """
     check_run(run)
     kernel_code(kernel)
@@ -326,13 +358,19 @@ def average(run, windows=(1, 2, 5), methods=("babic", "artoni"), kernel="heavisi
     check_distinct("window", windows)
     for W in windows:
         check_window(run, W, dy)
-    check_grid_memory(run, dy, bytes_per_grid_point(len(methods), run.energy is not None,
-                                                    run.dimension), "the averaging")  # fmt: skip
+    streamed = not isinstance(run, Run)
+    per_point = bytes_per_grid_point(len(methods), run.energy is not None, run.dimension)
+    if streamed:  # every window's sums are held through the two sweeps
+        per_point += (len(windows) - 1) * (per_point - 800 - (run.dimension == 3) * 1200)
+    check_grid_memory(run, dy, per_point, "the averaging")
     y0, ny = grid(run, dy)
     y = np.round(y0 + np.arange(ny) * dy, 10)
+    if streamed:
+        every = window_sums(run.chunks, run, windows, kernel, dy, methods)
     frames = []
     for W in windows:
-        for method, series in sums(run, W, kernel, dy, methods).items():
+        per_method = every.pop(W) if streamed else sums(run, W, kernel, dy, methods)
+        for method, series in per_method.items():
             values, se, _ = fields_with_errors(series, dy, method)
             cols = {"y": y, "window": W, "kernel": kernel, "method": method,
                     "n_snapshots": run.n_snapshots}  # fmt: skip

@@ -28,19 +28,30 @@ from granflow.rundir import Run, RunDirError
 
 
 def check_run(run) -> None:
-    """``run`` must be a :class:`~granflow.rundir.Run`."""
-    if not isinstance(run, Run):
+    """``run`` must be a :class:`~granflow.rundir.Run` (or, for the averaging, a
+    :class:`granflow.cg.stream.SnapshotChunks`)."""
+    from granflow.cg.stream import SnapshotChunks
+
+    if not isinstance(run, Run | SnapshotChunks):
         raise TypeError(
             f"expected a granflow.rundir.Run (granflow.rundir.read_run(run_dir)), got "
             f"{type(run).__name__}"
         )
 
 
+def y_range(run) -> tuple[float, float]:
+    """Lowest and highest disk centre of every snapshot of ``run``."""
+    if hasattr(run, "y_range"):  # SnapshotChunks: over every chunk
+        return run.y_range
+    y = run.arrays.y
+    return float(y.min()), float(y.max())
+
+
 def grid(run: Run, dy: float) -> tuple[float, int]:
     """Grid origin ``y0`` (a multiple of ``dy``) and size covering every disk centre."""
-    y = run.arrays.y
-    i0 = math.floor(float(y.min()) / dy)
-    i1 = math.ceil(float(y.max()) / dy)
+    lo, hi = y_range(run)
+    i0 = math.floor(lo / dy)
+    i1 = math.ceil(hi / dy)
     return i0 * dy, int(i1 - i0) + 1
 
 
@@ -121,8 +132,8 @@ def check_slice_width(run: Run, b: float, dy: float) -> None:
 def check_grid_memory(run: Run, dy: float, bytes_per_point: float, what: str) -> None:
     """Refuse a grid whose arrays would not fit in memory (``bytes_per_point`` per snapshot and
     grid point, the grid spanning the disk centres with spacing ``dy``)."""
-    y = run.arrays.y
-    ny = math.ceil((float(y.max()) - float(y.min())) / dy) + 2
+    lo, hi = y_range(run)
+    ny = math.ceil((hi - lo) / dy) + 2
     need = run.n_snapshots * ny * bytes_per_point
     check_memory(
         need,
