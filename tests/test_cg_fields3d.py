@@ -185,3 +185,38 @@ def test_cli_averages_3d_and_layering_refuses_it(tmp_path, capsys):
 
     with pytest.raises(RunDirError, match="2D runs only"):
         layering(read3(run))
+
+
+FIXTURE = Path(__file__).parent / "data" / "lammps3d"
+
+
+@pytest.fixture(scope="module")
+def lammps3d_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lmp3d") / "run3d"
+    rc = main(["import", "lammps", str(FIXTURE / "atoms.dump.gz"), "--pairs",
+               str(FIXTURE / "pairs.dump.gz"), "--kind", "2=bottom", "--kind", "3=top",
+               "--log", str(FIXTURE / "log.lammps"), "--out", str(out)])  # fmt: skip
+    assert rc == 0
+    return out
+
+
+def test_lammps_fixture_averaged_at_three_windows_and_against_the_reference(lammps3d_run):
+    """The committed real 3D LAMMPS run: both methods at W = 1, 2, 5; W = 2 on a coarse grid
+    against the plain-Python reference; the whole-cell contact stress against the virial."""
+    run = read3(lammps3d_run)
+    df = average(run, windows=(1, 2, 5), methods=("babic", "artoni"))
+    assert set(df.window) == {1.0, 2.0, 5.0} and (df.dimension == 3).all()
+    top = float(run.arrays.y.max())  # the top wall layer; the bottom one is at y = 0
+    bulk = df[(df.y > 0.3 * top) & (df.y < 0.7 * top)]
+    narrow = bulk[bulk.window <= 2]
+    assert (narrow.nu > 0.3).all() and (narrow.nu < 0.74).all()
+    assert (bulk.Tc_yy < 0).all()  # compressed between the walls
+    # Babic's kinetic temperature grows with W, the gradient-aware one much less
+    e = bulk.groupby(["method", "window"]).eps.mean()
+    assert e["babic", 5.0] > e["babic", 1.0]
+    assert e["babic", 5.0] - e["artoni", 5.0] > 0
+    coarse = average(run, windows=(2,), methods=("babic", "artoni"), dy=0.5)
+    for method in ("babic", "artoni"):
+        got = coarse[coarse.method == method]
+        assert_agrees(got, reference3d(lammps3d_run, 2.0, method, dy=0.5), FIELDS_3D,
+                      rtol=1e-11)  # fmt: skip
