@@ -12,7 +12,7 @@ every lattice neighbour pair a contact (+x, +y, +z: ~3 N contacts per snapshot),
 shear plus noise; then runs ``granflow average`` on it (both methods, ``--window``) in a child
 process and prints its wall and CPU time, the particle-snapshots per CPU second and the child's
 peak resident memory (``ru_maxrss``), with how ``granflow average`` read the run (whole, or by
-snapshot chunks: the default above 2 GB of estimated table memory).
+snapshot chunks: the default above 1 GB of estimated table memory).
 """
 
 import argparse

@@ -61,7 +61,7 @@ def _average_parser() -> argparse.ArgumentParser:
                     help="numba threads (default: all)")  # fmt: skip
     ap.add_argument("--chunk-snapshots", type=_nonnegative_int, default=None,
                     help="read the run this many snapshots at a time (two sweeps, bounded "
-                         "memory); default: all at once when it fits in 2 GB, else chunks "
+                         "memory); default: all at once when it fits in 1 GB, else chunks "
                          "that do; 0: all at once")  # fmt: skip
     ap.add_argument("--out", required=True, help="output Parquet file")
     return ap

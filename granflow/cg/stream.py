@@ -30,7 +30,7 @@ from granflow.rundir import (
 )
 
 #: memory budget (bytes) of the run arrays that :func:`open_run` reads at once
-READ_BUDGET = 2 * 1024**3
+READ_BUDGET = 1024**3
 #: estimated bytes in memory per Parquet cell while a table is read and validated (the pandas
 #: frame, its sorted copy and the contiguous arrays)
 BYTES_PER_CELL = 24
