@@ -19,8 +19,7 @@ from cg_reference import assert_agrees  # noqa: E402
 from cg_reference3d import reference3d  # noqa: E402
 from synthetic3d import sphere_run, write_run3d  # noqa: E402
 
-from granflow.cg import FIELDS, average  # noqa: E402
-from granflow.cg.fields import FIELDS_3D  # noqa: E402
+from granflow.cg import FIELDS, FIELDS_3D, average  # noqa: E402
 from granflow.cg.weights import second_moment  # noqa: E402
 from granflow.cli import main  # noqa: E402
 from granflow.rundir import RunDirError, read_run  # noqa: E402

@@ -11,17 +11,22 @@ Public API
 :func:`layering`
     solid fraction on lines, slices and windows (paper Fig. 7);
 :func:`block_se`
-    Flyvbjerg-Petersen blocking standard error.
+    Flyvbjerg-Petersen blocking standard error;
+:class:`~granflow.cg.stream.SnapshotChunks`, :func:`~granflow.cg.stream.open_run`
+    a large run averaged by snapshot chunks in bounded memory.
+
+2D and 3D runs (``read_run(path, dimensions=(2, 3))``): :data:`FIELDS`, :data:`FIELDS_3D`.
 
 See docs/cg.md for fields, units and sign conventions.
 """
 
 from granflow.cg.blocking import block_se
-from granflow.cg.fields import FIELDS, average
+from granflow.cg.fields import FIELDS, FIELDS_3D, average
 from granflow.cg.layering import LAYERING_FIELDS, layering
 
 __all__ = [
     "FIELDS",
+    "FIELDS_3D",
     "LAYERING_FIELDS",
     "average",
     "block_se",
