@@ -219,3 +219,19 @@ def test_lammps_fixture_averaged_at_three_windows_and_against_the_reference(lamm
         got = coarse[coarse.method == method]
         assert_agrees(got, reference3d(lammps3d_run, 2.0, method, dy=0.5), FIELDS_3D,
                       rtol=1e-11)  # fmt: skip
+
+
+def test_region_series_on_a_3d_run(tmp_path):
+    """The study's region series read 3D runs: the time mean of each column is the region mean
+    of the profile of :func:`average` (module doc of granflow.study.series)."""
+    from granflow.study.series import region_series
+
+    run = read3(sphere_run(tmp_path, n=80, n_snapshots=4, seed=9, gamma_dot_z=0.2))
+    series = region_series(run, lambda y, W: {"mid": (y > 3) & (y < 5)}, windows=(2,))
+    prof = average(run, windows=(2,))
+    mid = (prof.y > 3) & (prof.y < 5)
+    for method in ("babic", "artoni"):
+        s = series[series.method == method]
+        p = prof[mid & (prof.method == method)]
+        for name in ("vz", "Tc_zz", "Tk_yz", "qc_z", "power_k"):
+            assert s[name].mean() == pytest.approx(p[name].mean(), rel=1e-9, abs=1e-12)
