@@ -84,6 +84,17 @@ order, so ``Tg_xx`` is not added again. In plane shear :math:`\partial_y T_{yx} 
 errors.
 Stresses are Cauchy stresses, tension positive (a compressed contact has
 :math:`\vec l\vec f` negative-definite).
+
+**3D runs** (spheres, ``run.dimension == 3``; docs/cg.md "3D runs"): the same formulas with
+vectors of three components, weights per unit volume :math:`w_p = \phi_W(y_p - y)/(L_x L_z)`,
+:math:`\nu` counting :math:`\tfrac43\pi r_p^3`; the gradient terms use
+:math:`g = (\partial_y\bar v_x, 0, \partial_y\bar v_z)` (``dvx_dy``, ``dvz_dy``):
+:math:`T^\gamma_{ij} = -\rho D_y^2 g_i g_j` (``Tg_xx``, ``Tg_xz``, ``Tg_zz``),
+:math:`\rho E^\gamma = \tfrac12\rho D_y^2|g|^2`, :math:`\gamma^\gamma = T^{c*}_{yj} g_j`,
+:math:`P^c = T^c_{yj} g_j`, :math:`P^k = T^k_{yj} g_j`; all 9 ``Tc``, ``Tcs``, ``T``, ``dTcs``
+components, the 6 of ``Tk``, ``Tc_asym`` (xy) with ``Tc_asym_xz``, ``Tc_asym_yz``
+(:data:`FIELDS_3D`). A 2D run is the plane z = 0: :func:`derive` adds the z terms only for sums
+that have ``pz``, the kernels only with ``dim3``, so the 2D table is unchanged.
 """
 
 import numpy as np
