@@ -4,7 +4,8 @@ Without a config file the paper's defaults are used; ``--set`` overrides single 
 (values parsed as YAML scalars; a key given twice is refused). Exit codes: 0 success (or the
 run directory was already complete), 2 bad parameters, a bad ``--out`` (also one in use by
 another ``granflow simulate``), a damaged run directory or a run that would not fit in memory
-(nothing was run), 3 blow-up (the message says whether a checkpoint of before it is kept),
+(nothing was run), 3 blow-up (the message says whether a checkpoint of before it is kept)
+or, with ``--engine lammps``, a failed LAMMPS process (the message has its log's tail),
 130 / 143 interrupted by SIGINT / SIGTERM (a checkpoint of that moment is written; the same
 command continues the run). Every error is one line on stderr, never a traceback.
 """
@@ -15,6 +16,7 @@ import argparse
 import sys
 
 from granflow.config import PARAMETERS, ConfigError, make_config, parse_value
+from granflow.engines import ENGINES
 
 
 def _parameter_table() -> str:
@@ -51,6 +53,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="override parameters, e.g. --set N=300 L_x=20",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="granflow",
+        help="granflow's DEM (default) or LAMMPS (pip install -e '.[lammps]'; docs/interop.md): "
+        "the same protocol and run directory",
+    )
+    p.add_argument(
+        "--ranks",
+        type=int,
+        metavar="N",
+        help="--engine lammps: MPI ranks (mpirun -np N; default: the threads parameter)",
+    )
     return p
 
 
@@ -94,13 +109,25 @@ def main(argv=None) -> int:
     from granflow._memory import MemoryEstimateError
     from granflow.dem.runner import Interrupted, run
     from granflow.dem.system import BlowUpError
+    from granflow.engines import lammps
 
+    if args.ranks is not None and (args.engine != "lammps" or args.ranks < 1):
+        print("granflow simulate: error: --ranks N (N >= 1) is an option of --engine lammps",
+              file=sys.stderr)  # fmt: skip
+        return 2
     try:
         cfg = make_config(parse_overrides(args.set), path=args.config)
-        out = run(cfg, args.out, progress=(cfg["progress"] and not args.no_progress))
+        show = cfg["progress"] and not args.no_progress
+        if args.engine == "lammps":
+            out = lammps.run(cfg, args.out, ranks=args.ranks, progress=show)
+        else:
+            out = run(cfg, args.out, progress=show)
     except (ConfigError, OutputPathError, MemoryEstimateError) as exc:
         print(f"granflow simulate: error: {exc}", file=sys.stderr)
         return 2
+    except lammps.LammpsFailed as exc:  # the newest restart is kept
+        print(f"granflow simulate: error: {exc}", file=sys.stderr)
+        return 3
     except BlowUpError as exc:
         print(f"granflow simulate: error: {exc}; {_blow_up_note(args.out)}", file=sys.stderr)
         return 3
