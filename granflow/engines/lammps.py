@@ -52,6 +52,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -301,11 +302,6 @@ class _State(SimpleNamespace):
         return self
 
 
-class _Terminated(Exception):
-    def __init__(self, signum):
-        self.signum = signum
-
-
 class _LammpsRunner(_Runner):
     """granflow's protocol with LAMMPS doing the steps (module docstring)."""
 
@@ -405,25 +401,12 @@ class _LammpsRunner(_Runner):
             f.unlink()
         cmd = self.command(var, f"{prefix}.log")
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=self.work, env=self.lmp["env"],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                start_new_session=True)  # fmt: skip
-        old = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
-
-        def stop(signum, _frame):
-            raise _Terminated(signum)
-
-        try:
-            for s in old:
-                signal.signal(s, stop)
-            output, _ = proc.communicate()
-        except _Terminated as exc:  # the LAMMPS process goes with us; the restart is older
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait()
-            raise Interrupted(exc.signum, self.sim.step, self.work) from None
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+        proc = self.proc = subprocess.Popen(cmd, cwd=self.work, env=self.lmp["env"],
+                                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                            start_new_session=True)  # fmt: skip
+        output, _ = proc.communicate()
+        self.proc = None
+        self._stop_if()  # a signal stopped it: the newest restart is the previous segment's
         self.seconds += time.perf_counter() - t0
         if proc.returncode != 0 or not (self.work / f"{prefix}.restart").exists():
             log = self.work / f"{prefix}.log"
@@ -444,7 +427,29 @@ class _LammpsRunner(_Runner):
         return rows
 
     # ------------------------------------------------------------ the protocol
+    def _on_signal(self, signum, _frame):
+        """SIGINT / SIGTERM: stop the running LAMMPS process; the loop stops after it."""
+        self.stop = signum
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+
+    def _stop_if(self):
+        if self.stop:
+            raise Interrupted(self.stop, self.sim.step, self.work)
+
     def loop(self, progress: bool = False):
+        self.stop, self.proc = None, None
+        sigs = (signal.SIGTERM, signal.SIGINT)
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            old = {s: signal.signal(s, self._on_signal) for s in sigs}
+        try:
+            self._loop(progress)
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def _loop(self, progress: bool):
         while self.phase != "done":
             if self.phase == "production":
                 self._production_segment()
@@ -454,6 +459,7 @@ class _LammpsRunner(_Runner):
                     self.ts_prep.append(rows)
                 self._decide()
             self.save()
+            self._stop_if()
             if progress:
                 print(f"granflow simulate --engine lammps: {self.phase} t = {self.sim.t:g} "
                       f"H = {self.sim.H:.3f}", file=sys.stderr, flush=True)  # fmt: skip

@@ -3,6 +3,9 @@
 # Validated against workflow/schemas/config.schema.yaml (see there for every key).
 
 results: results           # root of every output, relative to the working directory
+# the simulate rule's engine: granflow's DEM, or lammps (pip install -e '.[lammps]': the same
+# protocol and cell with LAMMPS under `mpirun -np threads`; docs/workflow.md#engines)
+engine: granflow
 
 V_top: [1, 10, 100]        # top-wall velocities, d sqrt(P0/m)
 seeds: [1, 2, 3]

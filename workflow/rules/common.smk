@@ -8,6 +8,8 @@ from pathlib import Path
 from types import SimpleNamespace
 
 R = config["results"]
+#: the engine of the simulations, granflow's DEM or LAMMPS (docs/workflow.md#engines)
+ENGINE = config.get("engine", "granflow")
 V_TOPS = [f"{float(v):g}" for v in config["V_top"]]
 SEEDS = [str(int(s)) for s in config["seeds"]]
 AVG = config["average"]
@@ -142,6 +144,7 @@ def _check_sweep():
                 continue
             tallest = max(tallest, max_cell_height(cfg))
     problems += [f"{msg} (runs {', '.join(runs)})" for msg, runs in failed.items()]
+    problems += _check_engine(cfg if not failed else None)
     for w in AVG["windows"]:
         if tallest and float(w) > tallest:
             problems.append(
@@ -167,6 +170,23 @@ def _check_sweep():
     except ValueError as exc:
         problems.append(f"average.extra_args = {AVG.get('extra_args')!r}: {exc}")
     return problems
+
+def _check_engine(cfg):
+    """`engine: lammps`: LAMMPS installed (the extra named otherwise) and parameters it can
+    run (granflow.engines.lammps.check_config on one sweep point's parameters)."""
+    if ENGINE != "lammps":
+        return []
+    from granflow.config import ConfigError
+    from granflow.engines.lammps import check_config, find_lammps
+
+    try:
+        find_lammps()
+        if cfg is not None:
+            check_config(cfg)
+    except ConfigError as exc:
+        return [f"engine: lammps: {exc}"]
+    return []
+
 
 # The rules call the `granflow` CLI of the Python environment that runs snakemake (e.g. .venv),
 # also when that environment is not activated.
@@ -235,6 +255,16 @@ def simulate_sets(wildcards, threads):
     return "--set " + " ".join(
         shlex.quote(f"{k}={'null' if v is None else v}") for k, v in items.items()
     )
+
+
+def simulate_args(wildcards, threads):
+    """The arguments of `granflow simulate` after --out: `simulate_sets`, and with
+    `engine: lammps` the engine with one MPI rank per thread of the rule (granflow's own
+    command is unchanged)."""
+    sets = simulate_sets(wildcards, threads)
+    if ENGINE == "lammps":
+        return f"{sets} --engine lammps --ranks {threads}"
+    return sets
 
 
 #: `average.extra_args`, each word quoted for the shell

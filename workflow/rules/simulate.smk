@@ -1,4 +1,6 @@
-# One DEM run per (V_top, seed): `granflow simulate`.
+# One DEM run per (V_top, seed): `granflow simulate`, with the configured engine (`engine:
+# granflow`, the default, or `lammps`: `--engine lammps --ranks {threads}`, LAMMPS under
+# mpirun, the same protocol and run directory; docs/workflow.md#engines).
 # The outputs are the run directory's files, not the directory: after a kill, snakemake removes
 # only these incomplete files and reruns the job, and the simulator continues from the
 # checkpoint it keeps in the same directory (`--rerun-incomplete`, see docs/workflow.md).
@@ -15,7 +17,7 @@ rule simulate:
         timeseries=f"{R}/runs/V{{V}}/seed{{seed}}/timeseries.parquet",
     params:
         out=lambda wildcards, output: Path(output.run).parent,
-        sets=simulate_sets,
+        sets=simulate_args,
     log:
         f"{R}/logs/simulate/V{{V}}_seed{{seed}}.log",
     threads: res("simulate", "threads")

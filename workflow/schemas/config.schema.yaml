@@ -24,6 +24,13 @@ properties:
     type: string
     minLength: 1
     description: root directory of every output, relative to the working directory
+  engine:
+    enum: [granflow, lammps]
+    default: granflow
+    description: >
+      the simulate rule's engine: granflow's DEM, or LAMMPS (pip install -e '.[lammps]'),
+      which runs the same protocol on the same cell under `mpirun -np threads` and writes the
+      same run directory (docs/workflow.md#engines)
   V_top:
     type: array
     minItems: 1
