@@ -1,0 +1,192 @@
+"""``granflow simulate --engine lammps`` (granflow.engines.lammps, issue 26): the input's
+parameters parsed back against the config, the data file against granflow's initial state,
+the errors (the missing extra, gamma_t); with LAMMPS installed (the ``lammps`` extra) a tiny run
+with 1 and 2 MPI ranks through the import and ``granflow average``, and a run killed by SIGTERM
+that continues from its newest restart."""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from granflow import schema
+from granflow.cli import main
+from granflow.config import ConfigError, make_config
+from granflow.dem.setup import initial_state
+from granflow.engines import lammps as E
+
+REPO = Path(__file__).resolve().parents[1]
+#: a tiny cell: 60 disks, every stage a few blocks of 0.5 time units (seconds of LAMMPS)
+TINY = dict(progress=False, L_x=10, N=60, g_p=1000, init_fill=1.0, init_spacing=1.2,
+            init_velocity=0.1, prep_compress_speed=10, prep_g_p=30, prep_time=1, prep_max_time=4,
+            steady_min_time=0.5, steady_max_time=1, steady_block=0.5, steady_nblocks=3,
+            t_production=1, snapshot_interval=0.25, V_top=2, seed=3)  # fmt: skip
+
+
+def _have_lammps() -> bool:
+    try:
+        E.find_lammps()
+    except E.LammpsMissing:
+        return False
+    return True
+
+
+needs_lammps = pytest.mark.skipif(
+    not _have_lammps(), reason="LAMMPS not installed (pip install -e '.[lammps]')"
+)
+
+
+def _sets(**extra) -> list[str]:
+    return ["--set", *(f"{k}={v}" for k, v in {**TINY, **extra}.items())]
+
+
+def test_input_parameters_are_the_config():
+    cfg = make_config(dict(TINY, k_n=2e5, e_n=0.7, mu=0.3, dt=5e-5, V_top=-3.5, P0=2.0))
+    text = E.input_script(cfg)
+    var = dict(re.findall(r"^variable\s+(\w+) equal (\S+)$", text, re.M))
+    assert {k: float(var[k]) for k in E.input_parameters(cfg)} == {
+        "Lx": 10.0, "kn": 2e5, "kt": 2e5 * 2 / 7, "en": 0.7, "mu": 0.3, "dt": 5e-5,
+        "Vtop": -3.5, "P0": 2.0, "skin": cfg["skin"],
+        "nts": round(cfg["timeseries_interval"] / 5e-5),
+        "nsnap": round(cfg["snapshot_interval"] / 5e-5),
+    }  # fmt: skip
+    pair = " ".join(re.search(r"^pair_coeff(.*?)$\n(.*?)$", text, re.M).groups())
+    assert re.sub(r"[\s&]+", " ", pair).split() == [
+        "*", "*", "hooke", "${kn}", "${en}", "tangential", "linear_history", "${kt}", "0.0",
+        "${mu}", "damping", "coeff_restitution",
+    ]  # fmt: skip
+    assert "fix             frz walls freeze" in text
+    assert "nve/sphere disc" in text
+    assert f"density/disc {4 / np.pi!r}" in text
+
+
+def test_data_file_is_granflows_initial_state(tmp_path):
+    cfg = make_config(TINY)
+    init = initial_state(cfg)
+    box = E.write_data(init, cfg["L_x"], tmp_path / "start.data")
+    lines = (tmp_path / "start.data").read_text().splitlines()
+    n = len(init["x"])
+    assert box["atoms"] == n and f"{n} atoms" in lines
+    i = lines.index("Atoms # sphere") + 2
+    atoms = np.array([ln.split() for ln in lines[i : i + n]], float)
+    assert np.array_equal(atoms[:, 1], [E.TYPES[int(k)] for k in init["kind"]])
+    assert np.array_equal(atoms[:, 2], 2 * init["radius"])
+    assert np.array_equal(atoms[:, 4], init["x"]) and np.array_equal(atoms[:, 5], init["y"])
+    j = lines.index("Velocities") + 2
+    vel = np.array([ln.split() for ln in lines[j : j + n]], float)
+    assert np.array_equal(vel[:, 1], init["vx"]) and np.array_equal(vel[:, 6], init["omega"])
+
+
+def test_missing_extra_is_named(monkeypatch, tmp_path, capsys):
+    import importlib.util
+
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None)
+    with pytest.raises(E.LammpsMissing, match=re.escape("pip install -e '.[lammps]'")):
+        E.find_lammps()
+    rc = main(["simulate", "--engine", "lammps", "--out", str(tmp_path / "run"), *_sets()])
+    err = capsys.readouterr().err
+    assert rc == 2 and "pip install -e '.[lammps]'" in err and "\n" not in err.strip()
+    assert not (tmp_path / "run").exists()
+
+
+def test_missing_extra_in_the_workflow(tmp_path):
+    """`engine: lammps` without LAMMPS: the workflow refuses the config before any job."""
+    stub = tmp_path / "stub" / "lammps"  # a `lammps` package without its lmp executable
+    stub.mkdir(parents=True)
+    (stub / "__init__.py").write_text("")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path / "stub"), str(REPO)]))
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-n", "--configfile", "workflow/config/quick.yaml",
+         "--config", "engine=lammps", f"results={tmp_path / 'results'}"],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode != 0
+    assert "engine: lammps" in proc.stderr + proc.stdout
+    assert "pip install -e '.[lammps]'" in proc.stderr + proc.stdout
+
+
+def test_gamma_t_is_refused(tmp_path, capsys):
+    with pytest.raises(ConfigError, match="gamma_t"):
+        E.check_config(make_config(dict(TINY, gamma_t=1.0)))
+
+
+def test_ranks_needs_the_lammps_engine(tmp_path, capsys):
+    rc = main(["simulate", "--ranks", "2", "--out", str(tmp_path / "run"), *_sets()])
+    assert rc == 2 and "--engine lammps" in capsys.readouterr().err
+
+
+def _check_run(run: Path, ranks: int):
+    meta = json.loads((run / schema.RUN_JSON).read_text())
+    assert meta["complete"] and meta["engine"]["name"] == "lammps"
+    assert meta["engine"]["ranks"] == ranks
+    assert meta["N"] == TINY["N"] and meta["L_x"] == TINY["L_x"]
+    assert meta["parameters"]["V_top"] == TINY["V_top"]
+    assert list(meta["preparation"])[1:] == ["compress", "prep", "steady", "production"]
+    ts = pd.read_parquet(run / schema.TIMESERIES)
+    assert len(ts) == round(TINY["t_production"] / 0.01)
+    assert ts.P_w.mean() > 0 and np.all(np.diff(ts.t) > 0)
+    parts = pd.read_parquet(run / schema.PARTICLES)
+    nsnap = round(TINY["t_production"] / TINY["snapshot_interval"])
+    assert parts.snapshot.nunique() == nsnap == meta["production"]["n_snapshots"]
+    t0 = meta["production"]["t_start"]
+    assert np.allclose(sorted(parts.t.unique()), t0 + TINY["snapshot_interval"]
+                       * np.arange(1, nsnap + 1))  # fmt: skip
+    assert (run / E.KEPT_DIR / E.INPUT).is_file()
+    assert not (run / "checkpoint").exists()
+    return meta
+
+
+@needs_lammps
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_tiny_run_imports_and_averages(tmp_path, ranks):
+    run = tmp_path / "run"
+    assert main(["simulate", "--engine", "lammps", "--ranks", str(ranks), "--out", str(run),
+                 *_sets()]) == 0  # fmt: skip
+    _check_run(run, ranks)
+    prof = tmp_path / "profiles.parquet"
+    assert main(["average", str(run), "--window", "1", "--method", "artoni", "--out",
+                 str(prof)]) == 0  # fmt: skip
+    p = pd.read_parquet(prof)
+    assert len(p) and np.isfinite(p["nu"]).any()
+    # complete: the same command does nothing
+    assert main(["simulate", "--engine", "lammps", "--ranks", str(ranks), "--out", str(run),
+                 *_sets()]) == 0  # fmt: skip
+
+
+@needs_lammps
+def test_killed_run_continues_from_its_restart(tmp_path):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "granflow.cli", "simulate", "--engine", "lammps", "--out",
+           str(run), *_sets(t_production=2)]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    state = run / "checkpoint" / E.STATE
+    deadline = time.monotonic() + 120
+    done = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if state.is_file():
+            done = len(json.loads(state.read_text())["segments"])
+            if done >= 3:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None and done >= 3, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    kept = json.loads(state.read_text())["segments"]
+    assert len(kept) >= 3 and not (run / schema.RUN_JSON).exists()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads((run / schema.RUN_JSON).read_text())
+    assert meta["engine"]["segments"] > len(kept)
+    # the continuation started from the restart of the last kept segment
+    log = (run / E.KEPT_DIR / f"seg{len(kept):05d}.log").read_text()
+    assert f"read_restart {kept[-1]}.restart" in log
