@@ -60,6 +60,7 @@ sys.path.insert(0, str(REPO))
 
 from granflow import schema  # noqa: E402
 from granflow.cli import main as granflow  # noqa: E402
+from granflow.engines.lammps import write_data as write_lammps_data  # noqa: E402
 from granflow.rundir import read_columns, read_params, read_run  # noqa: E402
 
 
@@ -94,19 +95,9 @@ def write_data(run_dir: Path, path: Path, which: int = -1) -> dict:
     m_expected = 4.0 * flow.radius**2  # m = d^2: LAMMPS density/disc 4/pi gives it
     if not np.allclose(flow.mass, m_expected, rtol=1e-12):
         raise SystemExit(f"{run_dir}: masses are not d^2; density/disc 4/pi would not match")
-    ylo = float((last.y - last.radius).min()) - 1.0
-    yhi = float((last.y + last.radius).max()) + 1.0
-    types = last.kind.to_numpy() + 1
-    lines = [f"granflow {run_dir} snapshot {int(last.snapshot.iloc[0])} t = {last.t.iloc[0]}",
-             "", f"{len(last)} atoms", "3 atom types", "", f"0.0 {L_x!r} xlo xhi",
-             f"{ylo!r} {yhi!r} ylo yhi", "-0.5 0.5 zlo zhi", "", "Atoms # sphere", ""]  # fmt: skip
-    for k, r in enumerate(last.itertuples()):
-        # id type diameter density x y z (density rescaled by density/disc in the input)
-        lines.append(f"{k + 1} {types[k]} {2 * r.radius!r} 1.0 {r.x!r} {r.y!r} 0.0")
-    lines += ["", "Velocities", ""]
-    for k, r in enumerate(last.itertuples()):
-        lines.append(f"{k + 1} {r.vx!r} {r.vy!r} 0.0 0.0 0.0 {r.omega!r}")
-    path.write_text("\n".join(lines) + "\n")
+    arrays = {c: last[c].to_numpy() for c in ("x", "y", "vx", "vy", "omega", "radius", "kind")}
+    title = f"granflow {run_dir} snapshot {int(last.snapshot.iloc[0])} t = {last.t.iloc[0]}"
+    write_lammps_data(arrays, L_x, path, title)  # the engine's writer: types 1, 2, 3 by kind
     top = last[last.kind == schema.KIND_TOP_WALL].y.mean()
     bot = last[last.kind == schema.KIND_BOTTOM_WALL].y.mean()
     return {"params": params, "H": float(top - bot), "t_handover": float(last.t.iloc[0]),
