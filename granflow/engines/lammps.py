@@ -83,6 +83,8 @@ TYPES = {schema.KIND_FLOWING: 1, schema.KIND_BOTTOM_WALL: 2, schema.KIND_TOP_WAL
 #: stay in once the run is complete
 INPUT = "in.lammps"
 KEPT_DIR = "lammps"
+#: the first words of the input (how a run directory's lammps/ is known to be the engine's)
+HEADER = "# granflow simulate --engine lammps:"
 #: the protocol state of the work directory (written after each segment)
 STATE = "engine_state.json"
 #: the columns of the contact dump, the recipe of docs/interop.md (granflow import lammps' default)
@@ -198,7 +200,7 @@ def input_script(cfg: dict) -> str:
     p = input_parameters(cfg)
     var = "\n".join(f"variable        {k} equal {v!r}" for k, v in p.items())
     return f"""\
-# granflow simulate --engine lammps: one segment of the run (granflow.engines.lammps).
+{HEADER} one segment of the run (granflow.engines.lammps).
 # N = {cfg["N"]}, seed = {cfg["seed"]}; docs/interop.md maps every parameter.
 {var}
 
@@ -557,6 +559,13 @@ def run(config: dict | None, out_dir, *, ranks: int | None = None, launcher=None
         raise LammpsMissing(f"no mpirun next to {sys.executable}: pip install -e '.[{EXTRA}]'"
                             " (lammps[mpi] brings MPICH's mpirun)")  # fmt: skip
     out = check_output_dir(out_dir)
+    kept = out / KEPT_DIR / INPUT
+    if (
+        kept.is_file()
+        and not (out / schema.RUN_JSON).exists()
+        and kept.read_text().startswith(HEADER)
+    ):  # a complete run whose files snakemake removed as incomplete: ours to redo
+        shutil.rmtree(out / KEPT_DIR)
     if existing_run(out, cfg):
         done = json.loads((out / schema.RUN_JSON).read_text())
         if (done.get("engine") or {}).get("name", "granflow") != "lammps":
