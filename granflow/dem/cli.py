@@ -1,4 +1,7 @@
-"""``granflow simulate [CONFIG.yaml] --out RUN_DIR [--set key=value ...]``.
+"""``granflow simulate [CONFIG.yaml] --out RUN_DIR [--set key=value ...] [--engine lammps
+[--ranks N]]``.
+
+``--engine lammps`` runs the same protocol with LAMMPS (:mod:`granflow.engines.lammps`).
 
 Without a config file the paper's defaults are used; ``--set`` overrides single parameters
 (values parsed as YAML scalars; a key given twice is refused). Exit codes: 0 success (or the
