@@ -133,6 +133,12 @@ def _check_run(run: Path, ranks: int):
     ts = pd.read_parquet(run / schema.TIMESERIES)
     assert len(ts) == round(TINY["t_production"] / 0.01)
     assert ts.P_w.mean() > 0 and np.all(np.diff(ts.t) > 0)
+    # granflow's wall law, explicit Euler: <P_w> - P0 = g_p dH / (L_x T) over the production
+    # (up to one step at each end: the wall moves with the force of the step before)
+    T = ts.t.iloc[-1] - ts.t.iloc[0]
+    dH = ts.H.iloc[-1] - ts.H.iloc[0]
+    assert ts.P_w.iloc[1:].mean() - 1.0 == pytest.approx(TINY["g_p"] * dH / (TINY["L_x"] * T),
+                                                       abs=5e-3)  # fmt: skip
     parts = pd.read_parquet(run / schema.PARTICLES)
     nsnap = round(TINY["t_production"] / TINY["snapshot_interval"])
     assert parts.snapshot.nunique() == nsnap == meta["production"]["n_snapshots"]

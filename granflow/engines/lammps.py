@@ -251,8 +251,10 @@ compute         ke free reduce sum v_ket v_ker
 compute         cn all contact/atom
 compute         ncn all reduce sum c_cn
 variable        nc equal c_ncn/2
-fix             tsw all ave/time 1 ${{nts}} ${{nts}} v_Pw c_ftop[1] c_fbot[1] file ${{prefix}}.wall
-fix             tss all ave/time ${{nts}} 1 ${{nts}} v_H c_ke[1] c_ke[2] v_nc file ${{prefix}}.state
+fix             tsw all ave/time 1 ${{nts}} ${{nts}} v_Pw c_ftop[1] c_fbot[1] &
+                file ${{prefix}}.wall format " {DUMP_FORMAT}"
+fix             tss all ave/time ${{nts}} 1 ${{nts}} v_H c_ke[1] c_ke[2] v_nc &
+                file ${{prefix}}.state format " {DUMP_FORMAT}"
 thermo_style    custom step ke v_H v_Pw cpu
 thermo_modify   norm no
 thermo          $(10*v_nts)
