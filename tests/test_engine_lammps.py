@@ -196,3 +196,17 @@ def test_killed_run_continues_from_its_restart(tmp_path):
     # the continuation started from the restart of the last kept segment
     log = (run / E.KEPT_DIR / f"seg{len(kept):05d}.log").read_text()
     assert f"read_restart {kept[-1]}.restart" in log
+
+
+def test_failed_lammps_is_one_line_and_keeps_the_work(monkeypatch, tmp_path, capsys):
+    """A LAMMPS process that fails (here `false` in place of lmp): exit code 3, one line naming
+    the stretch and its log; the work directory stays to continue from."""
+    env = dict(os.environ)
+    monkeypatch.setattr(E, "find_lammps", lambda: {"lmp": "/bin/false", "mpirun": None,
+                                                   "env": env})  # fmt: skip
+    run = tmp_path / "run"
+    rc = main(["simulate", "--engine", "lammps", "--out", str(run), *_sets()])
+    err = capsys.readouterr().err.strip()
+    assert rc == 3 and "\n" not in err
+    assert "LAMMPS stretch seg00000 failed (exit code 1)" in err and "seg00000.log" in err
+    assert (run / "checkpoint" / E.STATE).is_file() and not (run / schema.RUN_JSON).exists()

@@ -319,6 +319,11 @@ class _LammpsRunner(_Runner):
         from granflow.dem.setup import initial_state, state_from_file
 
         cfg = self.cfg
+        if (self.work / "meta.json").exists():
+            raise ConfigError(
+                f"{self.work} holds a checkpoint of granflow's own engine; continue it without "
+                "--engine lammps, or use another --out"
+            )
         shutil.rmtree(self.work, ignore_errors=True)
         self.work.mkdir(parents=True)
         init = state_from_file(cfg) if cfg["init_state"] else initial_state(cfg)
@@ -414,10 +419,13 @@ class _LammpsRunner(_Runner):
         self.seconds += time.perf_counter() - t0
         if proc.returncode != 0 or not (self.work / f"{prefix}.restart").exists():
             log = self.work / f"{prefix}.log"
-            tail = log.read_text()[-1500:] if log.exists() else ""
+            text = (log.read_text(errors="replace") if log.exists() else "") + output.decode(
+                errors="replace"
+            )
+            errors = [ln.strip() for ln in text.splitlines() if "ERROR" in ln] or ["no ERROR line"]
             raise LammpsFailed(
-                f"LAMMPS segment {prefix} failed (exit code {proc.returncode}; {' '.join(cmd)} "
-                f"in {self.work}):\n{tail}{output.decode(errors='replace')[-1500:]}"
+                f"LAMMPS stretch {prefix} failed (exit code {proc.returncode}): {errors[0]}; its "
+                f"log: {log} (the run continues from the restart before it once that is fixed)"
             )
         rows = read_rows(self.work / prefix)
         rows = rows[rows[:, 0] > self.sim.step] if len(rows) else rows
