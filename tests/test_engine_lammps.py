@@ -193,6 +193,7 @@ def test_killed_run_continues_from_its_restart(tmp_path):
     assert proc.returncode == 0, proc.stderr
     meta = json.loads((run / schema.RUN_JSON).read_text())
     assert meta["engine"]["segments"] > len(kept)
+    assert meta["wall_seconds_last_session"] < meta["engine"]["lammps_seconds"]  # 2 sessions
     # the continuation started from the restart of the last kept segment
     log = (run / E.KEPT_DIR / f"seg{len(kept):05d}.log").read_text()
     assert f"read_restart {kept[-1]}.restart" in log

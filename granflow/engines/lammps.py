@@ -417,6 +417,8 @@ class _LammpsRunner(_Runner):
         self.proc = None
         self._stop_if()  # a signal stopped it: the newest restart is the previous segment's
         self.seconds += time.perf_counter() - t0
+        self.session_seconds += time.perf_counter() - t0
+        self.session_steps += nsteps
         if proc.returncode != 0 or not (self.work / f"{prefix}.restart").exists():
             log = self.work / f"{prefix}.log"
             text = (log.read_text(errors="replace") if log.exists() else "") + output.decode(
@@ -451,6 +453,7 @@ class _LammpsRunner(_Runner):
 
     def loop(self, progress: bool = False):
         self.stop, self.proc = None, None
+        self.session_seconds, self.session_steps = 0.0, 0
         sigs = (signal.SIGTERM, signal.SIGINT)
         old = {}
         if threading.current_thread() is threading.main_thread():
@@ -475,9 +478,11 @@ class _LammpsRunner(_Runner):
             if progress:
                 print(f"granflow simulate --engine lammps: {self.phase} t = {self.sim.t:g} "
                       f"H = {self.sim.H:.3f}", file=sys.stderr, flush=True)  # fmt: skip
-        self.info["wall_seconds_last_session"] = self.seconds
+        self.info["wall_seconds_last_session"] = self.session_seconds
         self.info["particle_steps_per_s"] = (
-            self.sim.step * self.sim.n / self.seconds if self.seconds > 0 else None
+            self.session_steps * self.sim.n / self.session_seconds
+            if self.session_seconds > 0
+            else None
         )
 
     def _production_segment(self):
@@ -521,7 +526,7 @@ class _LammpsRunner(_Runner):
             "lammps_version": lammps_version(),
             "ranks": self.ranks,
             "segments": len(self.segments),
-            "lammps_seconds": self.seconds,
+            "lammps_seconds": self.seconds,  # over every session
             "pressure_control": "the top wall by granflow's wall law of each stage (fix move "
             "variable: x at V_top, dH/dt from the force of the grains on it, fix store/force); "
             "the filtered law's Pbar: the mean of P_w over the last 2 prep_filter_time "
