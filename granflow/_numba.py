@@ -9,6 +9,8 @@ reproducible and IEEE-exact across runs; set ``GRANFLOW_FASTMATH=1`` to experime
 import os
 
 import numba
+from numba import types
+from numba.extending import intrinsic
 
 FASTMATH = os.environ.get("GRANFLOW_FASTMATH", "0") == "1"
 OPTIONS = {"cache": True, "fastmath": FASTMATH, "nogil": True, "error_model": "numpy"}
@@ -32,3 +34,16 @@ def set_threads(threads: int) -> int:
     threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
     numba.set_num_threads(threads)
     return threads
+
+
+@intrinsic
+def float_bits(typingctx, x):
+    """The bits of a float64 as an int64 (``np.float64(x).view(np.int64)``, which numba does not
+    allow on scalars): a register bitcast, so loops using it still vectorise."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+
+    return types.int64(types.float64), codegen

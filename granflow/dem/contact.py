@@ -129,7 +129,7 @@ import math
 
 import numpy as np
 
-from granflow._numba import jit
+from granflow._numba import float_bits, jit
 from granflow.dem.geometry import _min_image
 from granflow.dem.state import (
     DASH,
@@ -142,7 +142,6 @@ from granflow.dem.state import (
     FY,
     GAMMA_N,
     HIST,
-    LEDGER_ROWS,
     OM,
     TQ,
     VX,
@@ -221,21 +220,33 @@ def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
             0.5 * p.k_t * xi * xi)  # fmt: skip
 
 
-@jit
-def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, q0, q1, q2, q3,
-                 par):  # fmt: skip
+@jit(inline="always")
+def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par):
+    """:func:`_law_loop` on a block, compiled once with the tangential dashpot's ledger term
+    and once without it for ``gamma_t = 0`` (the default), where every entry's term is
+    exactly 0 (``0 * v_t^2``, for finite ``v_t``): its sum is then 0 without the work."""
+    if par[0].gamma_t != 0.0:
+        return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, True)
+    return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, False)
+
+
+@jit(inline="always")
+def _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, damped_t):
     """The law above on a block of pairs (1D arrays of equal length).
 
     Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``rmin = min(r_i, r_j)``,
     ``dvx, dvy`` (v_i - v_j), ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n); ``hist``
-    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t), and
-    the entries' ledger terms ``q0 .. q3`` (module docstring, "The energy ledger"), each in
-    units of :data:`LEDGER_UNIT` plus :data:`_ROUNDER`: dt v_n (gamma_n v_n + the last
-    evaluation's ``dash``) / 2 (``dash`` then set to gamma_n v_n), dt gamma_t v_t^2, the
-    truncation's k_t (xi' - xi)(xi + xi_old) / 2 and the opening's k_t xi_old^2 / 2.
+    (the spring) updated in place; outputs ``fx, fy`` (force on i by j) and ``ft`` (F_t).
     Branch-free (out of contact everything is multiplied by 0), so LLVM vectorises the loop.
     ``par``: the :data:`granflow.dem.state.PARAMS` record. Returns the number of contacts
-    whose overlap exceeds ``overlap_limit * rmin``.
+    whose overlap exceeds ``overlap_limit * rmin`` and the block's four ledger sums (int64,
+    in units of :data:`LEDGER_UNIT`; module docstring, "The energy ledger"): of dt v_n
+    (gamma_n v_n + the last evaluation's ``dash``) / 2 (``dash`` then set to gamma_n v_n), dt
+    gamma_t v_t^2, the truncation's k_t (xi' - xi)(xi + xi_old) / 2 and the opening's k_t
+    xi_old^2 / 2. Each entry's term is rounded to an integer by adding :data:`_ROUNDER` and
+    read off the sum's bits in the register (:func:`granflow._numba.float_bits`), so the sums
+    are formed in the same vectorised loop. ``damped_t`` False (a constant of the inlined
+    copy): the tangential dashpot's term is left out (its sum 0).
     """
     p = par[0]
     dt = p.dt
@@ -249,11 +260,16 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, q
     qh = 0.5 * dt * _INV_UNIT
     qgt = gt * dt * _INV_UNIT
     qkt = 0.5 * kt * _INV_UNIT
+    s0 = 0
+    s1 = 0
+    s2 = 0
+    s3 = 0
     for c in range(dx.shape[0]):
         ex = dx[c]
         ey = dy[c]
         r2 = ex * ex + ey * ey
-        on = 1.0 if r2 < rs[c] * rs[c] else 0.0
+        touch = r2 < rs[c] * rs[c]
+        on = 1.0 if touch else 0.0
         d = math.sqrt(r2)
         inv = 1.0 / d
         nx = ex * inv
@@ -274,23 +290,26 @@ def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, q
         fx[c] = -fn * nx - f * ny
         fy[c] = -fn * ny + f * nx
         ft[c] = f
-        q0[c] = qh * (dash[c] + fd) * vn + _ROUNDER
+        s0 += float_bits(qh * (dash[c] + fd) * vn + _ROUNDER)
         dash[c] = fd
-        q1[c] = qgt * vt * vt * on + _ROUNDER
-        q2[c] = qkt * (xi - xn) * (xn + xo) + _ROUNDER
-        q3[c] = qkt * xo * xo * (1.0 - on) + _ROUNDER
-    return nbad
+        if damped_t:
+            s1 += float_bits(qgt * vt * vt * on + _ROUNDER)
+        s2 += float_bits(qkt * (xi - xn) * (xn + xo) + _ROUNDER)
+        # = qkt xo^2 (1 - on) bit for bit (the product is exact for on = 0, +0 for on = 1)
+        s3 += float_bits((0.0 if touch else qkt * xo * xo) + _ROUNDER)
+    off = dx.shape[0] * _ROUNDER_BITS
+    return nbad, s0 - off, s1 - off if damped_t else 0, s2 - off, s3 - off
 
 
-@jit
-def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q):
+@jit(inline="always")
+def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf):
     """Contact law of the list entries b0 <= k < b1 (at most ``PAIR_BLOCK``): the two disks'
     geometry and velocities gathered into the rows of ``buf`` (shape (7, PAIR_BLOCK)), then
-    :func:`_contact_law` on them, writing ``EH``, ``PF`` and the entries' ledger terms into
-    ``q`` (shape (LEDGER_ROWS, PAIR_BLOCK)). Returns the number of overlaps above the limit
-    and the block's four ledger sums in units of :data:`LEDGER_UNIT` (int64). Plain arrays,
-    not the list's namedtuple: the call is made once per block, and numba reference-counts
-    every array it passes."""
+    :func:`_contact_law` on them, writing ``EH`` and ``PF``. Returns the number of overlaps
+    above the limit and the block's four ledger sums in units of :data:`LEDGER_UNIT` (int64).
+    Plain arrays, not the list's namedtuple. Inlined into :func:`_range_forces` (as are
+    :func:`_contact_law` and :func:`_scatter_block`): a call per block reference-counts every
+    array it passes, ~2 % of the force pass with the ledger's arrays."""
     L = par[0].L_x
     half = 0.5 * L
     bdx = buf[0]
@@ -316,30 +335,14 @@ def _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q):
         bvx[c] = P[i, VX] - P[j, VX]
         bvy[c] = P[i, VY] - P[j, VY]
         bw[c] = P[i, OM] * ri + P[j, OM] * rj
-    nbad = _contact_law(
+    return _contact_law(
         bdx[:nk], bdy[:nk], brs[:nk], brm[:nk], bvx[:nk], bvy[:nk], bw[:nk],
         EH[HIST, b0:b1], EH[GAMMA_N, b0:b1], EH[DASH, b0:b1], PF[0, b0:b1], PF[1, b0:b1],
-        PF[2, b0:b1], q[E_DN, :nk], q[E_DT, :nk], q[E_SLIP, :nk], q[E_OPEN, :nk], par,
+        PF[2, b0:b1], par,
     )  # fmt: skip
-    qi = q.view(np.int64)
-    i0 = qi[E_DN]
-    i1 = qi[E_DT]
-    i2 = qi[E_SLIP]
-    i3 = qi[E_OPEN]
-    s0 = 0
-    s1 = 0
-    s2 = 0
-    s3 = 0
-    for c in range(nk):
-        s0 += i0[c]
-        s1 += i1[c]
-        s2 += i2[c]
-        s3 += i3[c]
-    off = nk * _ROUNDER_BITS
-    return nbad, s0 - off, s1 - off, s2 - off, s3 - off
 
 
-@jit
+@jit(inline="always")
 def _scatter_block(b0, b1, rend, F, nbi, nbr, PF):
     """Add the forces of the entries b0 <= k < b1 to ``F`` in increasing ``k``: to the first
     disk always, to the second when it is below ``rend`` (Newton's third law). The tangential
@@ -391,7 +394,6 @@ def _range_forces(i0, i1, P, F, par, nl, led):
     k0 = nl.rstart[i0]
     k1 = nl.rstart[i1]
     buf = np.empty((7, PAIR_BLOCK))
-    q = np.empty((LEDGER_ROWS, PAIR_BLOCK))
     nbad = 0
     qn = 0
     qt = 0
@@ -399,7 +401,7 @@ def _range_forces(i0, i1, P, F, par, nl, led):
     qo = 0
     for b0 in range(k0, k1, PAIR_BLOCK):
         b1 = min(b0 + PAIR_BLOCK, k1)
-        nb, a, b, c, d = _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf, q)
+        nb, a, b, c, d = _law_block(b0, b1, P, par, nbi, nbr, EH, PF, buf)
         nbad += nb
         qn += a
         qt += b
