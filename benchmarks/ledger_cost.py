@@ -1,0 +1,170 @@
+"""The energy ledger's cost: thread-CPU time per step of two granflow trees, alternating.
+
+Issue 25's speed budget ("the ledger's per-step sums must fit in" 5 % of the DEM's speed):
+the same prepared cell (sheared at V_top = 10) is stepped on one thread by a tree without the
+ledger (``--base``, e.g. a worktree of the commit before it) and by this tree (``--tree``),
+each measurement in a fresh interpreter (``PYTHONPATH`` = the tree, ``NUMBA_NUM_THREADS=1``:
+the serial driver, in the calling thread). The time is ``time.thread_time`` (the thread's CPU
+time: other processes on the shared machine slow it through the caches but not by taking the
+core). Both trees run the same trajectory (the ledger does not feed back), so chunk ``c`` of
+one is the same work as chunk ``c`` of the other. Rounds alternate the order (base, trees),
+(trees reversed, base), ... so that a linear drift of the machine cancels in the median; the
+script prints every round's ratio tree/base, their median, and the ratio of the per-chunk
+minima over the rounds (the least disturbed time of each chunk).
+
+    python benchmarks/ledger_cost.py --base ../wt-base [--tree .] [--tree ...] [--rounds 6]
+
+The cell (``--state FILE.npz``, prepared once with this tree's code and reused): ``--n``
+flowing disks (2000) in ``L_x`` = 40, compressed and sheared at V_top = 10 by
+:func:`dem_throughput.prepare` (settling ``--settle`` time units); only the disk arrays and H
+are stored, so any granflow tree can load it (:meth:`granflow.dem.system.System.from_disks`).
+Every measurement first steps ``--warm`` steps (numba cache load, the springs build up).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+ARRAYS = ("x", "y", "vx", "vy", "omega", "radius", "mass")
+PARAMS = ("L_x", "k_n", "k_t", "e_n", "mu", "gamma_t", "P0", "g_p", "V_top", "dt", "skin")
+
+
+def _config(n: int) -> dict:
+    from granflow.config import make_config
+
+    return make_config({"N": n, "L_x": 40.0, "V_top": 10.0, "threads": 1, "progress": False})
+
+
+def prepare(path: Path, n: int, settle: float) -> None:
+    import numpy as np
+
+    sys.path.insert(0, str(HERE))
+    from dem_throughput import prepare as prepare_cell
+
+    from granflow.dem.simulation import Simulation
+
+    cfg = _config(n)
+    sim = Simulation(cfg)
+    prepare_cell(sim, settle, log=lambda s: print(s, file=sys.stderr, flush=True))
+    s = sim.system
+    arrays = {name: getattr(s, name) for name in ARRAYS}
+    params = {name: cfg[name] for name in PARAMS}
+    np.savez(path, H=s.H, n_flow=s.nf, n_bottom=s.nb, n=n, params=json.dumps(params), **arrays)
+
+
+def worker(state: Path, warm: int, steps: int, chunks: int) -> dict:
+    import numba
+    import numpy as np
+
+    import granflow
+    from granflow.dem.system import System
+
+    with np.load(state) as z:
+        d = {k: z[k] for k in z.files}
+    params = json.loads(str(d["params"]))
+    s = System.from_disks(
+        **{name: d[name] for name in ARRAYS},
+        n_flow=int(d["n_flow"]),
+        n_bottom=int(d["n_bottom"]),
+        H=float(d["H"]),
+        **params,
+    )
+    s.set_g_p(params["g_p"])
+    s.advance(warm)
+    times = []
+    for _ in range(chunks):
+        t0 = time.thread_time()
+        s.advance(steps // chunks)
+        times.append(time.thread_time() - t0)
+    return {
+        "tree": str(Path(granflow.__file__).resolve().parents[1]),
+        "threads": numba.get_num_threads(),
+        "disks": s.n,
+        "steps": steps // chunks * chunks,
+        "chunks": times,
+        "H": s.H,
+        "x0": float(s.P[0, 0]),
+    }
+
+
+def measure(tree: Path, args) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable, str(Path(__file__).resolve()), "--worker", "--state", str(args.state),
+        "--warm", str(args.warm), "--steps", str(args.steps), "--chunks", str(args.chunks),
+    ]  # fmt: skip
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")][-1]
+    return json.loads(line[len("RESULT ") :])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", type=Path, help="the tree without the ledger")
+    ap.add_argument(
+        "--tree", type=Path, action="append", help="a tree measured (repeatable; default: this)"
+    )
+    ap.add_argument("--state", type=Path, default=Path("/tmp/ledger_cost_cell.npz"))
+    ap.add_argument("--n", type=int, default=2000, help="flowing disks of the prepared cell")
+    ap.add_argument("--settle", type=float, default=2.0)
+    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--warm", type=int, default=2000)
+    ap.add_argument("--steps", type=int, default=4000)
+    ap.add_argument("--chunks", type=int, default=8)
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        res = worker(args.state, args.warm, args.steps, args.chunks)
+        print("RESULT " + json.dumps(res), flush=True)
+        return 0
+    if args.base is None:
+        ap.error("--base is required")
+    if not args.state.exists():
+        prepare(args.state, args.n, args.settle)
+    trees = {"base": args.base.resolve()}
+    for t in args.tree or [ROOT]:
+        trees[str(t)] = t.resolve()
+    names = list(trees)
+    runs = {k: [] for k in names}
+    ratios = {k: [] for k in names[1:]}
+    for r in range(args.rounds):
+        order = names if r % 2 == 0 else names[::-1]
+        got = {}
+        for name in order:
+            got[name] = measure(trees[name], args)
+            runs[name].append(got[name])
+        n = got["base"]["steps"]
+        tb = sum(got["base"]["chunks"])
+        parts = [f"base {tb / n * 1e6:.1f} us/step"]
+        for name in names[1:]:
+            if got[name]["H"] != got["base"]["H"]:
+                print(f"warning: {name}: the trajectory differs from the base's")
+            tt = sum(got[name]["chunks"])
+            ratios[name].append(tt / tb)
+            parts.append(f"{name} {tt / n * 1e6:.1f} us/step (ratio {tt / tb:.3f})")
+        print(f"round {r + 1} ({order[0]} first): " + ", ".join(parts), flush=True)
+    best = {}
+    for k, v in runs.items():
+        best[k] = [min(c) for c in zip(*(x["chunks"] for x in v), strict=True)]
+    d = runs["base"][0]
+    print(f"cell: {d['disks']} disks, {d['steps']} steps per measurement in {args.chunks} "
+          f"chunks after {args.warm}; base {trees['base']}")  # fmt: skip
+    for name in names[1:]:
+        rs = ratios[name]
+        print(f"{name} ({trees[name]}) / base: {' '.join(f'{x:.3f}' for x in rs)}; "
+              f"median {statistics.median(rs):.3f}; "
+              f"per-chunk minima {sum(best[name]) / sum(best['base']):.3f}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
