@@ -19,6 +19,10 @@ flowing disks (2000) in ``L_x`` = 40, compressed and sheared at V_top = 10 by
 :func:`dem_throughput.prepare` (settling ``--settle`` time units); only the disk arrays and H
 are stored, so any granflow tree can load it (:meth:`granflow.dem.system.System.from_disks`).
 Every measurement first steps ``--warm`` steps (numba cache load, the springs build up).
+
+``--force-pass`` (with e.g. ``--rounds 150``) times the contact law's force pass alone instead,
+every tree's ``contact.py`` compiled into one process against this tree's granflow and called in
+alternating bursts (:func:`force_pass`): the finer split of the cost.
 """
 
 from __future__ import annotations
@@ -63,22 +67,10 @@ def prepare(path: Path, n: int, settle: float) -> None:
 
 def worker(state: Path, warm: int, steps: int, chunks: int) -> dict:
     import numba
-    import numpy as np
 
     import granflow
-    from granflow.dem.system import System
 
-    with np.load(state) as z:
-        d = {k: z[k] for k in z.files}
-    params = json.loads(str(d["params"]))
-    s = System.from_disks(
-        **{name: d[name] for name in ARRAYS},
-        n_flow=int(d["n_flow"]),
-        n_bottom=int(d["n_bottom"]),
-        H=float(d["H"]),
-        **params,
-    )
-    s.set_g_p(params["g_p"])
+    s = _system(state)
     s.advance(warm)
     times = []
     for _ in range(chunks):
@@ -94,6 +86,71 @@ def worker(state: Path, warm: int, steps: int, chunks: int) -> dict:
         "H": s.H,
         "x0": float(s.P[0, 0]),
     }
+
+
+def force_pass(state: Path, trees: list[Path], rounds: int) -> None:
+    """The force pass alone (:func:`granflow.dem.contact._range_forces`) of each tree's
+    contact law, all compiled into this one process (each tree's ``granflow/dem/contact.py``
+    run as a module against this tree's granflow) and called in alternating bursts of 20 on
+    one state: every variant sees the same moments of the machine. Prints the median of the
+    per-round ratios to the first tree."""
+    import inspect
+    import types
+
+    import numpy as np
+
+    import granflow._numba as gnb
+
+    gnb.OPTIONS["cache"] = False  # the variants are not files numba can cache
+    s = _system(state)
+    s.advance(2000)
+    st = s.state()
+    led = np.zeros(4, np.int64)
+    calls = {}
+    for tree in trees:
+        path = tree / "granflow" / "dem" / "contact.py"
+        mod = types.ModuleType(f"contact_{len(calls)}")
+        mod.__file__ = str(path)
+        exec(compile(path.read_text(), str(path), "exec"), mod.__dict__)
+        f = mod._range_forces
+        args = (0, s.n, s.P, s.F, st.par, st.nl)
+        if len(inspect.signature(f.py_func).parameters) == 7:  # with the ledger's sums
+            args = (*args, led)
+        f(*args)
+        calls[str(tree)] = (f, args)
+    times = {k: [] for k in calls}
+    for r in range(rounds):
+        for name in list(calls) if r % 2 == 0 else list(calls)[::-1]:
+            f, args = calls[name]
+            t0 = time.thread_time()
+            for _ in range(20):
+                f(*args)
+            times[name].append((time.thread_time() - t0) / 20)
+    print(f"force pass, {int(st.nl.rstart[-1])} list entries, {rounds} rounds of 20 calls:")
+    ref = np.array(times[str(trees[0])])
+    for name, t in times.items():
+        t = np.array(t)
+        print(f"  {name}: median {np.median(t) * 1e6:.1f} us, "
+              f"median ratio to the first {np.median(t / ref):.3f}")  # fmt: skip
+
+
+def _system(state: Path):
+    import numpy as np
+
+    from granflow.dem.system import System
+
+    with np.load(state) as z:
+        d = {k: z[k] for k in z.files}
+    params = json.loads(str(d["params"]))
+    s = System.from_disks(
+        **{name: d[name] for name in ARRAYS},
+        n_flow=int(d["n_flow"]),
+        n_bottom=int(d["n_bottom"]),
+        H=float(d["H"]),
+        **params,
+    )
+    s.set_g_p(params["g_p"])
+    return s
 
 
 def measure(tree: Path, args) -> dict:
@@ -120,6 +177,9 @@ def main(argv=None) -> int:
     ap.add_argument("--warm", type=int, default=2000)
     ap.add_argument("--steps", type=int, default=4000)
     ap.add_argument("--chunks", type=int, default=8)
+    ap.add_argument(
+        "--force-pass", action="store_true", help="time the force pass alone, in this process"
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
@@ -130,6 +190,10 @@ def main(argv=None) -> int:
         ap.error("--base is required")
     if not args.state.exists():
         prepare(args.state, args.n, args.settle)
+    if args.force_pass:
+        force_pass(args.state, [args.base.resolve()] + [t.resolve() for t in args.tree or [ROOT]],
+                   args.rounds)  # fmt: skip
+        return 0
     trees = {"base": args.base.resolve()}
     for t in args.tree or [ROOT]:
         trees[str(t)] = t.resolve()
