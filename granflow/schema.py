@@ -76,8 +76,9 @@ CONTACT_COLUMNS = {
 #: energies in P0 d^2), written by granflow's simulator since 2026-12-20, absent from older
 #: runs and from imported LAMMPS runs:
 #: ``power_n`` gamma_n v_n^2 (normal dashpot), ``power_t`` gamma_t v_t^2 (tangential dashpot,
-#: 0 for gamma_t = 0), ``power_slip`` k_t xi v_t where |F_t| = mu |F_n| (the spring input the
-#: Coulomb limit discards; mu |F_n| |v_t| for gamma_t = 0), else 0; ``energy_n``
+#: 0 for gamma_t = 0), ``power_slip`` k_t xi (v_t - dxi/dt) where |F_t| = mu |F_n| (the power
+#: the Coulomb limit discards, with the limit's own motion; mu |F_n| |v_t| in steady sliding),
+#: else 0; ``energy_n``
 #: k_n delta^2 / 2 and ``energy_t`` k_t xi^2 / 2 (the normal and tangential springs)
 CONTACT_ENERGY_COLUMNS = {
     "power_n": "float64",

@@ -190,8 +190,11 @@ def test_every_contact_of_a_dense_sheared_packing_has_the_law_s_terms():
     """A dense packing with friction, spins and a row of wall disks: every contact's columns
     (reported by disk id after the list's re-sorting) against the law recomputed here from the
     disks' positions, velocities and masses: power_n = gamma_n v_n^2 with m_eff (m_p against a
-    wall disk), power_slip = -F_t v_t where |F_t| = mu |F_n| else 0, energy_n = k_n delta^2 / 2,
-    energy_t = F_t^2 / (2 k_t) (gamma_t = 0: F_t = -k_t xi, truncated or not)."""
+    wall disk), power_slip = k_t xi (v_t - dxi/dt) where |F_t| = mu |F_n| else 0, with xi =
+    -F_t / k_t and the limit's motion dxi/dt = -s mu dF_n/dt / k_t, dF_n/dt = k_n v_n +
+    gamma_n dv_n/dt from the accelerations that the contact forces give the disks (summed
+    here from the table), energy_n = k_n delta^2 / 2, energy_t = F_t^2 / (2 k_t) (gamma_t = 0:
+    F_t = -k_t xi, truncated or not)."""
     rng = np.random.default_rng(11)
     mu, e_n = 0.5, 0.5
     xs, ys = np.meshgrid(np.arange(10) * 0.98 + 0.5, np.arange(6) * 0.98 + 1.0)
@@ -223,8 +226,27 @@ def test_every_contact_of_a_dense_sheared_packing_has_the_law_s_terms():
     assert len(pq) > 40 and wall.sum() > 3 and 0 < sliding.sum() < len(pq)
     scale = np.max(gamma_n * vn**2)
     np.testing.assert_allclose(f[:, POWER_N], gamma_n * vn**2, rtol=1e-9, atol=1e-12 * scale)
-    np.testing.assert_allclose(f[:, POWER_SLIP], np.where(sliding, -f[:, FT] * vt, 0.0),
-                               rtol=1e-9, atol=1e-12 * np.max(np.abs(f[:, FT] * vt)))  # fmt: skip
+    # the disks' accelerations from the table's forces (force on p is f, on q -f; torque
+    # r F_t on both; I = m r^2 / 2), none for the wall disks
+    fx, fy, tq = np.zeros(len(M)), np.zeros(len(M)), np.zeros(len(M))
+    np.add.at(fx, p, f[:, 0])
+    np.add.at(fx, q, -f[:, 0])
+    np.add.at(fy, p, f[:, 1])
+    np.add.at(fy, q, -f[:, 1])
+    np.add.at(tq, p, R[p] * f[:, FT])
+    np.add.at(tq, q, R[q] * f[:, FT])
+    flowing = np.arange(len(M)) < n
+    ax, ay = np.where(flowing, fx / M, 0.0), np.where(flowing, fy / M, 0.0)
+    alpha = np.where(flowing, tq / (0.5 * M * R**2), 0.0)
+    dvx, dvy = VX[p] - VX[q], VY[p] - VY[q]
+    ndx, ndy = -(dvx - vn * nx) / d, -(dvy - vn * ny) / d
+    a_n = (ax[p] - ax[q]) * nx + (ay[p] - ay[q]) * ny + dvx * ndx + dvy * ndy
+    xi = -f[:, FT] / KT
+    xi_dot = -np.sign(f[:, FT]) * mu * np.sign(f[:, FN]) * (KN * vn + gamma_n * a_n) / KT
+    assert alpha.any()  # (the tangential acceleration enters only with gamma_t > 0)
+    expected = np.where(sliding, KT * xi * (vt - xi_dot), 0.0)
+    np.testing.assert_allclose(f[:, POWER_SLIP], expected, rtol=1e-9,
+                               atol=1e-12 * np.max(np.abs(expected)))  # fmt: skip
     assert np.all(f[:, POWER_T] == 0.0)
     np.testing.assert_allclose(f[:, ENERGY_N], 0.5 * KN * (R[p] + R[q] - d) ** 2, rtol=1e-9)
     np.testing.assert_allclose(f[:, ENERGY_T], f[:, FT] ** 2 / (2 * KT), rtol=1e-9,

@@ -79,10 +79,11 @@ def test_run_directory_follows_schema(reference):
 
 def test_a_run_without_the_contact_energy_columns_is_still_averaged(reference, tmp_path):
     """Older runs and imported LAMMPS runs have no energy columns: read, averaged and
-    exported as before, with the same profiles."""
+    exported as before, with the same profiles, only without the dissipation fields."""
     import shutil
 
     from granflow.cg import average
+    from granflow.cg.fields import ENERGY_FIELDS
     from granflow.io import export
     from granflow.rundir import read_run
 
@@ -95,7 +96,9 @@ def test_a_run_without_the_contact_energy_columns_is_still_averaged(reference, t
     kw = dict(windows=(2,), methods=("babic", "artoni"))
     new_prof = average(read_run(reference), **kw)
     old_prof = average(read_run(old), **kw)
-    pd.testing.assert_frame_equal(old_prof, new_prof)
+    energy = [c for f in ENERGY_FIELDS for c in (f, f"{f}_se")]
+    assert set(energy) <= set(new_prof.columns) and not set(energy) & set(old_prof.columns)
+    pd.testing.assert_frame_equal(old_prof, new_prof.drop(columns=energy))
     export(old, "extxyz", tmp_path / "xyz")
     assert any((tmp_path / "xyz").iterdir())
 

@@ -304,7 +304,7 @@ def test_outputs_match_the_local_run(study):
     how = _compare(study["local"], study["slurm"])
     print(json.dumps(how, indent=1))
     figures = [f for f in how if f.startswith("figures/")]
-    assert len(figures) == 2 * 10  # Figs. 1-9 and the checks summary, PNG and PDF
+    assert len(figures) == 2 * 11  # Figs. 1-10 and the checks summary, PNG and PDF
     run = f"runs/V{V_TOP}/seed{SEED}"
     expected_bytes = figures + [
         f"{run}/{t}.parquet" for t in ("timeseries", "timeseries_preparation")

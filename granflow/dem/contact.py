@@ -66,21 +66,25 @@ it slides (:math:`|F_t| = \mu |F_n|`) the law truncates the trial spring
 :math:`k_t (\xi'^2 - \xi^2) / 2 = (k_t \xi v_t - k_t \xi \dot\xi)\,dt + O(dt^2)` per step
 (:math:`\dot\xi = (\xi - \xi_{\rm old})/dt`, the motion of the limit): the sliding power is
 the spring input less the elastic rate of the spring at the limit,
-:math:`D_{\rm slip} = k_t \xi v_t - \dot E_t`. ``power_slip`` holds its first part,
-:math:`k_t \xi v_t = -(F_t + \gamma_t v_t) v_t` (for :math:`\gamma_t = 0`,
-:math:`-F_t v_t = \mu |F_n| |v_t|`); the second, :math:`\dot E_t = k_t \xi \dot\xi`
-(:math:`\mu^2 F_n \dot F_n / k_t` for :math:`\gamma_t = 0`), cannot be seen at a snapshot and
-is not in it: it vanishes at constant :math:`F_n` (steady sliding, where ``power_slip`` is
-exact). In the law's continuous form, for every contact, :math:`-F_n v_n + F_t v_t =
--\dot E_n - D_n - D_t - k_t \xi v_t`, with :math:`k_t \xi v_t = \dot E_t` while sticking and
-:math:`= D_{\rm slip} + \dot E_t` while sliding.
+:math:`D_{\rm slip} = k_t \xi v_t - \dot E_t`, and ``power_slip`` holds it:
+:math:`k_t \xi (v_t - \dot\xi)` with :math:`\xi = -(F_t + \gamma_t v_t)/k_t` and the limit's
+motion :math:`\dot\xi = -(s \mu\, d|F_n|/dt + \gamma_t \dot v_t)/k_t`
+(:math:`F_t = s\mu|F_n|`), :math:`\dot F_n = k_n v_n + \gamma_n \dot v_n`, the relative
+accelerations from the forces of the last evaluation (:func:`_energy_terms`). Without the
+second part (:math:`\mu^2 F_n \dot F_n / k_t` for :math:`\gamma_t = 0`, which vanishes at constant
+:math:`F_n`, steady sliding) the snapshots saw 54 % of the ledger's sliding loss in a sheared
+cell at V_top = 10 (a falling :math:`F_n` unloads sliding springs); with it 98 ± 6 %
+(the study's ``dissipation_ledger`` check). In the law's continuous form, for every contact,
+:math:`-F_n v_n + F_t v_t = -\dot E_n - D_n - D_t - k_t \xi v_t`, with
+:math:`k_t \xi v_t = \dot E_t` while sticking and :math:`= D_{\rm slip} + \dot E_t` while
+sliding.
 
 The snapshot evaluates :math:`v_n, v_t` from the snapshot's own positions and velocities (the
 full-step velocities of the particle table, not the half-step ones the force was computed
 with: the two differ by :math:`O(dt)`); :math:`F_n, F_t` are the table's, :math:`\xi` the
-stored spring, :math:`\delta` the overlap. Not counted here (left for the energy ledger):
-the spring energy :math:`E_t` that is discarded when a contact opens (the spring is reset
-to 0), and the moving limit's :math:`k_t \xi \dot\xi` above.
+stored spring, :math:`\delta` the overlap, the accelerations those of the last force
+evaluation. Not counted here (left for the energy ledger): the spring energy :math:`E_t` that
+is discarded when a contact opens (the spring is reset to 0).
 
 The energy ledger (every step; docs/dem.md, "The energy ledger"). Velocity Verlet gives
 :math:`v_{n \pm 1/2} = v_n \pm F_n dt / 2m` and :math:`x_n = x_{n-1} + v_{n-1/2} dt`, so over
@@ -196,14 +200,20 @@ SLIP_TOL = 1e-9
 
 
 @jit(inline="always")
-def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
+def _energy_terms(dx, dy, rs, dvx, dvy, wsum, dax, day, dalpha, gn, xi, fn, ft, par):
     """Energy terms of one contact at a snapshot (module docstring): returns ``(D_n, D_t,
-    D_slip, E_n, E_t)`` = ``(gamma_n v_n^2, gamma_t v_t^2, k_t xi v_t at the Coulomb limit
-    else 0, k_n delta^2 / 2, k_t xi^2 / 2)``, all 0 out of contact.
+    D_slip, E_n, E_t)`` = ``(gamma_n v_n^2, gamma_t v_t^2, k_t xi (v_t - dxi/dt) at the
+    Coulomb limit else 0, k_n delta^2 / 2, k_t xi^2 / 2)``, all 0 out of contact.
 
     Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``dvx, dvy`` (v_i - v_j),
-    ``wsum = omega_i r_i + omega_j r_j``, ``gn`` (gamma_n of the pair), ``xi`` (the spring),
-    ``fn``, ``ft`` (the normal and tangential force of the last force evaluation)."""
+    ``wsum = omega_i r_i + omega_j r_j``, ``dax, day`` (a_i - a_j) and ``dalpha`` (alpha_i r_i
+    + alpha_j r_j), the accelerations of the last force evaluation (0 for wall disks), ``gn``
+    (gamma_n of the pair), ``xi`` (the spring), ``fn``, ``ft`` (the normal and tangential
+    force of the last force evaluation). At the limit ``xi = -(F_t + gamma_t v_t)/k_t`` with
+    ``F_t = s mu |F_n|`` moves with the normal force: ``dxi/dt = -(s mu d|F_n|/dt + gamma_t
+    dv_t/dt)/k_t``, ``dF_n/dt = k_n v_n + gamma_n dv_n/dt``, the relative accelerations from
+    ``d/dt (dv . n) = da . n + dv . dn/dt`` with ``dn/dt = -(dv - v_n n)/|l|`` (and likewise
+    along t, plus ``dalpha``)."""
     p = par[0]
     r2 = dx * dx + dy * dy
     if r2 >= rs * rs:
@@ -215,7 +225,17 @@ def _energy_terms(dx, dy, rs, dvx, dvy, wsum, gn, xi, fn, ft, par):
     vn = dvx * nx + dvy * ny
     vt = dvy * nx - dvx * ny + wsum
     lim = p.mu * abs(fn)
-    slip = p.k_t * xi * vt if abs(ft) >= (1.0 - SLIP_TOL) * lim else 0.0
+    slip = 0.0
+    if abs(ft) >= (1.0 - SLIP_TOL) * lim and p.k_t > 0.0:
+        ndx = -(dvx - vn * nx) / d  # dn/dt
+        ndy = -(dvy - vn * ny) / d
+        an = dax * nx + day * ny + dvx * ndx + dvy * ndy
+        at = day * nx - dax * ny + dvy * ndx - dvx * ndy + dalpha
+        fn_dot = p.k_n * vn + gn * an
+        s = 1.0 if ft >= 0.0 else -1.0
+        sn = 1.0 if fn >= 0.0 else -1.0
+        xi_dot = -(s * p.mu * sn * fn_dot + p.gamma_t * at) / p.k_t
+        slip = p.k_t * xi * (vt - xi_dot)
     return (gn * vn * vn, p.gamma_t * vt * vt, slip, 0.5 * p.k_n * delta * delta,
             0.5 * p.k_t * xi * xi)  # fmt: skip
 

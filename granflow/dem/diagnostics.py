@@ -13,7 +13,7 @@ import math
 from granflow._numba import jit
 from granflow.dem.contact import _energy_terms
 from granflow.dem.geometry import _min_image
-from granflow.dem.state import GAMMA_N, HIST, OM, VX, VY, R, X, Y
+from granflow.dem.state import FX, FY, GAMMA_N, HIST, II, IM, OM, TQ, VX, VY, R, X, Y
 from granflow.dem.wall import _wall_forces, _wall_interval_work
 
 #: columns of the float output of :func:`_contacts`
@@ -146,7 +146,7 @@ def _elastic_energy(P, par, nl):
 
 
 @jit
-def _contacts(P, par, nl, out_i, out_f):
+def _contacts(P, F, par, nl, out_i, out_f):
     """Contacts (overlap > 0) of the current state, each once.
 
     ``out_i[c] = (p, q)`` (slots), ``out_f[c]`` = :data:`CONTACT_FLOAT_COLUMNS`: force on p
@@ -183,9 +183,14 @@ def _contacts(P, par, nl, out_i, out_f):
             out_f[c, 4] = fn
             out_f[c, 5] = ft
             out_f[c, 6] = rs - dist
+            # accelerations of the last force evaluation (1/m = 1/I = 0 for wall disks)
+            dax = F[i, FX] * P[i, IM] - F[j, FX] * P[j, IM]
+            day = F[i, FY] * P[i, IM] - F[j, FY] * P[j, IM]
+            dalpha = F[i, TQ] * P[i, II] * P[i, R] + F[j, TQ] * P[j, II] * P[j, R]
             dn, dtn, ds, en, et = _energy_terms(
                 dx, dy, rs, P[i, VX] - P[j, VX], P[i, VY] - P[j, VY],
-                P[i, OM] * P[i, R] + P[j, OM] * P[j, R], EH[GAMMA_N, k], EH[HIST, k], fn, ft, par,
+                P[i, OM] * P[i, R] + P[j, OM] * P[j, R], dax, day, dalpha, EH[GAMMA_N, k],
+                EH[HIST, k], fn, ft, par,
             )  # fmt: skip
             out_f[c, 7] = dn
             out_f[c, 8] = dtn

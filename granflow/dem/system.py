@@ -404,7 +404,7 @@ class System:
         m = int(self.rstart[-1])
         out_i = np.empty((max(m, 1), 2), np.int32)
         out_f = np.empty((max(m, 1), len(CONTACT_FLOAT_COLUMNS)))
-        c = _contacts(self.P, self.par, self.state().nl, out_i, out_f)
+        c = _contacts(self.P, self.F, self.par, self.state().nl, out_i, out_f)
         pq, f = self.ids[out_i[:c]].astype(np.int32), out_f[:c]
         # slots to ids: p < q again, the force on (and branch from) the other disk
         swap = pq[:, 0] > pq[:, 1]

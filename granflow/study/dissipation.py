@@ -119,9 +119,11 @@ has no status):
     simulator's energy ledger): :math:`\langle\sum_c (D_n + D_t + D_{slip})\rangle / L_x` over
     the snapshots against the ledger's dissipation rate over the production (the same terms
     summed every step, :func:`wall_summary`): the snapshots sample the ledger's integrand,
-    which holds by construction up to the sampling and the sliding term's moving-limit part
-    (granflow.dem.contact): a consistency test of the snapshot columns. The ledger is the
-    exact time mean of what the snapshots sample, so the error is the snapshots' own.
+    which holds by construction up to the sampling and the O(dt) difference of the discrete
+    and continuous terms (granflow.dem.contact): a consistency test of the snapshot columns
+    (it failed, -16 to -22 %, while ``power_slip`` left out the sliding limit's motion). The
+    ledger is the exact time mean of what the snapshots sample, so the error is the
+    snapshots' own.
     ``dissipation_rate`` (measure): the ledger's rate, its error that of a steady mean.
 ``energy_ledger`` (identity, per run, tolerance 1 %): the simulator's energy ledger over the
     production (run.json ``energy_ledger.production``, granflow.dem.ledger): (work in -
@@ -138,7 +140,7 @@ simulator since 2026-12-20; imported LAMMPS runs have none of them):
 ``dissipated_vs_contact_power`` (per run) :math:`\langle\sum_c D_c\rangle / \langle
 -\sum_c \vec f\cdot(\vec v_p - \vec v_q)\rangle - 1`: the part of the contact power that
 the snapshots do not see dissipated (the elastic storage, the spring energy discarded when a
-contact opens, the sliding limit's motion and the torque work on the rotations);
+contact opens and the torque work on the rotations);
 ``gamma_minus_D_<region>`` :math:`\langle\gamma^k + \gamma^\gamma - D\rangle_R /
 \langle D\rangle_R` (``babic``: :math:`\gamma^k - D`), the paper's "rate of conversion of
 kinetic energy to other forms" less the true dissipation, pointwise (the storage and transport
