@@ -26,8 +26,8 @@ LEDGER_COLUMNS = ("work_top_shear", "work_top_normal", "work_bottom", "diss_norm
                   "diss_tangential", "diss_slip", "diss_open", "elastic_normal",
                   "elastic_tangential")  # fmt: skip
 
-#: timeseries columns written by _sample
-TS_COLUMNS = (
+#: the timeseries columns without the energy ledger (what the LAMMPS engine writes)
+TS_STATE_COLUMNS = (
     "step",
     "t",
     "H",
@@ -37,8 +37,9 @@ TS_COLUMNS = (
     "n_contacts",
     "F_shear_top",
     "F_shear_bottom",
-    *LEDGER_COLUMNS,
 )
+#: timeseries columns written by _sample
+TS_COLUMNS = (*TS_STATE_COLUMNS, *LEDGER_COLUMNS)
 
 
 @jit(inline="always")

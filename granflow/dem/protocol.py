@@ -29,11 +29,16 @@ def _steps(t: float, dt: float) -> int:
     return max(1, int(round(t / dt)))
 
 
-def timeseries_frame(rows) -> pd.DataFrame:
-    """Timeseries rows (kernel layout) as a DataFrame with schema.TIMESERIES_COLUMNS dtypes."""
-    a = np.asarray(rows, np.float64).reshape(-1, len(TS_COLUMNS))
+def timeseries_frame(rows, columns=TS_COLUMNS) -> pd.DataFrame:
+    """Timeseries rows (kernel layout, ``columns``: granflow's :data:`TS_COLUMNS`, or the
+    LAMMPS engine's rows without the ledger) as a DataFrame with schema.TIMESERIES_COLUMNS
+    dtypes."""
+    a = np.asarray(rows, np.float64)
+    if a.size and (a.ndim != 2 or a.shape[1] != len(columns)):
+        raise ValueError(f"timeseries rows of shape {a.shape}: expected {len(columns)} columns")
+    a = a.reshape(-1, len(columns))
     return pd.DataFrame(
-        {c: a[:, i].astype(schema.TIMESERIES_COLUMNS[c]) for i, c in enumerate(TS_COLUMNS)}
+        {c: a[:, i].astype(schema.TIMESERIES_COLUMNS[c]) for i, c in enumerate(columns)}
     )
 
 

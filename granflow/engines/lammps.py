@@ -62,6 +62,7 @@ import numpy as np
 from granflow import _io, schema
 from granflow._io import DirectoryLock, check_output_dir, write_json_atomic
 from granflow.config import ConfigError, make_config
+from granflow.dem.diagnostics import TS_STATE_COLUMNS
 from granflow.dem.outdir import existing_run
 from granflow.dem.protocol import (
     PREP_TIMESERIES,
@@ -276,19 +277,19 @@ print           "SEGMENT END step $(step)"
 
 
 def read_rows(prefix: Path) -> np.ndarray:
-    """The timeseries rows (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`) of one
-    segment: its ``.wall`` and ``.state`` files joined on the step."""
+    """The timeseries rows (columns :data:`granflow.dem.diagnostics.TS_STATE_COLUMNS`: no
+    energy ledger) of one segment: its ``.wall`` and ``.state`` files joined on the step."""
     wall = np.loadtxt(f"{prefix}.wall", comments="#", ndmin=2)
     state = np.loadtxt(f"{prefix}.state", comments="#", ndmin=2)
     if not len(wall) or not len(state):
-        return np.zeros((0, 9))
+        return np.zeros((0, len(TS_STATE_COLUMNS)))
     by_step = {int(s[0]): s for s in state}
     rows = []
     for w in wall:
         s = by_step.get(int(w[0]))
         if s is not None:  # step, t, H, P_w, ke_trans, ke_rot, n_contacts, F_top, F_bottom
             rows.append([w[0], 0.0, s[1], w[1], s[2], s[3], s[4], w[2], w[3]])
-    return np.asarray(rows, float).reshape(-1, 9)
+    return np.asarray(rows, float).reshape(-1, len(TS_STATE_COLUMNS))
 
 
 # ----------------------------------------------------------------------------- the runner
@@ -541,8 +542,9 @@ class _LammpsRunner(_Runner):
         with _io.staged_files([out / n for n in names]) as tmp:
             for n in (schema.PARTICLES, schema.CONTACTS):
                 shutil.copyfile(imported / n, tmp[out / n])
-            _io.write_parquet_atomic(timeseries_frame(ts_prod), tmp[out / schema.TIMESERIES])
-            _io.write_parquet_atomic(timeseries_frame(_stack(self.ts_prep)),
+            _io.write_parquet_atomic(timeseries_frame(ts_prod, TS_STATE_COLUMNS),
+                                     tmp[out / schema.TIMESERIES])  # fmt: skip
+            _io.write_parquet_atomic(timeseries_frame(_stack(self.ts_prep), TS_STATE_COLUMNS),
                                  tmp[out / PREP_TIMESERIES])  # fmt: skip
             write_json_atomic(tmp[out / schema.RUN_JSON], meta)
         kept = out / KEPT_DIR
