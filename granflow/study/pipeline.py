@@ -105,7 +105,8 @@ def _wall(run_dir, regions: Regions | None = None) -> tuple[tuple, dict]:
     ts = read_timeseries(run_dir)
     L_x = float(params["L_x"])
     wall = wall_summary(ts, L_x, v_top, PressureLaw.of_run(par, L_x))
-    ledger = params.get("energy_ledger", {}).get("production")
+    # null for runs without the ledger (the LAMMPS engine), absent for older runs
+    ledger = (params.get("energy_ledger") or {}).get("production")
     if ledger is not None:
         wall["ledger"] = ledger
     if regions is not None:
