@@ -98,3 +98,22 @@ def test_every_figure(study, name):
 def test_unknown_figure(study):
     with pytest.raises(ValueError, match="unknown figure"):
         pipeline.build_figure("fig10", 10.0, [], ANALYSIS)
+
+
+@pytest.mark.parametrize("ledger", ["absent", "null", "present"])
+def test_wall_reads_the_production_ledger_only_where_run_json_has_one(tmp_path, ledger):
+    """run.json's ``energy_ledger``: absent (a run from before the ledger), null (the LAMMPS
+    engine writes no ledger) or a dict: only the last gives the wall summary a ledger."""
+    run = _fake_run(tmp_path / "run", 40.0)
+    params = json.loads((run / "run.json").read_text())
+    production = {"work_in": 3.0, "dissipated": 2.9, "closes": True}
+    if ledger != "absent":
+        params["energy_ledger"] = None if ledger == "null" else {"production": production}
+    (run / "run.json").write_text(json.dumps(params))
+    (v_top, seed), wall = pipeline._wall(run)
+    assert (v_top, seed) == (10.0, 1)
+    np.testing.assert_allclose(wall["wall_power"], 0.3 * 10.0, rtol=0.01)
+    if ledger == "present":
+        assert wall["ledger"] == production
+    else:
+        assert "ledger" not in wall
