@@ -1,7 +1,10 @@
 """Simulation parameters: names, defaults, units, allowed ranges, validation.
 
 Units: mean diameter d = 1, mass of a disk of diameter d m = 1, imposed pressure P0 = 1
-(2D: force per length); time unit sqrt(m/P0), velocity unit d sqrt(P0/m).
+(2D: force per length); time unit sqrt(m/P0), velocity unit d sqrt(P0/m). With ``dimension: 3``
+(spheres, ``--engine lammps`` only): the mass of a sphere of diameter d is m = 1 (m = d^3,
+density 6/pi), P0 is a force per area and the wall's extent is its area L_x L_z
+(:func:`wall_extent`) wherever 2D has its length L_x.
 
 :data:`PARAMETERS` maps every parameter name to ``(default, unit, description, check)`` where
 ``check`` is a :class:`Range` (numeric bounds, optional integer) or :class:`Choice`.
@@ -146,7 +149,21 @@ PARAMETERS: dict[str, tuple] = {
         "number of flowing disks, walls excluded (2930: H ~ 84 at V_top = 100)",
         Range(2, 10_000_000, integer=True),
     ),
+    "dimension": (
+        2,
+        "-",
+        "2: disks (granflow's DEM or --engine lammps); 3: spheres, --engine lammps only "
+        "(docs/interop.md, 'LAMMPS as the engine', '3D')",
+        Range(2, 3, integer=True),
+    ),
     "L_x": (60.0, "d", "periodic length of the cell along x", Range(10.0, 1e6)),
+    "L_z": (
+        None,
+        "d",
+        "dimension 3: periodic depth of the cell along z (null: L_x, a square wall); "
+        "dimension 2: must be null",
+        Range(10.0, 1e6, none_ok=True),
+    ),
     "V_top": (10.0, "d sqrt(P0/m)", "top-wall velocity along x", Range(-1e4, 1e4)),
     "seed": (
         1,
@@ -170,11 +187,17 @@ PARAMETERS: dict[str, tuple] = {
     ),
     "mu": (0.5, "-", "Coulomb friction coefficient", Range(0.0, 1e6)),
     "gamma_t": (0.0, "sqrt(m P0)", "tangential viscous damping", Range(0.0, 1e12)),
-    "P0": (1.0, "P0", "imposed normal pressure on the top wall (force per length)", _POS),
+    "P0": (
+        1.0,
+        "P0",
+        "imposed normal pressure on the top wall (2D: force per length; 3D: force per area)",
+        _POS,
+    ),
     "g_p": (
         100.0 * math.sqrt(1e5),
         "sqrt(m P0)",
-        "wall damping of dH/dt = (P_w - P0) L_x / g_p (default 100 sqrt(k_n m), follows k_n)",
+        "wall damping of dH/dt = (P_w - P0) L_x / g_p (3D: L_x L_z in place of L_x; default "
+        "100 sqrt(k_n m), follows k_n)",
         _POS,
     ),
     "polydispersity": (0.2, "-", "diameters uniform in [1-p, 1+p]", Range(0.0, 0.5, hi_open=True)),
@@ -237,7 +260,8 @@ PARAMETERS: dict[str, tuple] = {
     "prep_compress_speed": (
         2.0,
         "d sqrt(P0/m)",
-        "unloaded wall speed of the compression stage (its g_p is P0 L_x / speed)",
+        "unloaded wall speed of the compression stage (its g_p is P0 L_x / speed; 3D: "
+        "P0 L_x L_z / speed)",
         _POS,
     ),
     "prep_g_p": (
@@ -495,6 +519,56 @@ def initial_lattice(cfg: dict) -> Lattice:
     return Lattice(ncol, ax, ay, nrows, spacing, height)
 
 
+#: 3D: the spacing of the wall spheres' square grid is at most this times the smallest
+#: diameter 1 - polydispersity, so that no flowing sphere fits through a hole of the grid (the
+#: hole between four wall spheres of the smallest size, of radius (1.2/sqrt 2 - 1/2) d_min =
+#: 0.35 d_min, is narrower than the smallest sphere, radius d_min/2)
+WALL_SPACING_3D = 1.2
+
+
+def n_wall_spheres(length: float, polydispersity: float) -> int:
+    """3D: wall spheres along a period ``length`` (L_x or L_z) of the square grid of each
+    wall: ceil(length / (WALL_SPACING_3D (1 - polydispersity))), at least 1."""
+    return max(1, int(math.ceil(length / (WALL_SPACING_3D * (1.0 - polydispersity)) - 1e-9)))
+
+
+@dataclass(frozen=True)
+class Lattice3D:
+    """The initial simple cubic lattice of a 3D cell (:func:`granflow.dem.setup
+    .initial_state_3d`): ``nx`` x ``nz`` sites a layer at spacings ``ax = L_x / nx``, ``az =
+    L_z / nz`` (>= init_spacing), layers ``ay = init_spacing`` apart from ``y0 =
+    init_spacing``; ``nrows`` layers (enough for N spheres at init_fill, or as many as fit
+    below H_init - init_spacing) and the top wall at ``height``."""
+
+    nx: int
+    nz: int
+    ax: float
+    az: float
+    ay: float
+    nrows: int
+    y0: float
+    height: float
+
+    @property
+    def sites(self) -> int:
+        return self.nx * self.nz * self.nrows
+
+
+def initial_lattice_3d(cfg: dict) -> Lattice3D:
+    """The one definition of the 3D initial lattice's geometry (the validation and the state
+    it builds)."""
+    spacing = cfg["init_spacing"]
+    nx = max(1, int(math.floor(cfg["L_x"] / spacing)))
+    nz = max(1, int(math.floor(cfg["L_z"] / spacing)))
+    if cfg["H_init"] is not None:
+        nrows = int(math.floor((cfg["H_init"] - 2.0 * spacing) / spacing)) + 1
+        height = cfg["H_init"]
+    else:
+        nrows = int(math.ceil(cfg["N"] / (nx * nz * cfg["init_fill"])))
+        height = spacing + (nrows - 1) * spacing + spacing
+    return Lattice3D(nx, nz, cfg["L_x"] / nx, cfg["L_z"] / nz, spacing, nrows, spacing, height)
+
+
 def make_config(overrides: dict | None = None, path=None) -> dict:
     """Defaults, then the YAML file at ``path``, then ``overrides``; validated.
 
@@ -539,14 +613,51 @@ def make_config(overrides: dict | None = None, path=None) -> dict:
         if name not in cfg:
             cfg[name] = rule(cfg)
     cfg = {name: cfg[name] for name in PARAMETERS}
+    _resolve_depth(cfg)
     _check_consistency(cfg)
     return cfg
+
+
+#: the parameters of a 3D cell only; a 2D config holds them at their defaults, which the
+#: records of a 2D run leave out (:func:`parameters_record`)
+THREE_D_PARAMETERS = ("dimension", "L_z")
+
+
+def _resolve_depth(cfg: dict) -> None:
+    """``L_z``: null in 2D (a value is refused, naming it), L_x in 3D unless given."""
+    if cfg["dimension"] == 2:
+        if cfg["L_z"] is not None:
+            raise ConfigError(
+                f"parameter 'L_z' = {cfg['L_z']!r} is the depth of a 3D cell; with "
+                "'dimension' = 2 it must be null (or set dimension: 3, with --engine lammps)"
+            )
+    elif cfg["L_z"] is None:
+        cfg["L_z"] = cfg["L_x"]
+
+
+def parameters_record(cfg: dict) -> dict:
+    """``cfg`` as the records of a run hold it (run.json ``parameters``, the checkpoints'
+    configuration): a 2D config without :data:`THREE_D_PARAMETERS` (so that the records of
+    2D runs are those of before these parameters existed, and their run directories still
+    match their configuration), a 3D config whole."""
+    if cfg.get("dimension", 2) == 2:
+        return {k: v for k, v in cfg.items() if k not in THREE_D_PARAMETERS}
+    return dict(cfg)
+
+
+def wall_extent(cfg: dict) -> float:
+    """The extent of each wall: its length L_x in 2D, its area L_x L_z in 3D. The wall law
+    (P_w = F_y / extent, dH/dt = (P_w - P0) extent / g_p), the compression's g_p = P0 extent
+    / prep_compress_speed and the steady-state tests use it wherever the 2D papers write L_x."""
+    if cfg.get("dimension", 2) == 3:
+        return cfg["L_x"] * cfg["L_z"]
+    return cfg["L_x"]
 
 
 def _check_consistency(cfg: dict) -> None:
     p = cfg["polydispersity"]
     d_min, d_max = 1.0 - p, 1.0 + p
-    m_eff_min = 0.5 * d_min**2
+    m_eff_min = 0.5 * d_min ** cfg["dimension"]  # the mass d^2 of a disk, d^3 of a sphere
     t_c = contact_time(cfg["k_n"], m_eff_min)
     dt_max = t_c / 20.0
     if cfg["dt"] > dt_max:
@@ -562,6 +673,11 @@ def _check_consistency(cfg: dict) -> None:
     # (name, lower bound, how the bound is written, why): one message shape for every pair
     lower_bounds = (
         ("L_x", min_L_x(d_max, cfg["skin"]), "3 (d_max + skin)", ""),
+        *(
+            (("L_z", min_L_x(d_max, cfg["skin"]), "3 (d_max + skin)", ""),)
+            if cfg["dimension"] == 3
+            else ()
+        ),
         ("snapshot_interval", cfg["dt"], "dt", ""),
         ("timeseries_interval", cfg["dt"], "dt", ""),
         (
@@ -581,6 +697,9 @@ def _check_consistency(cfg: dict) -> None:
                 f"parameter {name!r} must be >= {bound_text} = {bound:g}{why}, got {cfg[name]!r}"
             )
     _check_scales(cfg)
+    if cfg["dimension"] == 3:
+        _check_lattice_3d(cfg)
+        return
     lat = initial_lattice(cfg)
     ncol = lat.ncol
     if cfg["H_init"] is not None and (lat.nrows < 1 or cfg["N"] > lat.sites):
@@ -603,6 +722,30 @@ def _check_consistency(cfg: dict) -> None:
             f"{cfg['L_x']:g}, init_spacing = {cfg['init_spacing']:g}, init_fill = "
             f"{cfg['init_fill']:g}, H_init = {cfg['H_init']}); expected at most "
             f"{MAX_INITIAL_HEIGHT:g} d: a larger L_x, a smaller N or H_init"
+        )
+
+
+def _check_lattice_3d(cfg: dict) -> None:
+    """The 3D lattice of :func:`initial_lattice_3d` holds the N spheres below H_init, and the
+    initial cell is at most MAX_INITIAL_HEIGHT high (ConfigError naming the parameters)."""
+    lat = initial_lattice_3d(cfg)
+    if cfg["H_init"] is not None and (lat.nrows < 1 or cfg["N"] > lat.sites):
+        per_layer = lat.nx * lat.nz
+        rows = math.ceil(cfg["N"] / per_layer)
+        h_min = 2.0 * cfg["init_spacing"] + (rows - 1) * lat.ay
+        raise ConfigError(
+            f"parameter 'H_init' must be >= {h_min:.6g} for N = {cfg['N']} spheres (layers of "
+            f"{lat.nx} x {lat.nz} sites of spacing init_spacing = {cfg['init_spacing']:g} in "
+            f"L_x = {cfg['L_x']:g}, L_z = {cfg['L_z']:g}: 2 init_spacing + the layers between; "
+            f"below H_init = {cfg['H_init']:g} at most {max(0, lat.nrows) * per_layer} fit), "
+            f"got {cfg['H_init']!r}; or a smaller N or init_spacing, or H_init = null"
+        )
+    if lat.height > MAX_INITIAL_HEIGHT:
+        raise ConfigError(
+            f"parameters 'N', 'L_x', 'L_z', 'init_spacing', 'H_init': the initial cell would be "
+            f"{lat.height:.4g} d high (N = {cfg['N']} spheres on {lat.nx} x {lat.nz} sites a "
+            f"layer); expected at most {MAX_INITIAL_HEIGHT:g} d: a larger L_x or L_z, a "
+            "smaller N or H_init"
         )
 
 
@@ -646,13 +789,14 @@ def _check_scales(cfg: dict) -> None:
     # (name, value, bound, how the bound is written, upper bound?): a disk or the wall would
     # move more than MAX_STEP_MOVE in one step
     move = MAX_STEP_MOVE
-    g_min = cfg["L_x"] * cfg["P0"] * dt / move
+    g_min = wall_extent(cfg) * cfg["P0"] * dt / move
+    extent = "L_x L_z" if cfg["dimension"] == 3 else "L_x"
     rules = [
         ("V_top", abs(cfg["V_top"]), move / dt, f"{move:g} d / dt (in absolute value)", True),
         ("init_velocity", 6 * cfg["init_velocity"], move / dt, f"{move:g} d / (6 dt)", True),
         ("prep_compress_speed", cfg["prep_compress_speed"], move / dt, f"{move:g} d / dt", True),
     ]
-    rules += [(g, cfg[g], g_min, f"L_x P0 dt / {move:g} d", False)
+    rules += [(g, cfg[g], g_min, f"{extent} P0 dt / {move:g} d", False)
               for g in ("g_p", "prep_g_p", "production_g_p")]  # fmt: skip
     for name, value, bound, text, upper in rules:
         if (value > bound) if upper else (value < bound):

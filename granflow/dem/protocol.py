@@ -17,6 +17,7 @@ import pandas as pd
 from granflow import schema
 from granflow._io import atomic_path
 from granflow._stats import drift_test, t_critical
+from granflow.config import parameters_record, wall_extent
 from granflow.dem.diagnostics import TS_COLUMNS
 
 #: parameters that do not change the trajectory (may differ when resuming)
@@ -80,11 +81,13 @@ def stationarity_test(ts: np.ndarray, t_end: float, block: float, nblocks: int, 
     ts : ndarray (rows, len(TS_COLUMNS))
         Timeseries rows of the stage (columns :data:`granflow.dem.diagnostics.TS_COLUMNS`).
     L_over_g : float
-        L_x / g of the stage's wall law (its slow part): a drift of H at rate s means a mean
-        wall pressure P0 + s / L_over_g, so the H drift is reported as that pressure.
+        L_x / g (3D: L_x L_z / g, :func:`granflow.config.wall_extent`) of the stage's wall
+        law (its slow part): a drift of H at rate s means a mean wall pressure
+        P0 + s / L_over_g, so the H drift is reported as that pressure.
     V_top, L_x : float
-        Top-wall velocity and cell length: the power the wall puts into the cell is
-        ``power = -<F_shear_top> V_top`` (the scale a kinetic-energy drift is judged on).
+        Top-wall velocity and cell length (3D: the wall's area L_x L_z): the power the wall
+        puts into the cell is ``power = -<F_shear_top> V_top`` (the scale a kinetic-energy
+        drift is judged on).
 
     Returns
     -------
@@ -165,8 +168,8 @@ def production_drift(ts: np.ndarray, cfg: dict):
     t_end = float(ts[-1, 1])
     span = t_end - float(ts[0, 1]) + (float(ts[1, 1]) - float(ts[0, 1]))
     stat = stationarity_test(ts, t_end, span / PRODUCTION_DRIFT_BLOCKS, PRODUCTION_DRIFT_BLOCKS,
-                             L_over_g=cfg["L_x"] / cfg["g_p"], P0=cfg["P0"],
-                             V_top=cfg["V_top"], L_x=cfg["L_x"])  # fmt: skip
+                             L_over_g=wall_extent(cfg) / cfg["g_p"], P0=cfg["P0"],
+                             V_top=cfg["V_top"], L_x=wall_extent(cfg))  # fmt: skip
     if stat is not None:
         stat["stationary"] = is_stationary(stat, cfg)
     return stat
@@ -208,7 +211,9 @@ def _git_commit() -> str | None:
 
 
 def _result_config(cfg: dict) -> dict:
-    return {k: v for k, v in cfg.items() if k not in RESULT_INDEPENDENT}
+    """The parameters the result depends on, as the records hold them
+    (:func:`granflow.config.parameters_record`: a 2D config without the 3D parameters)."""
+    return {k: v for k, v in parameters_record(cfg).items() if k not in RESULT_INDEPENDENT}
 
 
 def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: float) -> dict:
@@ -228,7 +233,7 @@ def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: 
         "n_flow": s.nf,
         "n_bottom_wall": s.nb,
         "n_top_wall": s.n - s.it0,
-        "parameters": cfg,
+        "parameters": parameters_record(cfg),
         "preparation": {
             "protocol": "compress: g_p = P0 L_x / prep_compress_speed until H stops "
             "decreasing; prep: softened prep_g_p for the running mean of P_w, paper's g_p "

@@ -93,7 +93,7 @@ from granflow._io import (
 )
 from granflow._memory import check_memory
 from granflow._numba import set_threads
-from granflow.config import make_config, run_memory_estimate
+from granflow.config import ConfigError, make_config, run_memory_estimate, wall_extent
 from granflow.dem import checkpoint
 from granflow.dem.checkpoint import CHECKPOINT_DIR
 from granflow.dem.diagnostics import TS_COLUMNS
@@ -137,9 +137,9 @@ def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
     Raises
     ------
     granflow.config.ConfigError
-        Bad parameters, or a run directory that belongs to another configuration
-        (:class:`granflow.dem.checkpoint.CheckpointError`: a damaged run.json or checkpoint,
-        naming the file).
+        Bad parameters (``dimension`` 3: granflow's DEM is 2D), or a run directory that
+        belongs to another configuration (:class:`granflow.dem.checkpoint.CheckpointError`:
+        a damaged run.json or checkpoint, naming the file).
     granflow._io.OutputPathError, granflow._memory.MemoryEstimateError
         ``out_dir`` empty, a file or not writable, a directory of other files, or locked by
         another run (:class:`granflow._io.OutputInUseError`); the run would not fit in memory.
@@ -150,6 +150,12 @@ def run(config: dict | None, out_dir, *, progress: bool | None = None) -> Path:
         SIGINT or SIGTERM; a checkpoint of that moment was written.
     """
     cfg = make_config(config)
+    if cfg["dimension"] != 2:
+        raise ConfigError(
+            f"parameter 'dimension' = {cfg['dimension']!r}: granflow's own DEM simulates disks "
+            "(dimension 2) only; run spheres with --engine lammps (docs/interop.md, 'LAMMPS as "
+            "the engine', '3D')"
+        )
     out = check_output_dir(out_dir)
     if existing_run(out, cfg):
         return out
@@ -219,8 +225,9 @@ class _StopRequest:
 
 # ---------------------------------------------------------------------------- the stages
 def _g_compress(cfg: dict) -> float:
-    """The unloaded wall comes down at ``prep_compress_speed``."""
-    return cfg["P0"] * cfg["L_x"] / cfg["prep_compress_speed"]
+    """The unloaded wall comes down at ``prep_compress_speed`` (g = P0 L_x / speed; 3D:
+    P0 L_x L_z / speed, :func:`granflow.config.wall_extent`)."""
+    return cfg["P0"] * wall_extent(cfg) / cfg["prep_compress_speed"]
 
 
 def _g_prep(cfg: dict) -> float:
@@ -449,8 +456,8 @@ class _Runner:
         if rel * self.dt < max(cfg[PHASES[self.phase].shortest], window) - 1e-9:
             return None
         stat = stationarity_test(ts, self.sim.t, cfg["steady_block"], cfg["steady_nblocks"],
-                                 L_over_g=cfg["L_x"] / g, P0=cfg["P0"], V_top=cfg["V_top"],
-                                 L_x=cfg["L_x"])  # fmt: skip
+                                 L_over_g=wall_extent(cfg) / g, P0=cfg["P0"],
+                                 V_top=cfg["V_top"], L_x=wall_extent(cfg))  # fmt: skip
         if stat is not None:
             stat["stationary"] = is_stationary(stat, cfg)
         return stat
