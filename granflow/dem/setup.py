@@ -14,6 +14,17 @@
   ``H_init``) moves at ``V_top``.
 * Diameters uniform in ``[1 - p, 1 + p]``, masses ``d^2`` (m = 1 for d = 1), all from ``seed``.
 
+3D (``dimension: 3``, spheres for ``--engine lammps``; :func:`initial_state_3d`): a randomly
+diluted simple cubic lattice (:func:`granflow.config.initial_lattice_3d`: ``nx = floor(L_x /
+init_spacing)`` by ``nz = floor(L_z / init_spacing)`` sites a layer, layers ``init_spacing``
+apart from ``y = init_spacing``), the same jitter (in x, y and z), velocities (three
+components), diameters and fill rule; masses ``d^3`` (density 6/pi, m = 1 for d = 1; LAMMPS'
+inertia of a solid sphere 2/5 m r^2); the walls square grids of
+:func:`granflow.config.n_wall_spheres` spheres along x and along z (spacing at most 1.2
+(1 - polydispersity), so no flowing sphere fits through), diameters from the same rule, the
+bottom grid at y = 0, the top one at y = H, shifted by half a spacing in x and z against the
+bottom one.
+
 Or, with ``init_state`` (:func:`state_from_file`), a saved state: one snapshot of a Parquet
 file with the columns of ``particles.parquet`` (a run's own particles table serves, or the
 relaxed states the workflow ships, :func:`write_states`), snapshot ``(seed - 1) mod n`` of its
@@ -30,7 +41,13 @@ from pathlib import Path
 
 import numpy as np
 
-from granflow.config import ConfigError, initial_lattice, n_wall_disks
+from granflow.config import (
+    ConfigError,
+    initial_lattice,
+    initial_lattice_3d,
+    n_wall_disks,
+    n_wall_spheres,
+)
 from granflow.schema import KIND_BOTTOM_WALL, KIND_FLOWING, KIND_TOP_WALL
 
 #: columns a state file must hold (those of particles.parquet the state is made of)
@@ -79,6 +96,67 @@ def initial_state(cfg: dict) -> dict:
         "omega": np.zeros(N + 2 * nw),
         "radius": 0.5 * diam,
         "mass": diam**2,
+        "kind": kind,
+        "n_flow": N,
+        "n_bottom": nw,
+        "n_top": nw,
+        "H": float(H),
+    }
+
+
+def initial_state_3d(cfg: dict) -> dict:
+    """Arrays of the 3D initial state of ``cfg`` (``dimension: 3``; module docstring): ``x y z
+    vx vy vz omega_x omega_y omega_z radius mass kind`` (flowing, bottom wall, top wall; ids =
+    index) and ``n_flow n_bottom n_top H``. Deterministic in ``seed``."""
+    if cfg["dimension"] != 3:
+        raise ConfigError(
+            f"parameter 'dimension' = {cfg['dimension']!r}: initial_state_3d builds a 3D cell "
+            "(dimension 3); granflow.dem.setup.initial_state builds the 2D one"
+        )
+    rng = np.random.default_rng(cfg["seed"])
+    Lx, Lz = cfg["L_x"], cfg["L_z"]
+    p = cfg["polydispersity"]
+    N = cfg["N"]
+    lat = initial_lattice_3d(cfg)
+    per_layer = lat.nx * lat.nz
+    sites = np.sort(rng.choice(lat.sites, size=N, replace=False))
+    layer, rest = np.divmod(sites, per_layer)
+    ix, iz = np.divmod(rest, lat.nz)
+    d = rng.uniform(1.0 - p, 1.0 + p, N)
+    gap = max(min(lat.ax, lat.ay, lat.az) - (1.0 + p), 0.0)
+    amp = 0.5 * cfg["init_jitter"] * gap
+    x = (ix + 0.25) * lat.ax + rng.uniform(-amp, amp, N)
+    y = lat.y0 + layer * lat.ay + rng.uniform(-amp, amp, N)
+    z = (iz + 0.25) * lat.az + rng.uniform(-amp, amp, N)
+    H = lat.height
+    nwx, nwz = n_wall_spheres(Lx, p), n_wall_spheres(Lz, p)
+    nw = nwx * nwz
+    d_bot = rng.uniform(1.0 - p, 1.0 + p, nw)
+    d_top = rng.uniform(1.0 - p, 1.0 + p, nw)
+    sig = cfg["init_velocity"]
+    vx = rng.normal(0.0, sig, N) + cfg["V_top"] * y / H
+    vy = rng.normal(0.0, sig, N)
+    vz = rng.normal(0.0, sig, N)
+    gx, gz = np.meshgrid(np.arange(nwx), np.arange(nwz), indexing="ij")
+    xw, zw = (gx.ravel() * Lx / nwx), (gz.ravel() * Lz / nwz)
+    xw_top, zw_top = xw + 0.5 * Lx / nwx, zw + 0.5 * Lz / nwz
+    diam = np.concatenate([d, d_bot, d_top])
+    kind = np.concatenate([np.full(N, KIND_FLOWING, np.int8),
+                           np.full(nw, KIND_BOTTOM_WALL, np.int8),
+                           np.full(nw, KIND_TOP_WALL, np.int8)])  # fmt: skip
+    zeros = np.zeros(N + 2 * nw)
+    return {
+        "x": np.mod(np.concatenate([x, xw, xw_top]), Lx),
+        "y": np.concatenate([y, np.zeros(nw), np.full(nw, H)]),
+        "z": np.mod(np.concatenate([z, zw, zw_top]), Lz),
+        "vx": np.concatenate([vx, np.zeros(nw), np.full(nw, cfg["V_top"])]),
+        "vy": np.concatenate([vy, np.zeros(2 * nw)]),
+        "vz": np.concatenate([vz, np.zeros(2 * nw)]),
+        "omega_x": zeros.copy(),
+        "omega_y": zeros.copy(),
+        "omega_z": zeros.copy(),
+        "radius": 0.5 * diam,
+        "mass": diam**3,
         "kind": kind,
         "n_flow": N,
         "n_bottom": nw,
