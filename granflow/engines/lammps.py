@@ -78,6 +78,8 @@ from granflow.dem.wall import WallLaw
 EXTRA = "lammps"
 #: area density of the disks: m = d^2 (granflow's mass), LAMMPS ``set density/disc``
 DENSITY_2D = 4.0 / math.pi
+#: volume density of the spheres: m = d^3 (a sphere of d = 1 has m = 1), LAMMPS ``set density``
+DENSITY_3D = 6.0 / math.pi
 #: LAMMPS atom types: flowing disks, bottom-wall disks, top-wall disks
 TYPES = {schema.KIND_FLOWING: 1, schema.KIND_BOTTOM_WALL: 2, schema.KIND_TOP_WALL: 3}
 #: the name of the LAMMPS input in the work directory, and the directory the input and logs
@@ -90,6 +92,8 @@ HEADER = "# granflow simulate --engine lammps:"
 STATE = "engine_state.json"
 #: the columns of the contact dump, the recipe of docs/interop.md (granflow import lammps' default)
 PAIR_COLUMNS = "c_pp[1] c_pp[2] " + " ".join(f"c_pl[{k}]" for k in range(1, 7))
+#: the same of a 3D run (the 3D recipe: dx dy dz, the normal force, the tangential p1 p2 p3)
+PAIR_COLUMNS_3D = "c_pp[1] c_pp[2] " + " ".join(f"c_pl[{k}]" for k in range(1, 10))
 #: digits of the dumped floats (LAMMPS' default %g keeps 6)
 DUMP_FORMAT = "%.15g"
 
@@ -139,7 +143,13 @@ def lammps_version() -> str | None:
 
 
 def check_config(cfg: dict) -> None:
-    """Refuse the parameters LAMMPS cannot run as granflow does."""
+    """Refuse the parameters LAMMPS cannot run as granflow does (``gamma_t`` != 0), and what
+    the 3D engine does not support (``init_state``: the saved states are 2D)."""
+    if cfg["dimension"] == 3 and cfg["init_state"] is not None:
+        raise ConfigError(
+            f"parameter 'init_state' = {cfg['init_state']!r}: with 'dimension' = 3 the run "
+            "starts from the 3D lattice (init_state must be null; the saved states are 2D)"
+        )
     if cfg["gamma_t"] != 0.0:
         raise ConfigError(
             f"parameter 'gamma_t' = {cfg['gamma_t']!r}: engine 'lammps' needs gamma_t = 0 (its "
@@ -175,10 +185,41 @@ def write_data(arrays: dict, L_x: float, path, title: str = "granflow") -> dict:
     return {"xlo": 0.0, "xhi": float(L_x), "ylo": ylo, "yhi": yhi, "atoms": len(x)}
 
 
+def write_data_3d(arrays: dict, L_x: float, L_z: float, path, title: str = "granflow") -> dict:
+    """A 3D LAMMPS data file (``atom_style sphere``) of sphere arrays ``x, y, z, vx, vy, vz,
+    omega_x, omega_y, omega_z, radius, kind`` (:func:`granflow.dem.setup.initial_state_3d`;
+    kinds 0, 1, 2 -> types 1, 2, 3; ids 1, 2, ... in array order; density 1, the input sets
+    the mass m = d^3 with ``set density 6/pi``), box [0, L_x) x [y_min - 1, y_max + 1] x
+    [0, L_z). Returns the box."""
+    col = {c: np.asarray(arrays[c], float) for c in ("x", "y", "z", "vx", "vy", "vz", "omega_x",
+                                                      "omega_y", "omega_z", "radius")}  # fmt: skip
+    x, y, z, r = col["x"], col["y"], col["z"], col["radius"]
+    types = np.array([TYPES[int(k)] for k in np.asarray(arrays["kind"])])
+    ylo = float((y - r).min()) - 1.0
+    yhi = float((y + r).max()) + 1.0
+    lines = [title, "", f"{len(x)} atoms", "3 atom types", "", f"0.0 {float(L_x)!r} xlo xhi",
+             f"{ylo!r} {yhi!r} ylo yhi", f"0.0 {float(L_z)!r} zlo zhi", "", "Atoms # sphere",
+             ""]  # fmt: skip
+    for k in range(len(x)):
+        lines.append(f"{k + 1} {types[k]} {2 * float(r[k])!r} 1.0 {float(x[k])!r} "
+                     f"{float(y[k])!r} {float(z[k])!r}")  # fmt: skip
+    lines += ["", "Velocities", ""]
+    for k in range(len(x)):
+        v = " ".join(repr(float(col[c][k])) for c in ("vx", "vy", "vz", "omega_x", "omega_y",
+                                                     "omega_z"))  # fmt: skip
+        lines.append(f"{k + 1} {v}")
+    Path(path).write_text("\n".join(lines) + "\n")
+    return {"xlo": 0.0, "xhi": float(L_x), "ylo": ylo, "yhi": yhi, "zlo": 0.0,
+            "zhi": float(L_z), "atoms": len(x)}  # fmt: skip
+
+
 def input_parameters(cfg: dict) -> dict:
-    """The config's values as the input writes them (``variable NAME equal VALUE``)."""
+    """The config's values as the input writes them (``variable NAME equal VALUE``); a 3D
+    config also the depth ``Lz``."""
+    depth = {"Lz": cfg["L_z"]} if cfg["dimension"] == 3 else {}
     return {
         "Lx": cfg["L_x"],
+        **depth,
         "kn": cfg["k_n"],
         "kt": cfg["k_t"],
         "en": cfg["e_n"],
@@ -200,14 +241,15 @@ def input_script(cfg: dict) -> str:
     first and last snapshot steps ``d0``, ``d1``."""
     p = input_parameters(cfg)
     var = "\n".join(f"variable        {k} equal {v!r}" for k, v in p.items())
+    d = _dimension_lines(cfg["dimension"])
     return f"""\
-{HEADER} one segment of the run (granflow.engines.lammps).
+{HEADER} one segment of the run (granflow.engines.lammps{d["title"]}).
 # N = {cfg["N"]}, seed = {cfg["seed"]}; docs/interop.md maps every parameter.
 {var}
 
 if "${{fresh}} == 1" then &
-  "units lj" "dimension 2" "atom_style sphere" "boundary p m p" &
-  "read_data ${{start}}" "set group all density/disc {DENSITY_2D!r}" &
+  "units lj" "dimension {cfg["dimension"]}" "atom_style sphere" "boundary p m p" &
+  "read_data ${{start}}" "set group all {d["density"]}" &
 else &
   "read_restart ${{start}}"
 comm_modify     vel yes
@@ -223,31 +265,26 @@ neighbor        ${{skin}} bin
 neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3
 timestep        ${{dt}}
 
-# flowing disks: velocity Verlet with disc inertia m r^2 / 2; wall disks: frozen (pair
-# granular: infinite mass), the forces on them stored first (fix order = definition order)
-fix             nve free nve/sphere disc
-fix             e2d all enforce2d
+{d["integrate"]}
 fix             sf all store/force
 fix             frz walls freeze
 compute         ftop top reduce sum f_sf[1] f_sf[2]
 compute         fbot bot reduce sum f_sf[1] f_sf[2]
-variable        Pw equal c_ftop[2]/v_Lx
+{d["extent"]}variable        Pw equal c_ftop[2]/{d["L"]}
 variable        vx equal v_Vtop
 # the top wall: x at V_top, y by granflow's wall law (explicit Euler, forces of the last step)
 if "${{filtered}} == 1" then &
   "fix pbar all ave/time 1 1 1 v_Pw ave window ${{nfilter}}" &
-  "variable vh equal (f_pbar-v_P0)*v_Lx/${{gsoft}}+(v_Pw-f_pbar)*v_Lx/${{gfast}}" &
+  "variable vh equal (f_pbar-v_P0)*{d["L"]}/${{gsoft}}+(v_Pw-f_pbar)*{d["L"]}/${{gfast}}" &
 else &
-  "variable vh equal (v_Pw-v_P0)*v_Lx/${{gfast}}"
+  "variable vh equal (v_Pw-v_P0)*{d["L"]}/${{gfast}}"
 fix             mv top move variable NULL NULL NULL v_vx v_vh NULL
 
 # granflow's timeseries rows: wall forces averaged over every step, the rest at the row
 compute         ytop top reduce ave y
 compute         ybot bot reduce ave y
 variable        H equal c_ytop-c_ybot
-variable        ket atom 0.5*mass*(vx*vx+vy*vy)
-compute         rw all property/atom radius omegaz
-variable        ker atom 0.25*mass*c_rw[1]*c_rw[1]*c_rw[2]*c_rw[2]
+{d["kinetic"]}
 compute         ke free reduce sum v_ket v_ker
 compute         cn all contact/atom
 compute         ncn all reduce sum c_cn
@@ -263,17 +300,58 @@ thermo          $(10*v_nts)
 # production: the dumps of docs/interop.md at the snapshot steps d0, d0 + nsnap, ..., d1
 if "${{dump}} == 1" then &
   "variable snap equal stride(${{d0}},${{d1}},${{nsnap}})" &
-  "compute pl all pair/local dx dy fx fy p1 p2 cutoff radius" &
+  "compute pl all pair/local {d["pair_local"]} cutoff radius" &
   "compute pp all property/local patom1 patom2 cutoff radius" &
-  "dump da all custom 1 ${{prefix}}.atoms id type x y vx vy omegaz radius mass" &
+  "dump da all custom 1 ${{prefix}}.atoms id type {d["atom_columns"]}" &
   "dump_modify da every v_snap format float {DUMP_FORMAT}" &
-  "dump dp all local 1 ${{prefix}}.pairs {PAIR_COLUMNS}" &
+  "dump dp all local 1 ${{prefix}}.pairs {d["pair_columns"]}" &
   "dump_modify dp every v_snap format float {DUMP_FORMAT}"
 
 run             ${{nsteps}}
 write_restart   ${{prefix}}.restart
 print           "SEGMENT END step $(step)"
 """
+
+
+def _dimension_lines(dim: int) -> dict:
+    """The parts of :func:`input_script` that differ between disks (2) and spheres (3): the
+    mass (``set density/disc``: m = d^2; ``set density``: m = d^3), the integrator (disc
+    inertia m r^2 / 2 with enforce2d; sphere inertia 2/5 m r^2), the wall's extent (L_x; the
+    area L_x L_z), the kinetic energies, the dumped columns."""
+    if dim == 2:
+        return {
+            "title": "",
+            "density": f"density/disc {DENSITY_2D!r}",
+            "integrate": "# flowing disks: velocity Verlet with disc inertia m r^2 / 2; wall "
+            "disks: frozen (pair\n# granular: infinite mass), the forces on them stored first "
+            "(fix order = definition order)\nfix             nve free nve/sphere disc\n"
+            "fix             e2d all enforce2d",
+            "extent": "",
+            "L": "v_Lx",
+            "kinetic": "variable        ket atom 0.5*mass*(vx*vx+vy*vy)\n"
+            "compute         rw all property/atom radius omegaz\n"
+            "variable        ker atom 0.25*mass*c_rw[1]*c_rw[1]*c_rw[2]*c_rw[2]",
+            "pair_local": "dx dy fx fy p1 p2",
+            "atom_columns": "x y vx vy omegaz radius mass",
+            "pair_columns": PAIR_COLUMNS,
+        }
+    return {
+        "title": ", 3D: spheres",
+        "density": f"density {DENSITY_3D!r}",
+        "integrate": "# flowing spheres: velocity Verlet with sphere inertia 2/5 m r^2; wall "
+        "spheres: frozen (pair\n# granular: infinite mass), the forces on them stored first "
+        "(fix order = definition order)\nfix             nve free nve/sphere",
+        "extent": "# the wall's area: P_w = F_y / A and dH/dt = (P_w - P0) A / g (2D: L_x)\n"
+        "variable        A equal v_Lx*v_Lz\n",
+        "L": "v_A",
+        "kinetic": "variable        ket atom 0.5*mass*(vx*vx+vy*vy+vz*vz)\n"
+        "compute         rw all property/atom radius omegax omegay omegaz\n"
+        "variable        ker atom 0.2*mass*c_rw[1]*c_rw[1]*(c_rw[2]*c_rw[2]+c_rw[3]*c_rw[3]"
+        "+c_rw[4]*c_rw[4])",
+        "pair_local": "dx dy dz fx fy fz p1 p2 p3",
+        "atom_columns": "x y z vx vy vz omegax omegay omegaz radius mass",
+        "pair_columns": PAIR_COLUMNS_3D,
+    }
 
 
 def read_rows(prefix: Path) -> np.ndarray:
@@ -317,7 +395,7 @@ class _LammpsRunner(_Runner):
 
     # ------------------------------------------------------------ fresh / resume / save
     def fresh(self):
-        from granflow.dem.setup import initial_state, state_from_file
+        from granflow.dem.setup import initial_state, initial_state_3d, state_from_file
 
         cfg = self.cfg
         if (self.work / "meta.json").exists():
@@ -327,9 +405,14 @@ class _LammpsRunner(_Runner):
             )
         shutil.rmtree(self.work, ignore_errors=True)
         self.work.mkdir(parents=True)
-        init = state_from_file(cfg) if cfg["init_state"] else initial_state(cfg)
-        box = write_data(init, cfg["L_x"], self.work / "start.data",
-                         f"granflow seed {cfg['seed']} N {cfg['N']}")  # fmt: skip
+        title = f"granflow seed {cfg['seed']} N {cfg['N']}"
+        if cfg["dimension"] == 3:
+            init = initial_state_3d(cfg)
+            box = write_data_3d(init, cfg["L_x"], cfg["L_z"], self.work / "start.data",
+                                title + " 3D")  # fmt: skip
+        else:
+            init = state_from_file(cfg) if cfg["init_state"] else initial_state(cfg)
+            box = write_data(init, cfg["L_x"], self.work / "start.data", title)
         (self.work / INPUT).write_text(input_script(cfg))
         nf = int(init["n_flow"])
         self.sim = _State(step=0, t=0.0, H=float(init["H"]), n=len(init["x"]), nf=nf,
@@ -518,10 +601,14 @@ class _LammpsRunner(_Runner):
         shutil.rmtree(imported, ignore_errors=True)
         imeta = import_lammps([work / f"{s}.atoms" for s in dumped],
                               [work / f"{s}.pairs" for s in dumped], imported,
-                              kinds={2: "bottom", 3: "top"}, dt=self.dt)  # fmt: skip
+                              kinds={2: "bottom", 3: "top"}, dt=self.dt,
+                              dimension=self.cfg["dimension"])  # fmt: skip
         ts_prod = _stack(self.ts_prod)
         self.info["production_drift"] = production_drift(ts_prod, self.cfg)
         meta = run_metadata(self.cfg, self.sim, self.info, self.snap_done, self.ts_every * self.dt)
+        three_d = self.cfg["dimension"] == 3
+        if three_d:
+            meta = _as_3d(meta, self.cfg)
         meta["engine"] = {
             "name": "lammps",
             "lammps_version": lammps_version(),
@@ -534,6 +621,15 @@ class _LammpsRunner(_Runner):
             "(fix ave/time ave window), restarted at each segment",
             "contact": "pair granular hooke k_n e_n damping coeff_restitution, tangential "
             "linear_history k_t 0 mu; walls: fix freeze (m_eff = m of the flowing disk)",
+            **(
+                {
+                    "spheres": "dimension 3: m = d^3 (set density 6/pi), nve/sphere (inertia "
+                    "2/5 m r^2); walls: square grids of frozen spheres; the wall law with the "
+                    "wall's area L_x L_z in place of L_x (P_w = F_y / (L_x L_z))"
+                }
+                if three_d
+                else {}
+            ),
             "input": f"{KEPT_DIR}/{INPUT}",
         }
         meta["import"] = {k: v for k, v in imeta.items() if k not in ("parameters",)}
@@ -554,6 +650,25 @@ class _LammpsRunner(_Runner):
             shutil.copy2(f, kept / f.name)
         shutil.rmtree(work, ignore_errors=True)
         return out
+
+
+def _as_3d(meta: dict, cfg: dict) -> dict:
+    """run.json of a 3D run: ``dimension`` 3 and ``L_z`` beside ``L_x`` (the 3D contract of
+    :mod:`granflow.schema`), the wall laws of the stages' records with the wall's area L_x L_z
+    where the 2D records write L_x."""
+    out = {}
+    for k, v in meta.items():
+        if k == "L_x":
+            out[schema.DIMENSION_KEY] = 3
+            out["L_x"], out["L_z"] = v, cfg["L_z"]
+        else:
+            out[k] = v
+    prep = out["preparation"] = dict(out["preparation"])
+    for name, rec in prep.items():
+        if isinstance(rec, dict) and isinstance(rec.get("wall_law"), str):
+            prep[name] = {**rec, "wall_law": rec["wall_law"].replace("L_x", "(L_x L_z)")}
+    out["preparation"]["protocol"] = out["preparation"]["protocol"].replace("P0 L_x", "P0 L_x L_z")
+    return out
 
 
 def _stack(rows) -> np.ndarray:
