@@ -3,11 +3,18 @@ parameters and their errors (granflow's own DEM refuses dimension 3), the 3D ini
 data file, the 3D input parsed back against the config; with LAMMPS installed (the ``lammps``
 extra) a tiny 3D run through the import and ``granflow average``: run.json of the 3D contract,
 the wall law with the wall's area, and the exact sum rules of the averaged mass, volume and
-momentum against the spheres of the snapshots."""
+momentum against the spheres of the snapshots; the same run on 2 MPI ranks, and one killed by
+SIGTERM that continues from its newest 3D restart."""
 
 import json
 import math
+import os
 import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -231,12 +238,7 @@ def test_tiny_3d_run_is_a_3d_run_directory(run3d):
     ts = pd.read_parquet(run3d / schema.TIMESERIES)
     assert len(ts) == round(TINY3D["t_production"] / 0.01) and np.all(np.diff(ts.t) > 0)
     assert ts.ke_rot.gt(0).all() and ts.P_w.mean() > 0
-    # the wall law in 3D, explicit Euler: <P_w> - P0 = g_p dH / (L_x L_z T) over the
-    # production (up to one step at each end: the wall moves with the force of the step before)
-    T = ts.t.iloc[-1] - ts.t.iloc[0]
-    dH = ts.H.iloc[-1] - ts.H.iloc[0]
-    assert ts.P_w.iloc[1:].mean() - 1.0 == pytest.approx(TINY3D["g_p"] * dH / (100.0 * T),
-                                                       abs=5e-3)  # fmt: skip
+    assert _wall_law_holds(run3d)
     # the same command again does nothing
     assert main(["simulate", "--engine", "lammps", "--out", str(run3d), *_sets()]) == 0
 
@@ -267,3 +269,59 @@ def test_tiny_3d_run_averages_to_its_spheres(run3d, tmp_path):
     for a in "xyz":
         p = (F.mass * F[f"v{a}"]).groupby(F.snapshot).sum().mean()
         assert (df.rho * df[f"v{a}"]).sum() * cell == pytest.approx(p, rel=1e-9, abs=1e-9 * mass)
+
+
+def _wall_law_holds(run):
+    """The 3D wall law over the production: <P_w> - P0 = g_p dH / (L_x L_z T) (explicit Euler,
+    up to one step at each end)."""
+    ts = pd.read_parquet(run / schema.TIMESERIES)
+    T = ts.t.iloc[-1] - ts.t.iloc[0]
+    dH = ts.H.iloc[-1] - ts.H.iloc[0]
+    return ts.P_w.iloc[1:].mean() - 1.0 == pytest.approx(TINY3D["g_p"] * dH / (100.0 * T),
+                                                         abs=5e-3)  # fmt: skip
+
+
+@needs_lammps
+def test_tiny_3d_run_with_2_ranks(tmp_path):
+    run = tmp_path / "run"
+    assert main(["simulate", "--engine", "lammps", "--ranks", "2", "--out", str(run),
+                 *_sets()]) == 0  # fmt: skip
+    meta = json.loads((run / schema.RUN_JSON).read_text())
+    assert meta["engine"]["ranks"] == 2 and meta[schema.DIMENSION_KEY] == 3
+    assert read_run(run, dimensions=(2, 3)).n_snapshots == 4
+    assert _wall_law_holds(run)
+
+
+@needs_lammps
+def test_killed_3d_run_continues_from_its_restart(tmp_path):
+    """SIGTERM after three stretches, the same command again: the 3D restart (spheres, their
+    masses and contact history) carries the run on to a complete 3D run directory."""
+    repo = Path(__file__).resolve().parents[1]
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "granflow.cli", "simulate", "--engine", "lammps", "--out",
+           str(run), *_sets()]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=str(repo))
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    state = run / "checkpoint" / E.STATE
+    deadline = time.monotonic() + 120
+    done = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if state.is_file():
+            done = len(json.loads(state.read_text())["segments"])
+            if done >= 3:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None and done >= 3, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    kept = json.loads(state.read_text())["segments"]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads((run / schema.RUN_JSON).read_text())
+    assert meta[schema.DIMENSION_KEY] == 3 and meta["engine"]["segments"] > len(kept)
+    log = (run / E.KEPT_DIR / f"seg{len(kept):05d}.log").read_text()
+    assert f"read_restart {kept[-1]}.restart" in log
+    P = pd.read_parquet(run / schema.PARTICLES)
+    assert np.allclose(P.mass, (2 * P.radius) ** 3, rtol=1e-13, atol=0)  # kept by the restart
+    assert _wall_law_holds(run)
