@@ -1,4 +1,4 @@
-r"""LAMMPS as the engine of ``granflow simulate --engine lammps`` (issue 26, 2D).
+r"""LAMMPS as the engine of ``granflow simulate --engine lammps`` (issue 26; 2D and 3D).
 
 Contract: :func:`run` takes the validated parameters of :func:`granflow.config.make_config`
 (the same as granflow's DEM) and writes the same run directory as :func:`granflow.dem.runner.run`
@@ -40,6 +40,14 @@ unchanged. The pieces:
 
 What LAMMPS cannot do as granflow does is refused by :func:`check_config` (``gamma_t`` != 0:
 LAMMPS' tangential damping is a multiple of the normal one, not a constant).
+
+3D (``dimension: 3``, spheres; docs/interop.md "LAMMPS as the engine", "3D"): the initial state
+:func:`granflow.dem.setup.initial_state_3d` written by :func:`write_data_3d`, the same input
+with ``dimension 3``, ``set density 6/pi`` (m = d^3), ``nve/sphere`` (I = 2/5 m r^2), the wall
+law with the wall's area A = L_x L_z in place of L_x (P_w = F_y / A, dH/dt = (P_w - P0) A / g),
+3D kinetic energies and the 3D dump recipe (:func:`_dimension_lines`); the protocol's tests use
+A (:func:`granflow.config.wall_extent`); the dumps are imported with ``dimension=3`` and
+run.json has ``dimension`` 3 and ``L_z`` (:func:`_as_3d`). ``init_state`` is refused in 3D.
 """
 
 from __future__ import annotations
