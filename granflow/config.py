@@ -756,10 +756,11 @@ MAX_STAGE_STEPS = 1e10
 #: the highest initial cell (H_init, or the lattice of N disks); the kernels refuse disks spread
 #: over more than 1e6 d (half of that: room for the cell to dilate)
 MAX_INITIAL_HEIGHT = 5e5
-#: the stiffness relative to the pressure, k_n / P0: at least 1e3 (the overlaps under the
+#: the stiffness relative to the pressure, k_n / P0: at least 300 (the overlaps under the
 #: pressure, ~ P0/k_n d, approach the kernels' limit of 0.1 of a radius: k_n / P0 = 100 blows up
-#: in a small run), at most 1e10 (the paper: 1e5)
-KN_OVER_P0 = (1e3, 1e10)
+#: in a small run; 400 is the cell of benchmarks/vs_lammps.py, LAMMPS' shear2d.in), at most 1e10
+#: (the paper: 1e5)
+KN_OVER_P0 = (300.0, 1e10)
 #: the furthest a disk or the wall may move in one step (d): 0.1 (the Verlet skin is 0.3)
 MAX_STEP_MOVE = 0.1
 
