@@ -7,6 +7,7 @@ that continues from its newest restart."""
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -199,15 +200,103 @@ def test_killed_run_continues_from_its_restart(tmp_path):
     assert f"read_restart {kept[-1]}.restart" in log
 
 
-def test_failed_lammps_is_one_line_and_keeps_the_work(monkeypatch, tmp_path, capsys):
-    """A LAMMPS process that fails (here `false` in place of lmp): exit code 3, one line naming
-    the stretch and its log; the work directory stays to continue from."""
-    env = dict(os.environ)
-    monkeypatch.setattr(E, "find_lammps", lambda: {"lmp": "/bin/false", "mpirun": None,
-                                                   "env": env})  # fmt: skip
+def test_failed_lammps_is_one_line_and_keeps_the_work(tmp_path, capsys):
+    """A LAMMPS process that fails (here `false` in place of lmp, as the user's own
+    executable): exit code 3, one line naming the stretch and its log; the work directory
+    stays to continue from."""
     run = tmp_path / "run"
-    rc = main(["simulate", "--engine", "lammps", "--out", str(run), *_sets()])
+    false = shutil.which("false")
+    rc = main(["simulate", "--engine", "lammps", "--lmp", false, "--out", str(run), *_sets()])
     err = capsys.readouterr().err.strip()
     assert rc == 3 and "\n" not in err
     assert "LAMMPS stretch seg00000 failed (exit code 1)" in err and "seg00000.log" in err
     assert (run / "checkpoint" / E.STATE).is_file() and not (run / schema.RUN_JSON).exists()
+
+
+def test_launcher_is_split_with_the_rank_count():
+    assert E.launcher_command("srun -n {ranks} --mpi=pmi2", 4) == ["srun", "-n", "4", "--mpi=pmi2"]
+    assert E.launcher_command("mpirun -np {ranks} 'a b'", 2) == ["mpirun", "-np", "2", "a b"]
+    assert E.launcher_command(None, 2) is None
+    for bad in ("", "srun -n {nodes}", "srun 'unclosed"):
+        with pytest.raises(ConfigError, match="--launcher"):
+            E.launcher_command(bad, 2)
+
+
+def test_own_lammps_executable_is_found_or_named(tmp_path, monkeypatch):
+    fake = tmp_path / "bin" / "my_lmp"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\nexit 0\n")
+    with pytest.raises(E.LammpsMissing, match=r"--lmp .*my_lmp.*expected a LAMMPS executable"):
+        E.find_lammps(fake)  # not executable
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
+    found = E.find_lammps("my_lmp")  # a name on PATH
+    assert found["lmp"] == str(fake) and found["source"] == "user"
+    monkeypatch.setenv(E.LMP_ENV, str(tmp_path / "nowhere" / "lmp"))
+    with pytest.raises(E.LammpsMissing, match=r"\$GRANFLOW_LMP .*nowhere"):
+        E.find_lammps()
+    monkeypatch.setenv(E.LMP_ENV, str(fake))
+    assert E.find_lammps()["lmp"] == str(fake)
+
+
+def test_lmp_and_launcher_need_the_lammps_engine(tmp_path, capsys):
+    for option in (["--lmp", "lmp"], ["--launcher", "srun -n {ranks}"]):
+        rc = main(["simulate", *option, "--out", str(tmp_path / "run"), *_sets()])
+        err = capsys.readouterr().err
+        assert rc == 2 and f"{option[0]} is an option of --engine lammps" in err
+        assert not (tmp_path / "run").exists()
+
+
+@needs_lammps
+def test_own_executable_under_a_launcher(tmp_path, monkeypatch):
+    """A user's LAMMPS (here the wheel's binary under another name, with the loader path its
+    user would set) started by a launcher of theirs (a script that logs and execs its command,
+    as srun would start it): every stretch goes through both, and run.json says so."""
+    wheel = E.find_lammps()
+    own = tmp_path / "modules" / "lmp_cluster"
+    own.parent.mkdir()
+    own.symlink_to(wheel["lmp"])
+    monkeypatch.setenv("LD_LIBRARY_PATH", wheel["env"]["LD_LIBRARY_PATH"])
+    calls = tmp_path / "launches.txt"
+    launcher = tmp_path / "launch.sh"
+    # its own option first (as srun's -n), then the command it starts
+    launcher.write_text(f'#!/bin/sh\necho "$@" >> {calls}\nshift\nexec "$@"\n')
+    launcher.chmod(0o755)
+    run = tmp_path / "run"
+    assert main(["simulate", "--engine", "lammps", "--lmp", str(own), "--launcher",
+                 f"{launcher} --ranks={{ranks}}", "--out", str(run), *_sets()]) == 0  # fmt: skip
+    meta = _check_run(run, 1)
+    assert meta["engine"]["executable"] == str(own)
+    assert meta["engine"]["launcher"] == [str(launcher), "--ranks=1"]
+    assert meta["engine"]["lammps_version"] and meta["engine"]["lammps_version"][0].isdigit()
+    lines = calls.read_text().splitlines()
+    assert len(lines) == meta["engine"]["segments"] > 1
+    assert all(ln.startswith(f"--ranks=1 {own} -in {E.INPUT}") for ln in lines)
+
+
+def test_workflow_passes_the_users_lammps_and_launcher(tmp_path):
+    """The config's `lammps:` block reaches the simulate rule's command (quoted, `{ranks}`
+    left for the engine); a missing executable stops the workflow before any job."""
+    fake = tmp_path / "lmp_mpi"
+    fake.write_text("#!/bin/sh\nexit 0\n")
+    fake.chmod(0o755)
+    overlay = tmp_path / "cluster.yaml"
+    overlay.write_text(f"engine: lammps\nlammps:\n  executable: {fake}\n"
+                       "  launcher: 'srun -n {ranks} --mpi=pmix'\n")  # fmt: skip
+
+    def dry_run():
+        return subprocess.run(
+            [sys.executable, "-m", "snakemake", "-n", "-p", "-j1", "--snakefile",
+             str(REPO / "Snakefile"), "--configfile", str(REPO / "workflow/config/quick.yaml"),
+             str(overlay), "--directory", str(tmp_path), "results/runs/V10/seed1/run.json"],
+            cwd=REPO, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+
+    proc = dry_run()
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    launcher = "--launcher 'srun -n {ranks} --mpi=pmix'"
+    assert f"--engine lammps --ranks 1 --lmp {fake} {launcher}" in out
+    fake.unlink()
+    proc = dry_run()
+    assert proc.returncode != 0 and "expected a LAMMPS executable" in proc.stdout + proc.stderr

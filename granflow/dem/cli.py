@@ -1,5 +1,5 @@
 """``granflow simulate [CONFIG.yaml] --out RUN_DIR [--set key=value ...] [--engine lammps
-[--ranks N]]``.
+[--ranks N] [--lmp PATH] [--launcher CMD]]``.
 
 ``--engine lammps`` runs the same protocol with LAMMPS (:mod:`granflow.engines.lammps`).
 
@@ -69,6 +69,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="--engine lammps: MPI ranks (mpirun -np N; default: the threads parameter)",
     )
+    p.add_argument(
+        "--lmp",
+        metavar="PATH",
+        help="--engine lammps: your own LAMMPS executable (a path or a name on PATH, e.g. a "
+        "cluster module's lmp; default: $GRANFLOW_LMP, else the lammps extra's wheel)",
+    )
+    p.add_argument(
+        "--launcher",
+        metavar="CMD",
+        help="--engine lammps: the command that starts the ranks, {ranks} replaced by N, e.g. "
+        "'srun -n {ranks}' (default: mpirun -launcher fork -np N; lmp alone for one rank)",
+    )
     return p
 
 
@@ -118,11 +130,23 @@ def main(argv=None) -> int:
         print("granflow simulate: error: --ranks N (N >= 1) is an option of --engine lammps",
               file=sys.stderr)  # fmt: skip
         return 2
+    for option, value in (("--lmp", args.lmp), ("--launcher", args.launcher)):
+        if value is not None and args.engine != "lammps":
+            print(f"granflow simulate: error: {option} is an option of --engine lammps",
+                  file=sys.stderr)  # fmt: skip
+            return 2
     try:
         cfg = make_config(parse_overrides(args.set), path=args.config)
         show = cfg["progress"] and not args.no_progress
         if args.engine == "lammps":
-            out = lammps.run(cfg, args.out, ranks=args.ranks, progress=show)
+            out = lammps.run(
+                cfg,
+                args.out,
+                ranks=args.ranks,
+                launcher=args.launcher,
+                executable=args.lmp,
+                progress=show,
+            )
         else:
             out = run(cfg, args.out, progress=show)
     except (ConfigError, OutputPathError, MemoryEstimateError) as exc:

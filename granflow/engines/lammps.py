@@ -56,6 +56,7 @@ import importlib.util
 import json
 import math
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -114,9 +115,31 @@ class LammpsFailed(RuntimeError):
     """A LAMMPS process ended with an error (the message has its log's tail)."""
 
 
-def find_lammps() -> dict:
-    """``{"lmp", "mpirun", "env"}`` of the installed ``lammps[mpi]`` wheel; LammpsMissing
-    (naming the extra) when it is not installed."""
+#: the environment variable naming a LAMMPS executable to use instead of the wheel's
+LMP_ENV = "GRANFLOW_LMP"
+
+
+def find_lammps(executable: str | os.PathLike | None = None) -> dict:
+    """``{"lmp", "mpirun", "env", "source"}``: the LAMMPS executable and the ``mpirun`` to start
+    its ranks. ``executable`` (``granflow simulate --lmp``), else the environment variable
+    ``GRANFLOW_LMP``, names a LAMMPS of the user's own (a cluster's module: a path, or a name
+    on ``PATH``; its ``mpirun`` the one on ``PATH``, its environment unchanged); without either,
+    the ``lammps[mpi]`` wheel of this Python (the ``lammps`` extra of pyproject.toml, its
+    MPICH's ``mpirun`` next to the interpreter). :class:`LammpsMissing` names what is missing:
+    the extra, or the executable that is not one."""
+    chosen = executable if executable is not None else os.environ.get(LMP_ENV) or None
+    if chosen is not None:
+        given = str(chosen)
+        path = shutil.which(given) if os.sep not in given else given
+        if path is None or not (os.path.isfile(path) and os.access(path, os.X_OK)):
+            origin = "--lmp" if executable is not None else f"${LMP_ENV}"
+            raise LammpsMissing(
+                f"{origin} {given!r}: expected a LAMMPS executable (an executable file, or the "
+                "name of one on PATH), found none"
+            )
+        mpirun = shutil.which("mpirun")
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        return {"lmp": os.path.abspath(path), "mpirun": mpirun, "env": env, "source": "user"}
     spec = importlib.util.find_spec("lammps")
     lmp = None
     if spec is not None and spec.submodule_search_locations:
@@ -128,7 +151,7 @@ def find_lammps() -> dict:
         raise LammpsMissing(
             "engine 'lammps' needs LAMMPS, which is not installed in this Python environment "
             f"({sys.prefix}): pip install -e '.[{EXTRA}]' (the lammps[mpi] wheel from PyPI, "
-            "README 'Install')"
+            f"README 'Install'), or name your own LAMMPS with --lmp PATH or ${LMP_ENV}"
         )
     bindir = Path(sys.executable).parent
     mpirun = bindir / "mpirun"
@@ -137,13 +160,45 @@ def find_lammps() -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1")
     lib = str(Path(sys.prefix) / "lib")
     env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (lib, env.get("LD_LIBRARY_PATH")) if p)
-    return {"lmp": lmp, "mpirun": str(mpirun) if mpirun.exists() else None, "env": env}
+    return {"lmp": lmp, "mpirun": str(mpirun) if mpirun.exists() else None, "env": env,
+            "source": "wheel"}  # fmt: skip
 
 
-def lammps_version() -> str | None:
-    """The installed ``lammps`` wheel's version (None: not installed)."""
+def launcher_command(launcher: str | list | None, ranks: int) -> list | None:
+    """The command before ``lmp`` (``granflow simulate --launcher``): a string split as a shell
+    would (``shlex``) with ``{ranks}`` replaced by the rank count, e.g. ``"srun -n {ranks}"``
+    or ``"mpirun -np {ranks} --bind-to core"``; a list is taken as it is; None: the engine's
+    default (``mpirun -launcher fork -np ranks``, or ``lmp`` alone for one rank). ConfigError
+    for an empty launcher or an unknown ``{...}`` field."""
+    if launcher is None or isinstance(launcher, list):
+        return launcher
+    try:
+        words = [w.format(ranks=ranks) for w in shlex.split(launcher)]
+    except (KeyError, IndexError, ValueError) as exc:
+        raise ConfigError(
+            f"--launcher {launcher!r}: expected a command with at most the field {{ranks}} "
+            f"({exc!r})"
+        ) from None
+    if not words:
+        raise ConfigError("--launcher '': expected a command, e.g. 'srun -n {ranks}'")
+    return words
+
+
+def lammps_version(lmp: dict | None = None) -> str | None:
+    """The LAMMPS version: the ``lammps`` wheel's (``lmp`` None or the wheel's), or for a user's
+    executable the release line of its ``-h`` output (None: not found)."""
     from importlib.metadata import PackageNotFoundError, version
 
+    if lmp is not None and lmp.get("source") == "user":
+        try:
+            out = subprocess.run([lmp["lmp"], "-h"], capture_output=True, text=True,
+                                 env=lmp["env"], timeout=60).stdout  # fmt: skip
+        except (OSError, subprocess.SubprocessError):
+            return None
+        for line in out.splitlines():
+            if "Simulator - " in line:
+                return line.split("Simulator - ", 1)[1].strip()
+        return None
     try:
         return version("lammps")
     except PackageNotFoundError:
@@ -619,7 +674,9 @@ class _LammpsRunner(_Runner):
             meta = _as_3d(meta, self.cfg)
         meta["engine"] = {
             "name": "lammps",
-            "lammps_version": lammps_version(),
+            "lammps_version": lammps_version(self.lmp),
+            "executable": self.lmp["lmp"] if self.lmp.get("source") == "user" else "wheel",
+            "launcher": self.launcher,
             "ranks": self.ranks,
             "segments": len(self.segments),
             "lammps_seconds": self.seconds,  # over every session
@@ -685,19 +742,22 @@ def _stack(rows) -> np.ndarray:
 
 
 def run(config: dict | None, out_dir, *, ranks: int | None = None, launcher=None,
-        progress: bool | None = None) -> Path:  # fmt: skip
+        executable=None, progress: bool | None = None) -> Path:  # fmt: skip
     """The whole protocol with LAMMPS into the run directory ``out_dir`` (module docstring);
     ``ranks``: MPI ranks (default: the ``threads`` parameter); ``launcher``: the command
-    before ``lmp`` instead of ``mpirun -launcher fork -np ranks`` (e.g. ``["srun", "-n",
-    "2"]``). Errors as :func:`granflow.dem.runner.run`, plus :class:`LammpsMissing` and
-    :class:`LammpsFailed`."""
+    before ``lmp`` instead of ``mpirun -launcher fork -np ranks`` (:func:`launcher_command`:
+    e.g. ``"srun -n {ranks}"``); ``executable``: a LAMMPS of the user's own instead of the
+    wheel's (:func:`find_lammps`). Errors as :func:`granflow.dem.runner.run`, plus
+    :class:`LammpsMissing` and :class:`LammpsFailed`."""
     cfg = make_config(config)
     check_config(cfg)
-    lmp = find_lammps()
+    lmp = find_lammps(executable)
     ranks = int(ranks or cfg["threads"])
+    launcher = launcher_command(launcher, ranks)
     if ranks > 1 and lmp["mpirun"] is None and launcher is None:
-        raise LammpsMissing(f"no mpirun next to {sys.executable}: pip install -e '.[{EXTRA}]'"
-                            " (lammps[mpi] brings MPICH's mpirun)")  # fmt: skip
+        raise LammpsMissing(f"no mpirun for {lmp['lmp']}: pip install -e '.[{EXTRA}]'"
+                            " (lammps[mpi] brings MPICH's mpirun), put one on PATH, or give "
+                            "--launcher")  # fmt: skip
     out = check_output_dir(out_dir)
     kept = out / KEPT_DIR / INPUT
     if (

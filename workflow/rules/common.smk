@@ -10,6 +10,8 @@ from types import SimpleNamespace
 R = config["results"]
 #: the engine of the simulations, granflow's DEM or LAMMPS (docs/workflow.md#engines)
 ENGINE = config.get("engine", "granflow")
+#: `lammps: {executable, launcher}`: your own LAMMPS, rank launcher (docs/workflow.md#engines)
+LAMMPS = config.get("lammps") or {}
 V_TOPS = [f"{float(v):g}" for v in config["V_top"]]
 SEEDS = [str(int(s)) for s in config["seeds"]]
 AVG = config["average"]
@@ -178,10 +180,12 @@ def _check_engine(cfg):
     if ENGINE != "lammps":
         return []
     from granflow.config import ConfigError
-    from granflow.engines.lammps import check_config, find_lammps
+    from granflow.engines.lammps import check_config, find_lammps, launcher_command
 
     try:
-        find_lammps()
+        find_lammps(LAMMPS.get("executable"))
+        if LAMMPS.get("launcher") is not None:
+            launcher_command(LAMMPS["launcher"], 1)
         if cfg is not None:
             check_config(cfg)
     except ConfigError as exc:
@@ -264,7 +268,10 @@ def simulate_args(wildcards, threads):
     command is unchanged)."""
     sets = simulate_sets(wildcards, threads)
     if ENGINE == "lammps":
-        return f"{sets} --engine lammps --ranks {threads}"
+        own = [(f"--{opt}", LAMMPS.get(key)) for opt, key in (("lmp", "executable"),
+                                                              ("launcher", "launcher"))]
+        extra = "".join(f" {opt} {shlex.quote(v)}" for opt, v in own if v is not None)
+        return f"{sets} --engine lammps --ranks {threads}{extra}"
     return sets
 
 

@@ -31,6 +31,18 @@ properties:
       the simulate rule's engine: granflow's DEM, or LAMMPS (pip install -e '.[lammps]'),
       which runs the same protocol on the same cell under `mpirun -np threads` and writes the
       same run directory (docs/workflow.md#engines)
+  lammps:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      `engine: lammps` on a cluster (docs/workflow.md#engines): `executable`, your own LAMMPS
+      (a path or a name on PATH, e.g. a module's lmp; default: $GRANFLOW_LMP, else the lammps
+      extra's wheel); `launcher`, the command that starts the ranks with {ranks} for the
+      rule's threads, e.g. "srun -n {ranks}" (default: mpirun -launcher fork -np threads)
+    properties:
+      executable: {type: [string, "null"], minLength: 1, default: null}
+      launcher: {type: [string, "null"], minLength: 1, default: null}
   V_top:
     type: array
     minItems: 1
