@@ -34,6 +34,10 @@ from granflow.dem.setup import initial_state_3d
 from granflow.engines import lammps as E
 from granflow.rundir import read_run
 
+sys.path.insert(0, str(Path(__file__).parent))
+
+from test_engine_lammps import _have_lammps, needs_lammps  # noqa: E402  (the same skip rule)
+
 #: a tiny 3D cell: 200 spheres between two walls of 11 x 11 spheres, L_x = L_z = 10, a soft
 #: contact (k_n = 1e4) for a large step; every stage a few blocks of 0.5 (seconds of LAMMPS)
 TINY3D = dict(progress=False, dimension=3, L_x=10, N=200, k_n=1e4, dt=4e-4, g_p=1000,
@@ -41,19 +45,6 @@ TINY3D = dict(progress=False, dimension=3, L_x=10, N=200, k_n=1e4, dt=4e-4, g_p=
               prep_g_p=30, prep_time=1, prep_max_time=4, steady_min_time=0.5,
               steady_max_time=1, steady_block=0.5, steady_nblocks=3, t_production=1,
               snapshot_interval=0.25, V_top=2, seed=3)  # fmt: skip
-
-
-def _have_lammps() -> bool:
-    try:
-        E.find_lammps()
-    except E.LammpsMissing:
-        return False
-    return True
-
-
-needs_lammps = pytest.mark.skipif(
-    not _have_lammps(), reason="LAMMPS not installed (pip install -e '.[lammps]')"
-)
 
 
 def _sets(**extra) -> list[str]:
