@@ -20,6 +20,9 @@ flowing disks (2000) in ``L_x`` = 40, compressed and sheared at V_top = 10 by
 are stored, so any granflow tree can load it (:meth:`granflow.dem.system.System.from_disks`).
 Every measurement first steps ``--warm`` steps (numba cache load, the springs build up).
 
+``--ledger-off`` also measures every tree with ``energy_ledger = false`` (the config switch
+that leaves the ledger's sums out of the force pass): what the switch saves.
+
 ``--force-pass`` (with e.g. ``--rounds 150``) times the contact law's force pass alone instead,
 every tree's ``contact.py`` compiled into one process against this tree's granflow and called in
 alternating bursts (:func:`force_pass`): the finer split of the cost.
@@ -65,12 +68,12 @@ def prepare(path: Path, n: int, settle: float) -> None:
     np.savez(path, H=s.H, n_flow=s.nf, n_bottom=s.nb, n=n, params=json.dumps(params), **arrays)
 
 
-def worker(state: Path, warm: int, steps: int, chunks: int) -> dict:
+def worker(state: Path, warm: int, steps: int, chunks: int, ledger_off: bool = False) -> dict:
     import numba
 
     import granflow
 
-    s = _system(state)
+    s = _system(state, ledger_off)
     s.advance(warm)
     times = []
     for _ in range(chunks):
@@ -88,12 +91,13 @@ def worker(state: Path, warm: int, steps: int, chunks: int) -> dict:
     }
 
 
-def force_pass(state: Path, trees: list[Path], rounds: int) -> None:
+def force_pass(state: Path, trees: list[Path], rounds: int, ledger_off: bool = False) -> None:
     """The force pass alone (:func:`granflow.dem.contact._range_forces`) of each tree's
     contact law, all compiled into this one process (each tree's ``granflow/dem/contact.py``
     run as a module against this tree's granflow) and called in alternating bursts of 20 on
     one state: every variant sees the same moments of the machine. Prints the median of the
-    per-round ratios to the first tree."""
+    per-round ratios to the first tree. ``ledger_off``: also each tree's law with the record's
+    ``ledger_off`` set (config ``energy_ledger = false``)."""
     import inspect
     import types
 
@@ -118,6 +122,10 @@ def force_pass(state: Path, trees: list[Path], rounds: int) -> None:
             args = (*args, led)
         f(*args)
         calls[str(tree)] = (f, args)
+        if ledger_off and len(args) == 7 and "ledger_off" in st.par.dtype.names:
+            par = st.par.copy()
+            par["ledger_off"] = 1
+            calls[f"{tree} (energy_ledger off)"] = (f, (*args[:4], par, *args[5:]))
     times = {k: [] for k in calls}
     for r in range(rounds):
         for name in list(calls) if r % 2 == 0 else list(calls)[::-1]:
@@ -134,7 +142,7 @@ def force_pass(state: Path, trees: list[Path], rounds: int) -> None:
               f"median ratio to the first {np.median(t / ref):.3f}")  # fmt: skip
 
 
-def _system(state: Path):
+def _system(state: Path, ledger_off: bool = False):
     import numpy as np
 
     from granflow.dem.system import System
@@ -142,6 +150,8 @@ def _system(state: Path):
     with np.load(state) as z:
         d = {k: z[k] for k in z.files}
     params = json.loads(str(d["params"]))
+    if ledger_off:  # (a tree from before the switch has no such argument)
+        params["energy_ledger"] = False
     s = System.from_disks(
         **{name: d[name] for name in ARRAYS},
         n_flow=int(d["n_flow"]),
@@ -153,11 +163,12 @@ def _system(state: Path):
     return s
 
 
-def measure(tree: Path, args) -> dict:
+def measure(tree: Path, args, ledger_off: bool = False) -> dict:
     env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_NUM_THREADS": "1"}
     cmd = [
         sys.executable, str(Path(__file__).resolve()), "--worker", "--state", str(args.state),
         "--warm", str(args.warm), "--steps", str(args.steps), "--chunks", str(args.chunks),
+        *(["--ledger-off"] if ledger_off else []),
     ]  # fmt: skip
     out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")][-1]
@@ -180,10 +191,14 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--force-pass", action="store_true", help="time the force pass alone, in this process"
     )
+    ap.add_argument(
+        "--ledger-off", action="store_true",
+        help="also measure every tree with energy_ledger = false (the switch's saving)",
+    )  # fmt: skip
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        res = worker(args.state, args.warm, args.steps, args.chunks)
+        res = worker(args.state, args.warm, args.steps, args.chunks, args.ledger_off)
         print("RESULT " + json.dumps(res), flush=True)
         return 0
     if args.base is None:
@@ -192,11 +207,13 @@ def main(argv=None) -> int:
         prepare(args.state, args.n, args.settle)
     if args.force_pass:
         force_pass(args.state, [args.base.resolve()] + [t.resolve() for t in args.tree or [ROOT]],
-                   args.rounds)  # fmt: skip
+                   args.rounds, args.ledger_off)  # fmt: skip
         return 0
-    trees = {"base": args.base.resolve()}
+    trees = {"base": (args.base.resolve(), False)}
     for t in args.tree or [ROOT]:
-        trees[str(t)] = t.resolve()
+        trees[str(t)] = (t.resolve(), False)
+        if args.ledger_off:
+            trees[f"{t} (energy_ledger off)"] = (t.resolve(), True)
     names = list(trees)
     runs = {k: [] for k in names}
     ratios = {k: [] for k in names[1:]}
@@ -204,7 +221,7 @@ def main(argv=None) -> int:
         order = names if r % 2 == 0 else names[::-1]
         got = {}
         for name in order:
-            got[name] = measure(trees[name], args)
+            got[name] = measure(trees[name][0], args, trees[name][1])
             runs[name].append(got[name])
         n = got["base"]["steps"]
         tb = sum(got["base"]["chunks"])
@@ -221,10 +238,10 @@ def main(argv=None) -> int:
         best[k] = [min(c) for c in zip(*(x["chunks"] for x in v), strict=True)]
     d = runs["base"][0]
     print(f"cell: {d['disks']} disks, {d['steps']} steps per measurement in {args.chunks} "
-          f"chunks after {args.warm}; base {trees['base']}")  # fmt: skip
+          f"chunks after {args.warm}; base {trees['base'][0]}")  # fmt: skip
     for name in names[1:]:
         rs = ratios[name]
-        print(f"{name} ({trees[name]}) / base: {' '.join(f'{x:.3f}' for x in rs)}; "
+        print(f"{name} ({trees[name][0]}) / base: {' '.join(f'{x:.3f}' for x in rs)}; "
               f"median {statistics.median(rs):.3f}; "
               f"per-chunk minima {sum(best[name]) / sum(best['base']):.3f}")  # fmt: skip
     return 0

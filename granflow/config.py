@@ -351,6 +351,14 @@ PARAMETERS: dict[str, tuple] = {
         "compression ends when the block-mean H drops by less than this (relative)",
         _POS,
     ),
+    "energy_ledger": (
+        True,
+        "-",
+        "keep the energy ledger every step (run.json energy_ledger, docs/dem.md 'The energy "
+        "ledger'; it costs 7-9 % of a step); false: the same trajectory without it, the "
+        "timeseries without its columns",
+        Choice((True, False)),
+    ),
     "progress": (True, "-", "show a progress bar", Choice((True, False))),
 }
 

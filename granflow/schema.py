@@ -139,7 +139,8 @@ TIMESERIES_COLUMNS = {
     "F_shear_bottom": "float64",
     # the energy ledger (docs/dem.md, "The energy ledger"), in P0 d^2 (energy per unit depth):
     # cumulative since the start of the run, summed every step with the integrator's own
-    # forces and velocities; absent from runs written before 2026-12-20
+    # forces and velocities; absent from runs written before 2026-12-20, from runs with
+    # energy_ledger = false and from the LAMMPS engine's
     "work_top_shear": "float64",  # work of the top wall on the grains, x (shear) part
     "work_top_normal": "float64",  # y part: the load's work P0 L_x (-dH) less the wall damping
     "work_bottom": "float64",  # the bottom wall's (0: it does not move)

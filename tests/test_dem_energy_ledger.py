@@ -1,19 +1,29 @@
 """The DEM's energy ledger (docs/dem.md, "The energy ledger") against exact answers: a binary
 collision, steady sliding, a sticking contact, the closure of a sheared cell against dt, and
-its continuity through a saved state."""
+its continuity through a saved state; the same trajectory without it."""
 
+import json
 import math
 
 import numpy as np
+import pandas as pd
 
+from granflow import schema
+from granflow.dem import runner
 from granflow.dem import state as S
-from granflow.dem.diagnostics import TS_COLUMNS
+from granflow.dem.diagnostics import TS_COLUMNS, TS_STATE_COLUMNS
 from granflow.dem.ledger import closure
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 from tests.test_dem_physics import KN, make_system
 
 COL = {c: i for i, c in enumerate(TS_COLUMNS)}
+#: a whole run of a few hundred disk-steps (compression, preparation, steady test, production)
+TINY = dict(
+    N=100, L_x=12.0, V_top=2.0, seed=3, t_production=0.3, snapshot_interval=0.05,
+    timeseries_interval=0.01, prep_time=0.1, prep_max_time=0.2, steady_min_time=0.05,
+    steady_max_time=0.1, steady_block=0.05, steady_nblocks=3, progress=False,
+)  # fmt: skip
 
 
 def ledger(s):
@@ -129,3 +139,33 @@ def test_ledger_continues_through_a_saved_state():
     assert np.array_equal(a, b)
     assert ledger(s) == ledger(copy) and ledger(s)["diss_n"] > 0
     assert s.wall.tobytes() == copy.wall.tobytes()
+
+
+def test_without_the_ledger_the_trajectory_is_the_same_bit_for_bit():
+    cfg = {"N": 80, "L_x": 10.0, "V_top": 3.0, "seed": 4, "progress": False, "threads": 1}
+    on = Simulation(cfg).system
+    off = Simulation({**cfg, "energy_ledger": False}).system
+    a = on.advance(1500, ts_every=100)
+    b = off.advance(1500, ts_every=100)
+    assert ledger(on)["diss_n"] > 0 and ledger(on)["diss_slip"] > 0
+    assert ledger(off) == {"diss_n": 0.0, "diss_t": 0.0, "diss_slip": 0.0, "diss_open": 0.0}
+    assert on.P.tobytes() == off.P.tobytes() and on.F.tobytes() == off.F.tobytes()
+    assert on.hist.tobytes() == off.hist.tobytes()
+    state = [COL[c] for c in COL if not c.startswith(("diss_", "work_", "elastic_"))]
+    assert np.array_equal(a[:, state], b[:, state])
+
+
+def test_a_run_without_the_energy_ledger_says_so(tmp_path):
+    """``energy_ledger = false``: the same particles as with it, run.json's ledger null and
+    the timeseries without its columns (as the LAMMPS engine writes them), not zeros."""
+    on = runner.run(TINY, tmp_path / "on")
+    off = runner.run(dict(TINY, energy_ledger=False), tmp_path / "off")
+    pa = pd.read_parquet(on / schema.PARTICLES)
+    pb = pd.read_parquet(off / schema.PARTICLES)
+    pd.testing.assert_frame_equal(pa, pb)
+    assert json.loads((on / schema.RUN_JSON).read_text())["energy_ledger"]["production"]["closes"]
+    assert json.loads((off / schema.RUN_JSON).read_text())["energy_ledger"] is None
+    ta = pd.read_parquet(on / schema.TIMESERIES)
+    tb = pd.read_parquet(off / schema.TIMESERIES)
+    assert list(tb.columns) == list(TS_STATE_COLUMNS) and "diss_slip" in ta.columns
+    pd.testing.assert_frame_equal(ta[list(TS_STATE_COLUMNS)], tb)

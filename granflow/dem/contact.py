@@ -242,16 +242,23 @@ def _energy_terms(dx, dy, rs, dvx, dvy, wsum, dax, day, dalpha, gn, xi, fn, ft, 
 
 @jit(inline="always")
 def _contact_law(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par):
-    """:func:`_law_loop` on a block, compiled once with the tangential dashpot's ledger term
-    and once without it for ``gamma_t = 0`` (the default), where every entry's term is
-    exactly 0 (``0 * v_t^2``, for finite ``v_t``): its sum is then 0 without the work."""
+    """:func:`_law_loop` on a block, compiled three times: with the tangential dashpot's ledger
+    term; without it for ``gamma_t = 0`` (the default), where every entry's term is exactly 0
+    (``0 * v_t^2``, for finite ``v_t``): its sum is then 0 without the work; and without the
+    ledger (``par[0].ledger_off``, config ``energy_ledger = false``): the same forces and
+    springs, bit for bit, no sums, ``dash`` not kept."""
+    if par[0].ledger_off != 0:
+        return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par,
+                         False, False)  # fmt: skip
     if par[0].gamma_t != 0.0:
-        return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, True)
-    return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, False)
+        return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par,
+                         True, True)  # fmt: skip
+    return _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par,
+                     True, False)  # fmt: skip
 
 
 @jit(inline="always")
-def _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, damped_t):
+def _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par, ledger, damped_t):
     """The law above on a block of pairs (1D arrays of equal length).
 
     Inputs: branch ``dx, dy`` (x_j - x_i), ``rs = r_i + r_j``, ``rmin = min(r_i, r_j)``,
@@ -266,7 +273,8 @@ def _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par,
     xi_old^2 / 2. Each entry's term is rounded to an integer by adding :data:`_ROUNDER` and
     read off the sum's bits in the register (:func:`granflow._numba.float_bits`), so the sums
     are formed in the same vectorised loop. ``damped_t`` False (a constant of the inlined
-    copy): the tangential dashpot's term is left out (its sum 0).
+    copy): the tangential dashpot's term is left out (its sum 0); ``ledger`` False: no term at
+    all (every sum 0, ``dash`` untouched).
     """
     p = par[0]
     dt = p.dt
@@ -310,13 +318,16 @@ def _law_loop(dx, dy, rs, rmin, dvx, dvy, wsum, hist, gn, dash, fx, fy, ft, par,
         fx[c] = -fn * nx - f * ny
         fy[c] = -fn * ny + f * nx
         ft[c] = f
-        s0 += float_bits(qh * (dash[c] + fd) * vn + _ROUNDER)
-        dash[c] = fd
-        if damped_t:
-            s1 += float_bits(qgt * vt * vt * on + _ROUNDER)
-        s2 += float_bits(qkt * (xi - xn) * (xn + xo) + _ROUNDER)
-        # = qkt xo^2 (1 - on) bit for bit (the product is exact for on = 0, +0 for on = 1)
-        s3 += float_bits((0.0 if touch else qkt * xo * xo) + _ROUNDER)
+        if ledger:
+            s0 += float_bits(qh * (dash[c] + fd) * vn + _ROUNDER)
+            dash[c] = fd
+            if damped_t:
+                s1 += float_bits(qgt * vt * vt * on + _ROUNDER)
+            s2 += float_bits(qkt * (xi - xn) * (xn + xo) + _ROUNDER)
+            # = qkt xo^2 (1 - on) bit for bit (the product is exact for on = 0, +0 for on = 1)
+            s3 += float_bits((0.0 if touch else qkt * xo * xo) + _ROUNDER)
+    if not ledger:
+        return nbad, 0, 0, 0, 0
     off = dx.shape[0] * _ROUNDER_BITS
     return nbad, s0 - off, s1 - off if damped_t else 0, s2 - off, s3 - off
 

@@ -96,7 +96,7 @@ from granflow._numba import set_threads
 from granflow.config import ConfigError, make_config, run_memory_estimate, wall_extent
 from granflow.dem import checkpoint
 from granflow.dem.checkpoint import CHECKPOINT_DIR
-from granflow.dem.diagnostics import TS_COLUMNS
+from granflow.dem.diagnostics import TS_COLUMNS, TS_STATE_COLUMNS
 from granflow.dem.ledger import closure
 from granflow.dem.outdir import existing_run
 from granflow.dem.parallel.governor import ThreadGovernor
@@ -628,7 +628,13 @@ class _Runner:
                 how = f"E changes by {100 * drift['ke_drift']:+.1f} % over the production"
             print(f"granflow simulate: warning: the production is not steady: {how} "
                   "(run.json production.drift)", file=sys.stderr)  # fmt: skip
-        self.info["energy_ledger"] = self._energy_ledger(ts_prod)
+        # without the ledger (energy_ledger = false) run.json and the timeseries have none, as
+        # for the LAMMPS engine: its channels stayed 0, they are not a ledger
+        ledger_on = self.cfg["energy_ledger"]
+        self.info["energy_ledger"] = self._energy_ledger(ts_prod) if ledger_on else None
+        cols = TS_COLUMNS if ledger_on else TS_STATE_COLUMNS
+        ts_prep = _stack(self.ts_prep)[:, : len(cols)]
+        ts_prod = ts_prod[:, : len(cols)]
         names = (schema.PARTICLES, schema.CONTACTS, schema.TIMESERIES, PREP_TIMESERIES,
                  schema.RUN_JSON)  # fmt: skip
         # every file under a temporary name, renamed together, run.json last: a failure (a full
@@ -636,9 +642,8 @@ class _Runner:
         with staged_files([out / n for n in names]) as tmp:
             _concat_parquet(parts, tmp[out / schema.PARTICLES])
             _concat_parquet(conts, tmp[out / schema.CONTACTS])
-            write_parquet_atomic(timeseries_frame(ts_prod), tmp[out / schema.TIMESERIES])
-            write_parquet_atomic(timeseries_frame(_stack(self.ts_prep)),
-                                 tmp[out / PREP_TIMESERIES])  # fmt: skip
+            write_parquet_atomic(timeseries_frame(ts_prod, cols), tmp[out / schema.TIMESERIES])
+            write_parquet_atomic(timeseries_frame(ts_prep, cols), tmp[out / PREP_TIMESERIES])
             meta = run_metadata(self.cfg, self.sim.system, self.info, self.snap_done,
                                 self.ts_every * self.dt)  # fmt: skip
             write_json_atomic(tmp[out / schema.RUN_JSON], meta)

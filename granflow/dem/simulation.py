@@ -53,6 +53,7 @@ class Simulation:
             n_bottom=init["n_bottom"], L_x=cfg["L_x"], k_n=cfg["k_n"], k_t=cfg["k_t"],
             e_n=cfg["e_n"], mu=cfg["mu"], gamma_t=cfg["gamma_t"], P0=cfg["P0"], g_p=cfg["g_p"],
             V_top=cfg["V_top"], dt=cfg["dt"], skin=cfg["skin"], H=init["H"],
+            energy_ledger=cfg["energy_ledger"],
         )  # fmt: skip
 
     @classmethod

@@ -79,6 +79,8 @@ PARAMS = np.dtype([
     ("L_over_g_fast", f8),  # WallLaw.PREPARATION: L_x / g_p of the fluctuations (the paper's)
     ("filter", f8),  # WallLaw.PREPARATION: dt / tau of the running mean of P_w
     ("wall_law", np.int64),  # how the top wall moves: a granflow.dem.wall.WallLaw
+    # 1: no energy ledger in the force pass (config energy_ledger = false; its sums stay 0)
+    ("ledger_off", np.int64),
 ])  # fmt: skip
 WALL = np.dtype([
     ("H", f8), ("shift", f8),  # height and x shift of the top wall

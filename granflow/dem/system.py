@@ -76,6 +76,10 @@ class System:
         Initial top-wall height (default: y of the top-wall disks, 0 without top wall).
     overlap_limit : float
         Blow-up when an overlap exceeds this fraction of the smaller radius.
+    energy_ledger : bool
+        Keep the energy ledger's contact channels every step (default; docs/dem.md, "The
+        energy ledger"). False: the same trajectory, bit for bit, without their per-step sums
+        (the channels stay 0).
     """
 
     def __init__(self, state: dict):
@@ -106,6 +110,7 @@ class System:
     def from_disks(
         cls, *, x, y, vx, vy, omega, radius, mass, n_flow, n_bottom, L_x, k_n, k_t, e_n, mu,
         gamma_t, P0, g_p, V_top, dt, skin, H=None, overlap_limit=0.1, width=ROW_WIDTH,
+        energy_ledger=True,
     ) -> System:  # fmt: skip
         """A system of the given disks at rest in their springs: list built, forces F_0
         (parameters in the class docstring)."""
@@ -151,7 +156,7 @@ class System:
         a.par = S.record(S.PARAMS, dict(
             dt=dt, L_x=a.L_x, k_n=k_n, k_t=k_t, gamma_t=gamma_t, mu=mu, P0=P0, V_top=V_top,
             skin=skin, damping=damping_coefficient_factor(e_n), overlap_limit=overlap_limit,
-            cell=cell,
+            cell=cell, ledger_off=0 if energy_ledger else 1,
         ))  # fmt: skip
         if a.L_x < min_L_x(d_max, skin):
             raise ValueError(f"L_x = {a.L_x:g} must be >= 3 (2 r_max + skin) = {3 * cell:g}")
