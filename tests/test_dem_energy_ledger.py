@@ -2,28 +2,18 @@
 collision, steady sliding, a sticking contact, the closure of a sheared cell against dt, and
 its continuity through a saved state; the same trajectory without it."""
 
-import json
 import math
 
 import numpy as np
-import pandas as pd
 
-from granflow import schema
-from granflow.dem import runner
 from granflow.dem import state as S
-from granflow.dem.diagnostics import TS_COLUMNS, TS_STATE_COLUMNS
+from granflow.dem.diagnostics import TS_COLUMNS
 from granflow.dem.ledger import closure
 from granflow.dem.simulation import Simulation
 from granflow.dem.system import System
 from tests.test_dem_physics import KN, make_system
 
 COL = {c: i for i, c in enumerate(TS_COLUMNS)}
-#: a whole run of a few hundred disk-steps (compression, preparation, steady test, production)
-TINY = dict(
-    N=100, L_x=12.0, V_top=2.0, seed=3, t_production=0.3, snapshot_interval=0.05,
-    timeseries_interval=0.01, prep_time=0.1, prep_max_time=0.2, steady_min_time=0.05,
-    steady_max_time=0.1, steady_block=0.05, steady_nblocks=3, progress=False,
-)  # fmt: skip
 
 
 def ledger(s):
@@ -153,19 +143,3 @@ def test_without_the_ledger_the_trajectory_is_the_same_bit_for_bit():
     assert on.hist.tobytes() == off.hist.tobytes()
     state = [COL[c] for c in COL if not c.startswith(("diss_", "work_", "elastic_"))]
     assert np.array_equal(a[:, state], b[:, state])
-
-
-def test_a_run_without_the_energy_ledger_says_so(tmp_path):
-    """``energy_ledger = false``: the same particles as with it, run.json's ledger null and
-    the timeseries without its columns (as the LAMMPS engine writes them), not zeros."""
-    on = runner.run(TINY, tmp_path / "on")
-    off = runner.run(dict(TINY, energy_ledger=False), tmp_path / "off")
-    pa = pd.read_parquet(on / schema.PARTICLES)
-    pb = pd.read_parquet(off / schema.PARTICLES)
-    pd.testing.assert_frame_equal(pa, pb)
-    assert json.loads((on / schema.RUN_JSON).read_text())["energy_ledger"]["production"]["closes"]
-    assert json.loads((off / schema.RUN_JSON).read_text())["energy_ledger"] is None
-    ta = pd.read_parquet(on / schema.TIMESERIES)
-    tb = pd.read_parquet(off / schema.TIMESERIES)
-    assert list(tb.columns) == list(TS_STATE_COLUMNS) and "diss_slip" in ta.columns
-    pd.testing.assert_frame_equal(ta[list(TS_STATE_COLUMNS)], tb)

@@ -1,6 +1,7 @@
 """run(): the run directory follows the schema; checkpoints resume bit-identically."""
 
 import json
+import shutil
 
 import numba
 import numpy as np
@@ -13,6 +14,7 @@ from granflow.dem import runner
 from granflow.dem import state as DS
 from granflow.dem.checkpoint import CHECKPOINT_DIR
 from granflow.dem.cli import main
+from granflow.dem.diagnostics import TS_STATE_COLUMNS
 from granflow.dem.protocol import PREP_TIMESERIES
 from granflow.dem.system import BlowUpError
 
@@ -80,8 +82,6 @@ def test_run_directory_follows_schema(reference):
 def test_a_run_without_the_contact_energy_columns_is_still_averaged(reference, tmp_path):
     """Older runs and imported LAMMPS runs have no energy columns: read, averaged and
     exported as before, with the same profiles, only without the dissipation fields."""
-    import shutil
-
     from granflow.cg import average
     from granflow.cg.fields import ENERGY_FIELDS
     from granflow.io import export
@@ -111,6 +111,37 @@ def test_complete_run_directory_is_not_rerun(reference):
         runner.run(dict(TINY, seed=4), reference)
 
 
+def test_a_run_of_an_earlier_granflow_matches_its_configuration(reference, tmp_path):
+    """run.json of a granflow before a parameter was added (energy_ledger): the run had the
+    default, so the same command finds it complete, and another value is another run."""
+    old = tmp_path / "old"
+    shutil.copytree(reference, old)
+    meta = json.loads((old / schema.RUN_JSON).read_text())
+    del meta["parameters"]["energy_ledger"]
+    (old / schema.RUN_JSON).write_text(json.dumps(meta))
+    before = (old / schema.RUN_JSON).stat().st_mtime_ns
+    runner.run(TINY, old)
+    assert (old / schema.RUN_JSON).stat().st_mtime_ns == before
+    with pytest.raises(ConfigError, match="another configuration"):
+        runner.run(dict(TINY, energy_ledger=False), old)
+
+
+def test_a_run_without_the_energy_ledger_says_so(reference, tmp_path):
+    """``energy_ledger = false``: the same particles as with it, run.json's ledger null and
+    the timeseries without its columns (as the LAMMPS engine writes them), not zeros."""
+    off = runner.run(dict(TINY, energy_ledger=False), tmp_path / "off")
+    for name in (schema.PARTICLES, schema.CONTACTS):
+        pd.testing.assert_frame_equal(pd.read_parquet(reference / name),
+                                      pd.read_parquet(off / name))  # fmt: skip
+    on_meta = json.loads((reference / schema.RUN_JSON).read_text())
+    assert on_meta["energy_ledger"]["production"]["closes"]
+    assert json.loads((off / schema.RUN_JSON).read_text())["energy_ledger"] is None
+    ta = pd.read_parquet(reference / schema.TIMESERIES)
+    tb = pd.read_parquet(off / schema.TIMESERIES)
+    assert list(tb.columns) == list(TS_STATE_COLUMNS) and "diss_slip" in ta.columns
+    pd.testing.assert_frame_equal(ta[list(TS_STATE_COLUMNS)], tb)
+
+
 def assert_same_run(a, b):
     ta, tb = tables(a), tables(b)
     for name in ta:
@@ -136,8 +167,13 @@ def test_checkpoint_restart_is_bit_identical(reference, tmp_path, monkeypatch):
     monkeypatch.setattr(runner._Runner, "checkpoint", killing_checkpoint)
     with pytest.raises(KeyboardInterrupt):
         runner.run(cfg, out)
-    assert (out / CHECKPOINT_DIR / "meta.json").exists()
+    meta_path = out / CHECKPOINT_DIR / "meta.json"
     assert not (out / schema.RUN_JSON).exists()
+    # the checkpoint as a granflow before energy_ledger existed wrote it: it ran with the
+    # default, and resumes under this granflow
+    meta = json.loads(meta_path.read_text())
+    del meta["config"]["energy_ledger"]
+    meta_path.write_text(json.dumps(meta))
     monkeypatch.setattr(runner._Runner, "checkpoint", original)
     runner.run(cfg, out)  # the same command again: resumes
     assert_same_run(reference, out)

@@ -17,7 +17,7 @@ import pandas as pd
 from granflow import schema
 from granflow._io import atomic_path
 from granflow._stats import drift_test, t_critical
-from granflow.config import parameters_record, wall_extent
+from granflow.config import DEFAULTS, parameters_record, wall_extent
 from granflow.dem.diagnostics import TS_COLUMNS
 
 #: parameters that do not change the trajectory (may differ when resuming)
@@ -212,8 +212,12 @@ def _git_commit() -> str | None:
 
 def _result_config(cfg: dict) -> dict:
     """The parameters the result depends on, as the records hold them
-    (:func:`granflow.config.parameters_record`: a 2D config without the 3D parameters)."""
-    return {k: v for k, v in parameters_record(cfg).items() if k not in RESULT_INDEPENDENT}
+    (:func:`granflow.config.parameters_record`: a 2D config without the 3D parameters). A
+    record of an earlier granflow lacks the parameters added since (e.g. ``energy_ledger``):
+    it ran with their defaults, which fill them, so that its checkpoint resumes and its
+    complete run directory matches its configuration under this granflow."""
+    full = {**{k: v for k, v in DEFAULTS.items() if k not in cfg}, **cfg}
+    return {k: v for k, v in parameters_record(full).items() if k not in RESULT_INDEPENDENT}
 
 
 def run_metadata(cfg: dict, s, info: dict, snap_done: int, timeseries_interval: float) -> dict:
