@@ -643,6 +643,13 @@ def _resolve_depth(cfg: dict) -> None:
         cfg["L_z"] = cfg["L_x"]
 
 
+def with_added_defaults(saved: dict, keys) -> dict:
+    """``saved`` (the configuration a record of an earlier granflow holds: a checkpoint's,
+    run.json's ``parameters``) with those of ``keys`` it lacks at their defaults: parameters
+    added to granflow since it was written (e.g. ``energy_ledger``), which that run ran with."""
+    return {**{k: DEFAULTS[k] for k in keys if k not in saved and k in DEFAULTS}, **saved}
+
+
 def parameters_record(cfg: dict) -> dict:
     """``cfg`` as the records of a run hold it (run.json ``parameters``, the checkpoints'
     configuration): a 2D config without :data:`THREE_D_PARAMETERS` (so that the records of

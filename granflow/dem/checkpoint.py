@@ -22,8 +22,7 @@ import numpy as np
 import pandas as pd
 
 from granflow._io import atomic_path, write_json_atomic, write_parquet_atomic
-from granflow.config import ConfigError
-from granflow.dem.protocol import _result_config
+from granflow.config import ConfigError, with_added_defaults
 
 CHECKPOINT_DIR = "checkpoint"
 META = "meta.json"
@@ -103,7 +102,7 @@ def load(ckdir: Path, config: dict, arrays: tuple = ()) -> Checkpoint | None:
     if not meta_path.exists():
         return None
     meta = _read_meta(ckdir, meta_path)
-    if _json(_result_config(meta["config"])) != _json(config):
+    if _json(with_added_defaults(meta["config"], config)) != _json(config):
         raise ConfigError(
             f"run directory {str(ckdir.parent)!r} holds a checkpoint of a different "
             "configuration; use another --out or delete it"

@@ -17,7 +17,7 @@ import pandas as pd
 from granflow import schema
 from granflow._io import atomic_path
 from granflow._stats import drift_test, t_critical
-from granflow.config import DEFAULTS, parameters_record, wall_extent
+from granflow.config import DEFAULTS, parameters_record, wall_extent, with_added_defaults
 from granflow.dem.diagnostics import TS_COLUMNS
 
 #: parameters that do not change the trajectory (may differ when resuming)
@@ -216,7 +216,7 @@ def _result_config(cfg: dict) -> dict:
     record of an earlier granflow lacks the parameters added since (e.g. ``energy_ledger``):
     it ran with their defaults, which fill them, so that its checkpoint resumes and its
     complete run directory matches its configuration under this granflow."""
-    full = {**{k: v for k, v in DEFAULTS.items() if k not in cfg}, **cfg}
+    full = with_added_defaults(cfg, DEFAULTS)
     return {k: v for k, v in parameters_record(full).items() if k not in RESULT_INDEPENDENT}
 
 
