@@ -45,20 +45,20 @@ def prepare(work: Path, state: Path, v_top: float) -> dict:
     cfg = make_config({"init_state": str(state), "V_top": v_top, "seed": 1,
                        "init_velocity": 0.5, "progress": False})  # fmt: skip
     work.mkdir(parents=True, exist_ok=True)
-    write_data(state_from_file(cfg), cfg["L_x"], work / "start.data", "engine_ranks")
+    box = write_data(state_from_file(cfg), cfg["L_x"], work / "start.data", "engine_ranks")
     (work / INPUT).write_text(input_script(cfg))
-    return cfg
+    return {**cfg, "box": box}
 
 
 def run_once(work: Path, cfg: dict, ranks: int, steps: int, tag: str) -> dict:
     """One LAMMPS process of ``steps`` steps from the data file (the paper's wall law with its
     g_p); returns its speed and the machine's load while it ran."""
-    from granflow.engines.lammps import INPUT, find_lammps
+    from granflow.engines.lammps import INPUT, filter_atom, find_lammps
 
     lmp = find_lammps()
     var = {"fresh": 1, "start": "start.data", "prefix": tag, "nsteps": steps, "filtered": 0,
-           "gsoft": cfg["g_p"], "gfast": cfg["g_p"], "nfilter": 1, "dump": 0, "d0": 0,
-           "d1": 0}  # fmt: skip
+           "gsoft": cfg["g_p"], "gfast": cfg["g_p"], "frate": 0.0, "dump": 0, "d0": 0,
+           "d1": 0, **filter_atom(cfg["box"])}  # fmt: skip
     cmd = [lmp["lmp"], "-in", INPUT, "-log", f"{tag}.log", "-screen", "none", "-nocite"]
     for k, v in var.items():
         cmd += ["-var", k, repr(v) if isinstance(v, float) else str(v)]

@@ -300,3 +300,64 @@ def test_workflow_passes_the_users_lammps_and_launcher(tmp_path):
     fake.unlink()
     proc = dry_run()
     assert proc.returncode != 0 and "expected a LAMMPS executable" in proc.stdout + proc.stderr
+
+
+def _segment(work: Path, lmp: dict, k: int, nsteps: int, wall: dict, box: dict):
+    var = {"fresh": int(k == 0), "start": "start.data" if k == 0 else f"s{k - 1}.restart",
+           "prefix": f"s{k}", "nsteps": nsteps, **wall, "dump": 0, "d0": 0, "d1": 0,
+           **E.filter_atom(box)}  # fmt: skip
+    cmd = [lmp["lmp"], "-in", E.INPUT, "-log", f"s{k}.log", "-screen", "none", "-nocite"]
+    for name, v in var.items():
+        cmd += ["-var", name, repr(v) if isinstance(v, float) else str(v)]
+    proc = subprocess.run(cmd, cwd=work, env=lmp["env"], capture_output=True, text=True)
+    assert proc.returncode == 0, (work / f"s{k}.log").read_text()[-2000:]
+
+
+def _thermo(log: Path) -> np.ndarray:
+    """(step, P_w, Pbar) of the thermo lines of a segment's log."""
+    rows, cols = [], None
+    for line in log.read_text().splitlines():
+        words = line.split()
+        if words[:1] == ["Step"]:
+            cols = words
+        elif cols and len(words) == len(cols) and words[0].isdigit():
+            rows.append([float(words[cols.index(c)]) for c in ("Step", "v_Pw", "v_pbar")])
+        elif words[:2] == ["Loop", "time"]:
+            cols = None
+    return np.array(rows)
+
+
+@needs_lammps
+def test_the_filtered_laws_pbar_is_granflows_running_mean_across_restarts(tmp_path):
+    """Pbar (the filter atom's x - L_x / 2) follows granflow's recursion Pbar += (P_w - Pbar)
+    dt / tau with the force of each step, from 0, bit for bit up to the printed digits, and
+    on through a restart: it is not reset at a segment's start (before 2026-12-21 it was a
+    window mean that restarted there, which left <P_w> 1-3 % above the law's P0 in the paper
+    study's LAMMPS productions)."""
+    cfg = make_config({**TINY, "timeseries_interval": 1e-4})  # rows (and P_w) of every step
+    work = tmp_path / "work"
+    work.mkdir()
+    box = E.write_data(initial_state(cfg), cfg["L_x"], work / "start.data")
+    (work / E.INPUT).write_text(E.input_script(cfg))
+    lmp = E.find_lammps()
+    rate = 1e-4 / 0.05  # dt / tau, tau = 0.05
+    # a soft law (g_soft = 1: the wall comes down onto the lattice within the first segment)
+    wall = {"filtered": 1, "gsoft": 1.0, "gfast": 1000.0, "frate": rate}
+    for k in range(2):
+        _segment(work, lmp, k, 400, wall, box)
+    # P_w of every step (the .wall rows: means over one step), Pbar every 10 steps (thermo)
+    pw = np.concatenate([np.loadtxt(work / f"s{k}.wall", comments="#", ndmin=2)
+                         for k in range(2)])  # fmt: skip
+    p_w = dict(zip(pw[:, 0].astype(int), pw[:, 1], strict=True))
+    th = np.concatenate([_thermo(work / f"s{k}.log") for k in range(2)])
+    pbar = dict(zip(th[:, 0].astype(int), th[:, 2], strict=True))
+    assert pbar[0] == 0.0 and set(range(0, 801, 10)) <= set(pbar)
+    # the restart's first line (step 400 of segment 2) repeats segment 1's last
+    assert _thermo(work / "s1.log")[0, 2] == pytest.approx(pbar[400], rel=1e-12)
+    ref = 0.0
+    p_w[0] = _thermo(work / "s0.log")[0, 1]  # the force of the data file's state
+    for n in range(1, 801):
+        ref += (p_w[n - 1] - ref) * rate  # the force of the step before, as granflow's
+        if n % 10 == 0:
+            assert pbar[n] == pytest.approx(ref, rel=1e-6, abs=1e-9), n
+    assert abs(ref) > 0.1  # it moved

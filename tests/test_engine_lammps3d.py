@@ -178,12 +178,12 @@ def test_3d_input_is_the_config():
     # the wall law with the wall's area A = L_x L_z where 2D has L_x
     assert var["A"] == "v_Lx*v_Lz" and var["Pw"] == "c_ftop[2]/v_A"
     assert '"variable vh equal (v_Pw-v_P0)*v_A/${gfast}"' in text
-    assert "(f_pbar-v_P0)*v_A/${gsoft}+(v_Pw-f_pbar)*v_A/${gfast}" in text
+    assert "(v_pbar-v_P0)*v_A/${gsoft}+(v_Pw-v_pbar)*v_A/${gfast}" in text
     assert "v_Lx/" not in text
     assert "0.2*mass*c_rw[1]*c_rw[1]*(c_rw[2]*c_rw[2]+c_rw[3]*c_rw[3]+c_rw[4]*c_rw[4])" in text
     assert "property/atom radius omegax omegay omegaz" in text
     # the dumps: the columns granflow import lammps reads in 3D, in its recipe's order
-    atoms = re.search(r'"dump da all custom 1 \$\{prefix\}\.atoms (.*?)"', text).group(1)
+    atoms = re.search(r'"dump da grains custom 1 \$\{prefix\}\.atoms (.*?)"', text).group(1)
     assert atoms.split() == ["id", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay",
                              "omegaz", "radius", "mass"]  # fmt: skip
     local = re.search(r'"compute pl all pair/local (.*?) cutoff radius"', text).group(1)

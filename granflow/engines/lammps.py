@@ -99,6 +99,9 @@ KEPT_DIR = "lammps"
 HEADER = "# granflow simulate --engine lammps:"
 #: the protocol state of the work directory (written after each segment)
 STATE = "engine_state.json"
+#: how the filtered law's Pbar is kept (:func:`input_script`), written into STATE: restarts of
+#: a run without it (a restarted window, before 2026-12-21) cannot be continued
+PBAR_FILTER = "atom"
 #: the columns of the contact dump, the recipe of docs/interop.md (granflow import lammps' default)
 PAIR_COLUMNS = "c_pp[1] c_pp[2] " + " ".join(f"c_pl[{k}]" for k in range(1, 7))
 #: the same of a 3D run (the 3D recipe: dx dy dz, the normal force, the tangential p1 p2 p3)
@@ -276,6 +279,14 @@ def write_data_3d(arrays: dict, L_x: float, L_z: float, path, title: str = "gran
             "zhi": float(L_z), "atoms": len(x)}  # fmt: skip
 
 
+def filter_atom(box: dict) -> dict:
+    """The input's variables of the filter atom (:func:`input_script`) for the data file of
+    ``box`` (:func:`write_data`): the id after the grains', x = L_x / 2 (Pbar = 0 at the start,
+    as granflow's), y inside the box."""
+    return {"idf": int(box["atoms"]) + 1, "xf": 0.5 * float(box["xhi"]),
+            "yf": float(box["ylo"]) + 0.5}  # fmt: skip
+
+
 def input_parameters(cfg: dict) -> dict:
     """The config's values as the input writes them (``variable NAME equal VALUE``); a 3D
     config also the depth ``Lz``."""
@@ -300,8 +311,16 @@ def input_script(cfg: dict) -> str:
     """The LAMMPS input of every segment of the run of ``cfg`` (module docstring). Per
     segment (``-var``): ``fresh`` (1: ``start`` is the data file, 0: a restart file),
     ``start``, ``prefix`` (of its output files), ``nsteps``, the wall law (``filtered`` 0/1,
-    ``gsoft``, ``gfast``, ``nfilter``: the window of Pbar in steps), ``dump`` 0/1 and the
-    first and last snapshot steps ``d0``, ``d1``."""
+    ``gsoft``, ``gfast``, ``frate``: dt / tau of Pbar's running mean, 0 for the paper law),
+    ``dump`` 0/1 and the first and last snapshot steps ``d0``, ``d1``; for the data file the
+    filter atom's id ``idf`` and place ``xf``, ``yf``.
+
+    Pbar, granflow's running mean of P_w (:func:`granflow.dem.wall._wall_update`: Pbar +=
+    (P_w - Pbar) dt / tau each step, from 0 at the start of the run), is the x coordinate of
+    one extra atom of type 4 (``filt``: no pair interactions, not integrated, not dumped), x =
+    L_x / 2 + Pbar, moved each step by ``fix move`` at the velocity (P_w - Pbar) frate / dt
+    before the top wall moves: the same recursion as granflow's, kept in every restart file,
+    so it runs on unbroken across the segments of a run as granflow's does."""
     p = input_parameters(cfg)
     var = "\n".join(f"variable        {k} equal {v!r}" for k, v in p.items())
     d = _dimension_lines(cfg["dimension"])
@@ -311,21 +330,25 @@ def input_script(cfg: dict) -> str:
 {var}
 
 if "${{fresh}} == 1" then &
-  "units lj" "dimension {cfg["dimension"]}" "atom_style sphere" "boundary p m p" &
-  "read_data ${{start}}" "set group all {d["density"]}" &
+  "units lj" "dimension {cfg["dimension"]}" "atom_style sphere" "atom_modify map array" &
+  "boundary p m p" "read_data ${{start}} extra/atom/types 1" &
+  "set group all {d["density"]}" "create_atoms 4 single ${{xf}} ${{yf}} 0.0 units box" &
 else &
-  "read_restart ${{start}}"
+  "atom_modify map array" "read_restart ${{start}}"
 comm_modify     vel yes
 group           free type 1
 group           bot type 2
 group           top type 3
 group           walls type 2 3
+group           grains type 1 2 3
+group           filt type 4
 
 pair_style      granular
 pair_coeff      * * hooke ${{kn}} ${{en}} tangential linear_history ${{kt}} 0.0 ${{mu}} &
                 damping coeff_restitution
 neighbor        ${{skin}} bin
-neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3
+neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3 &
+                exclude group filt all
 timestep        ${{dt}}
 
 {d["integrate"]}
@@ -335,10 +358,13 @@ compute         ftop top reduce sum f_sf[1] f_sf[2]
 compute         fbot bot reduce sum f_sf[1] f_sf[2]
 {d["extent"]}variable        Pw equal c_ftop[2]/{d["L"]}
 variable        vx equal v_Vtop
+# Pbar, the running mean of P_w: the filter atom's x - L_x / 2, moved first (fix order)
+variable        pbar equal x[${{idf}}]-0.5*v_Lx
+variable        vf equal (v_Pw-v_pbar)*${{frate}}/dt
+fix             mvf filt move variable NULL NULL NULL v_vf NULL NULL
 # the top wall: x at V_top, y by granflow's wall law (explicit Euler, forces of the last step)
 if "${{filtered}} == 1" then &
-  "fix pbar all ave/time 1 1 1 v_Pw ave window ${{nfilter}}" &
-  "variable vh equal (f_pbar-v_P0)*{d["L"]}/${{gsoft}}+(v_Pw-f_pbar)*{d["L"]}/${{gfast}}" &
+  "variable vh equal (v_pbar-v_P0)*{d["L"]}/${{gsoft}}+(v_Pw-v_pbar)*{d["L"]}/${{gfast}}" &
 else &
   "variable vh equal (v_Pw-v_P0)*{d["L"]}/${{gfast}}"
 fix             mv top move variable NULL NULL NULL v_vx v_vh NULL
@@ -356,7 +382,7 @@ fix             tsw all ave/time 1 ${{nts}} ${{nts}} v_Pw c_ftop[1] c_fbot[1] &
                 file ${{prefix}}.wall format " {DUMP_FORMAT}"
 fix             tss all ave/time ${{nts}} 1 ${{nts}} v_H c_ke[1] c_ke[2] v_nc &
                 file ${{prefix}}.state format " {DUMP_FORMAT}"
-thermo_style    custom step ke v_H v_Pw cpu
+thermo_style    custom step ke v_H v_Pw v_pbar cpu
 thermo_modify   norm no
 thermo          $(10*v_nts)
 
@@ -365,7 +391,7 @@ if "${{dump}} == 1" then &
   "variable snap equal stride(${{d0}},${{d1}},${{nsnap}})" &
   "compute pl all pair/local {d["pair_local"]} cutoff radius" &
   "compute pp all property/local patom1 patom2 cutoff radius" &
-  "dump da all custom 1 ${{prefix}}.atoms id type {d["atom_columns"]}" &
+  "dump da grains custom 1 ${{prefix}}.atoms id type {d["atom_columns"]}" &
   "dump_modify da every v_snap format float {DUMP_FORMAT}" &
   "dump dp all local 1 ${{prefix}}.pairs {d["pair_columns"]}" &
   "dump_modify dp every v_snap format float {DUMP_FORMAT}"
@@ -503,6 +529,7 @@ class _LammpsRunner(_Runner):
             "config": json.loads(json.dumps(self.cfg)), "phase": self.phase,
             "phase_start": self.phase_start, "snap_done": self.snap_done, "info": self.info,
             "segments": self.segments, "sim": sim, "seconds": self.seconds, "box": self.box,
+            "pbar": PBAR_FILTER,
         })  # fmt: skip
 
     def resume(self) -> bool:
@@ -510,6 +537,12 @@ class _LammpsRunner(_Runner):
         if not path.is_file():
             return False
         st = json.loads(path.read_text())
+        if st.get("pbar") != PBAR_FILTER:
+            raise ConfigError(
+                f"{self.work} holds a LAMMPS run of a granflow before 2026-12-21, whose "
+                "restart files have no filter atom (its Pbar was a window restarted at each "
+                "segment); finish it with that granflow, or delete it to start afresh"
+            )
         from granflow.dem.protocol import _result_config
 
         if _result_config(st["config"]) != json.loads(json.dumps(_result_config(self.cfg))):
@@ -527,11 +560,14 @@ class _LammpsRunner(_Runner):
 
     # ------------------------------------------------------------ one LAMMPS segment
     def _wall_vars(self) -> dict:
+        """The stage's wall law as the input's variables (:func:`input_script`): Pbar moves
+        at the rate of granflow's (``System.set_prep_law``: min(1, dt / tau)), and not under
+        the paper's law, as in granflow."""
         w = self.sim.wall
         if w["law"] == int(WallLaw.PAPER):
-            return {"filtered": 0, "gsoft": w["g_p"], "gfast": w["g_p"], "nfilter": 1}
-        nfilter = max(1, int(round(2.0 * w["tau"] / self.dt)))
-        return {"filtered": 1, "gsoft": w["g_p"], "gfast": w["g_fast"], "nfilter": nfilter}
+            return {"filtered": 0, "gsoft": w["g_p"], "gfast": w["g_p"], "frate": 0.0}
+        frate = min(1.0, self.dt / float(w["tau"]))
+        return {"filtered": 1, "gsoft": w["g_p"], "gfast": w["g_fast"], "frate": frate}
 
     def command(self, variables: dict, log: str) -> list:
         cmd = [self.lmp["lmp"], "-in", INPUT, "-log", log, "-screen", "none", "-nocite"]
@@ -552,7 +588,8 @@ class _LammpsRunner(_Runner):
         start = "start.data" if k == 0 else f"{self.segments[-1]}.restart"
         var = {"fresh": int(k == 0), "start": start, "prefix": prefix, "nsteps": nsteps,
                **self._wall_vars(), "dump": int(snaps is not None),
-               "d0": snaps[0] if snaps else 0, "d1": snaps[1] if snaps else 0}  # fmt: skip
+               "d0": snaps[0] if snaps else 0, "d1": snaps[1] if snaps else 0,
+               **filter_atom(self.box)}  # fmt: skip
         for f in self.work.glob(f"{prefix}.*"):
             f.unlink()
         cmd = self.command(var, f"{prefix}.log")
@@ -682,8 +719,9 @@ class _LammpsRunner(_Runner):
             "lammps_seconds": self.seconds,  # over every session
             "pressure_control": "the top wall by granflow's wall law of each stage (fix move "
             "variable: x at V_top, dH/dt from the force of the grains on it, fix store/force); "
-            "the filtered law's Pbar: the mean of P_w over the last 2 prep_filter_time "
-            "(fix ave/time ave window), restarted at each segment",
+            "the filtered law's Pbar: granflow's running mean of P_w (Pbar += (P_w - Pbar) "
+            "dt / prep_filter_time each step), the x coordinate of one non-interacting atom "
+            "moved by fix move, continuous across the segments",
             "contact": "pair granular hooke k_n e_n damping coeff_restitution, tangential "
             "linear_history k_t 0 mu; walls: fix freeze (m_eff = m of the flowing disk)",
             **(
