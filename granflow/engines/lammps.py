@@ -21,9 +21,9 @@ unchanged. The pieces:
   moved by ``fix move variable`` at V_top in x and by granflow's wall law in y: the force of the
   grains on it (``fix store/force`` before the freeze) gives P_w and dH/dt = (P_w - P0) L_x /
   g_p ('paper'), or the split law of the preparation and of ``production_wall: filtered``,
-  dH/dt = (Pbar - P0) L_x / g_soft + (P_w - Pbar) L_x / g_p, with Pbar the mean of P_w over the
-  last 2 prep_filter_time (``fix ave/time ... ave window``; granflow's Pbar is an exponential
-  mean over prep_filter_time: the same mean delay and noise, restarted at every segment). The
+  dH/dt = (Pbar - P0) L_x / g_soft + (P_w - Pbar) L_x / g_p, with granflow's Pbar, the running
+  mean Pbar += (P_w - Pbar) dt / prep_filter_time each step, kept as the x coordinate of one
+  non-interacting filter atom (:func:`filter_atom`) so that every restart file carries it. The
   timeseries rows of granflow (``fix ave/time``: P_w and the wall shear forces averaged over
   every step since the last row, H, kinetic energies and contacts at the row) and, in
   production, the dumps of the recipe of docs/interop.md at the snapshot times.
