@@ -25,7 +25,6 @@ wall rows), with the kinetic share sum(m u_a u_b) / (kinetic + contact) of the s
 from __future__ import annotations
 
 import argparse
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -38,47 +37,41 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 from lammps_crosscheck import INPUT, write_data  # noqa: E402
 
+from granflow.dem.contact import damping_coefficient_factor  # noqa: E402
 from granflow.engines.lammps import find_lammps  # noqa: E402
+from granflow.io.dump import snapshots  # noqa: E402
 
 FLOWING = 1  # the data file's types: 1 flowing, 2 bottom wall, 3 top wall
 
 
-def frames(path: Path):
-    """(step, rows) of every frame of a LAMMPS text dump (atoms or local entries)."""
-    with open(path) as fh:
-        while fh.readline():
-            step = int(fh.readline())
-            fh.readline()
-            n = int(fh.readline())
-            for _ in range(5):  # box bounds header and rows, the columns header
-                fh.readline()
-            rows = [fh.readline().split() for _ in range(n)]
-            yield step, np.array(rows, dtype=float).reshape(n, -1)
-
-
 def sums(atoms: Path, pairs: Path, dt: float, k_n: float, e_n: float, margin: float) -> dict:
     """The branch-weighted force sums of the dumped contacts and of their corrections."""
-    eta2 = 4.0 * k_n / (1.0 + (math.pi / math.log(e_n)) ** 2)  # eta_n^2 / m_eff
+    # eta_n^2 / m_eff: LAMMPS' 4 k_n / (1 + (pi / ln e_n)^2) is granflow's c(e_n)^2 k_n
+    eta2 = damping_coefficient_factor(e_n) ** 2 * k_n
     keys = ("Syy", "dSyy", "Sxy", "dSxy", "Syy_bulk", "dSyy_bulk", "Sxy_bulk", "dSxy_bulk",
             "Kyy", "Kxy")  # fmt: skip
     tot = dict.fromkeys(keys, 0.0)
     n_frames = 0
-    for (s_a, A), (s_p, C) in zip(frames(atoms), frames(pairs), strict=True):
-        if s_a != s_p:
-            raise SystemExit(f"{atoms} and {pairs}: frames of steps {s_a} and {s_p}")
-        if s_a == 0:  # the first dump: positions and velocities of the same force, nothing to test
+    pair_frames = snapshots([pairs], "NUMBER OF ENTRIES", "ENTRIES")
+    for A, C in zip(snapshots([atoms]), pair_frames, strict=True):
+        if A.timestep != C.timestep:
+            raise SystemExit(f"{atoms} and {pairs}: frames of steps {A.timestep} and {C.timestep}")
+        if A.timestep == 0:  # the first dump: velocities and forces of the same step, no test
             continue
         n_frames += 1
-        row = {int(i): k for k, i in enumerate(A[:, 0])}
-        typ, y, vx, vy, m, fx, fy = (A[:, c] for c in (1, 3, 4, 5, 8, 9, 10))
+        row = {int(i): k for k, i in enumerate(A.column("id"))}
+        typ, y, vx, vy, m, fx, fy = (
+            A.column(c) for c in ("type", "y", "vx", "vy", "mass", "fx", "fy")
+        )
         flow = typ == FLOWING
         y_bot, y_top = y[typ == 2].mean(), y[typ == 3].mean()
-        i = np.array([row[int(a)] for a in C[:, 0]])
-        j = np.array([row[int(b)] for b in C[:, 1]])
-        rx, ry = C[:, 2], C[:, 3]  # x_i - x_j
+        pl = [C.column(f"c_pl[{k}]") for k in range(1, 7)]  # dx dy fx fy p1 p2 of the recipe
+        i = np.array([row[int(a)] for a in C.column("c_pp[1]")])
+        j = np.array([row[int(b)] for b in C.column("c_pp[2]")])
+        rx, ry = pl[0], pl[1]  # x_i - x_j
         r = np.hypot(rx, ry)
         nx, ny = rx / r, ry / r
-        Fx, Fy = C[:, 4] + C[:, 6], C[:, 5] + C[:, 7]  # normal + tangential, on i
+        Fx, Fy = pl[2] + pl[4], pl[3] + pl[5]  # normal + tangential, on i
         acc = np.where(flow, 1.0, 0.0)[:, None] * np.c_[fx, fy] / m[:, None]  # walls: frozen
         dvn = 0.5 * dt * ((acc[i, 0] - acc[j, 0]) * nx + (acc[i, 1] - acc[j, 1]) * ny)
         m_eff = np.where(flow[i] & flow[j], m[i] * m[j] / (m[i] + m[j]),
